@@ -1,0 +1,4 @@
+//! CPU mirrors of the GPU stages: plain loops in f64, the executable spec the GPU is tested against.
+
+pub mod sat;
+pub mod voxelize;

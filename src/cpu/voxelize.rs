@@ -1,0 +1,106 @@
+//! Mirror of `shaders/voxelize.wgsl`: the same definition (closed triangle ∩ closed voxel box,
+//! 13-axis SAT) on the same `cell + frac` vertices, in f64 and simple loops.
+
+use super::sat::TriangleAxes;
+use crate::brick_pool::BrickPool;
+use crate::grid::{GridMesh, GridVertex, BRICK};
+use rayon::prelude::*;
+
+/// Voxels whose closed box can touch the triangle: [min cell − 1, max cell], clamped to the grid
+/// (the same integer rule as `triangle_voxel_range` in the shader). None when it misses the grid.
+pub fn triangle_voxel_range(v: [&GridVertex; 3], dims: [u32; 3]) -> Option<([i64; 3], [i64; 3])> {
+    let mut lo = [0i64; 3];
+    let mut hi = [0i64; 3];
+    for a in 0..3 {
+        let c = v.map(|g| g.cell[a] as i64);
+        lo[a] = (c[0].min(c[1]).min(c[2]) - 1).max(0);
+        hi[a] = c[0].max(c[1]).max(c[2]).min(dims[a] as i64 - 1);
+        if lo[a] > hi[a] {
+            return None;
+        }
+    }
+    Some((lo, hi))
+}
+
+/// Triangle×brick pairs the GPU gives this triangle (mirror of `count_pairs`).
+pub fn pair_count(v: [&GridVertex; 3], dims: [u32; 3]) -> u64 {
+    let b = BRICK as i64;
+    triangle_voxel_range(v, dims)
+        .map(|(lo, hi)| (0..3).map(|a| (hi[a] / b - lo[a] / b + 1) as u64).product())
+        .unwrap_or(0)
+}
+
+fn verts<'a>(m: &'a GridMesh, t: usize) -> [&'a GridVertex; 3] {
+    m.triangles[t].map(|i| &m.vertices[i as usize])
+}
+
+/// Pairs per triangle, for the whole mesh.
+pub fn pair_counts(m: &GridMesh) -> Vec<u64> {
+    (0..m.triangles.len())
+        .map(|t| pair_count(verts(m, t), m.grid.dims))
+        .collect()
+}
+
+/// Occupied voxels of one triangle, as linear indices (x fastest).
+pub fn triangle_voxels(m: &GridMesh, t: usize, out: &mut Vec<u64>) {
+    let Some((lo, hi)) = triangle_voxel_range(verts(m, t), m.grid.dims) else {
+        return;
+    };
+    let tri = TriangleAxes::new(m.triangle(t));
+    let [dx, dy, _] = m.grid.dims.map(|d| d as u64);
+    for z in lo[2]..=hi[2] {
+        for y in lo[1]..=hi[1] {
+            for x in lo[0]..=hi[0] {
+                if tri.overlaps_voxel([x, y, z]) {
+                    out.push(x as u64 + dx * (y as u64 + dy * z as u64));
+                }
+            }
+        }
+    }
+}
+
+/// All occupied voxels, sorted and deduplicated.
+pub fn occupied_voxels(m: &GridMesh) -> Vec<u64> {
+    let mut all: Vec<u64> = (0..m.triangles.len())
+        .into_par_iter()
+        .fold(Vec::new, |mut acc, t| {
+            triangle_voxels(m, t, &mut acc);
+            acc
+        })
+        .reduce(Vec::new, |mut a, mut b| {
+            a.append(&mut b);
+            a
+        });
+    all.par_sort_unstable();
+    all.dedup();
+    all
+}
+
+/// The brick pool the GPU must produce.
+pub fn voxelize(m: &GridMesh) -> BrickPool {
+    BrickPool::from_voxels(m.grid, &occupied_voxels(m))
+}
+
+/// Triangles whose f64 margin to voxel `x` lies within `eps`: the pairs allowed to decide the voxel
+/// differently on the GPU. Returns (triangle, margin).
+pub fn near_ties(m: &GridMesh, x: [i64; 3], eps: f64) -> Vec<(usize, f64)> {
+    (0..m.triangles.len())
+        .filter_map(|t| {
+            let (lo, hi) = triangle_voxel_range(verts(m, t), m.grid.dims)?;
+            if (0..3).any(|a| x[a] < lo[a] || x[a] > hi[a]) {
+                return None;
+            }
+            let g = TriangleAxes::new(m.triangle(t)).voxel_margin(x);
+            (g.abs() <= eps).then_some((t, g))
+        })
+        .collect()
+}
+
+/// Whether some triangle overlaps voxel `x` by more than `eps` (a decided "occupied").
+pub fn surely_occupied(m: &GridMesh, x: [i64; 3], eps: f64) -> bool {
+    (0..m.triangles.len()).any(|t| {
+        triangle_voxel_range(verts(m, t), m.grid.dims)
+            .is_some_and(|(lo, hi)| (0..3).all(|a| x[a] >= lo[a] && x[a] <= hi[a]))
+            && TriangleAxes::new(m.triangle(t)).voxel_margin(x) < -eps
+    })
+}

@@ -1,0 +1,286 @@
+//! The GPU context: one headless device shared by every stage, plus the small amount of plumbing
+//! (error scopes, read-back, timestamp queries) that keeps wgpu's failure modes out of the stages.
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use std::sync::{Arc, Mutex};
+use wgpu::util::DeviceExt;
+
+/// The line printed when no adapter exists; CI and users grep for it.
+pub const NO_ADAPTER: &str =
+    "no Vulkan adapter: install mesa-vulkan-drivers (lavapipe) or a GPU driver";
+
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    /// Timestamp queries are optional: without them stage timings are simply absent.
+    pub timestamps: bool,
+    /// Errors that escaped every error scope (the default handler would panic instead).
+    uncaptured: Arc<Mutex<Vec<String>>>,
+}
+
+impl GpuContext {
+    /// Creates the headless device. Vulkan first (lavapipe in CI), then whatever else wgpu offers.
+    pub fn new() -> Result<Self> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Self> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::all();
+        let instance = wgpu::Instance::new(desc);
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                ..Default::default()
+            })
+            .await
+            .map_err(|_| anyhow!(NO_ADAPTER))?;
+        let info = adapter.get_info();
+        let adapter_limits = adapter.limits();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut features = wgpu::Features::empty();
+        if timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        // Ask for the adapter's own limits: the stages check their buffers against these before
+        // dispatch, so a too-large grid becomes a clear error rather than a validation panic.
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("hitex"),
+                required_features: features,
+                required_limits: adapter_limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .context("creating the GPU device")?;
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        let sink = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut v) = sink.lock() {
+                v.push(e.to_string());
+            }
+        }));
+        let limits = device.limits();
+        Ok(Self {
+            device,
+            queue,
+            info,
+            limits,
+            timestamps,
+            uncaptured,
+        })
+    }
+
+    /// One line naming the adapter, for stderr and `--json`.
+    pub fn adapter_line(&self) -> String {
+        format!(
+            "{} ({:?}, {})",
+            self.info.name, self.info.backend, self.info.driver_info
+        )
+    }
+
+    /// Largest buffer that can be bound as one storage binding.
+    pub fn max_binding(&self) -> u64 {
+        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+    }
+
+    /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.
+    pub fn check_binding(&self, what: &str, bytes: u64) -> Result<()> {
+        if bytes > self.max_binding() {
+            bail!(
+                "{what} needs {} MiB in one storage binding, over this device's limit of {} MiB",
+                bytes.div_ceil(1 << 20),
+                self.max_binding() >> 20
+            );
+        }
+        Ok(())
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and turns what they catch
+    /// into an error naming `what`.
+    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(val.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v {
+            bail!(
+                "GPU validation error in {what}: {}",
+                one_line(&e.to_string())
+            );
+        }
+        if let Some(e) = o {
+            bail!("GPU out of memory in {what}: {}", one_line(&e.to_string()));
+        }
+        if let Some(e) = self.uncaptured.lock().ok().and_then(|mut v| v.pop()) {
+            bail!("GPU error in {what}: {}", one_line(&e));
+        }
+        out
+    }
+
+    pub fn storage_init(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
+        // Zero-length bindings are invalid; a 4-byte dummy stands in for empty inputs.
+        let padded;
+        let contents = if data.is_empty() {
+            padded = [0u8; 4];
+            &padded[..]
+        } else {
+            data
+        };
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    pub fn storage(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.max(4).next_multiple_of(4),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(value),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    /// Copies `bytes` bytes of `src` (from `offset`) back to the CPU, waiting for the GPU.
+    pub fn read_bytes(&self, src: &wgpu::Buffer, offset: u64, bytes: u64) -> Result<Vec<u8>> {
+        if bytes == 0 {
+            return Ok(Vec::new());
+        }
+        let size = bytes.next_multiple_of(4);
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, offset, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|_| anyhow!("GPU read-back was dropped"))?
+            .map_err(|e| anyhow!("GPU read-back failed: {e}"))?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| anyhow!("GPU read-back mapping failed: {e:?}"))?;
+        let out = view[..bytes as usize].to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+
+    pub fn read_u32s(&self, src: &wgpu::Buffer, offset_words: u64, words: u64) -> Result<Vec<u32>> {
+        let b = self.read_bytes(src, offset_words * 4, words * 4)?;
+        Ok(bytemuck::pod_collect_to_vec(&b))
+    }
+
+    /// Blocks until all submitted work is done.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        Ok(())
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Timestamp queries around compute passes, resolved into milliseconds per named pass.
+pub struct Profiler {
+    set: Option<wgpu::QuerySet>,
+    names: Vec<String>,
+    capacity: u32,
+}
+
+impl Profiler {
+    pub fn new(ctx: &GpuContext, capacity: u32) -> Self {
+        let set = ctx.timestamps.then(|| {
+            ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: capacity * 2,
+            })
+        });
+        Self {
+            set,
+            names: Vec::new(),
+            capacity,
+        }
+    }
+
+    /// Timestamp writes for the next pass, named `name`; `None` when the device has no timestamps
+    /// or the profiler is full.
+    pub fn pass(&mut self, name: &str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        let set = self.set.as_ref()?;
+        let i = self.names.len() as u32;
+        if i >= self.capacity {
+            return None;
+        }
+        self.names.push(name.to_string());
+        Some(wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(2 * i),
+            end_of_pass_write_index: Some(2 * i + 1),
+        })
+    }
+
+    /// Resolves the recorded passes; passes sharing a name are summed.
+    pub fn finish(self, ctx: &GpuContext) -> Result<Vec<(String, f64)>> {
+        let Some(set) = self.set else {
+            return Ok(Vec::new());
+        };
+        let n = self.names.len() as u32;
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16 * n as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.resolve_query_set(&set, 0..2 * n, &buf, 0);
+        ctx.queue.submit([enc.finish()]);
+        let raw: Vec<u64> =
+            bytemuck::pod_collect_to_vec(&ctx.read_bytes(&buf, 0, 16 * n as u64)?);
+        let period = ctx.queue.get_timestamp_period() as f64;
+        let mut out: Vec<(String, f64)> = Vec::new();
+        for (i, name) in self.names.into_iter().enumerate() {
+            let ms = raw[2 * i + 1].saturating_sub(raw[2 * i]) as f64 * period * 1e-6;
+            match out.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, t)) => *t += ms,
+                None => out.push((name, ms)),
+            }
+        }
+        Ok(out)
+    }
+}

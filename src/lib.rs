@@ -1,0 +1,14 @@
+//! hitex: a hierarchical 3D texture (Shinya, "Hierarchical 3D-Texture", GI '92) built from a
+//! triangle mesh with wgpu compute shaders, stage by stage as the files are named:
+//! mesh → grid → voxelize (brick pool) → … Each GPU stage has a CPU mirror in `cpu/`.
+
+pub mod bamboo;
+pub mod brick_pool;
+pub mod cpu;
+pub mod gpu;
+pub mod grid;
+pub mod mesh;
+pub mod scan;
+pub mod shaders;
+pub mod stats;
+pub mod voxelize;

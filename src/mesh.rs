@@ -1,0 +1,227 @@
+//! Loading and validating triangle meshes. Coordinates stay in f64 until the grid conversion
+//! (`grid.rs`): a mesh 500 m wide at 447 km from the origin must voxelize as precisely as one at
+//! the origin, and f32 parsing alone already moves vertices by a quarter metre there.
+
+use anyhow::{bail, Context as _, Result};
+use std::path::Path;
+
+/// Albedo used where the OBJ names no material (DESIGN "Load and validate").
+pub const DEFAULT_ALBEDO: [f32; 3] = [0.8, 0.8, 0.8];
+
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    /// Where it came from, for error messages.
+    pub name: String,
+    pub positions: Vec<[f64; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+    /// One albedo per triangle, from the MTL `Kd`.
+    pub face_albedo: Vec<[f32; 3]>,
+}
+
+impl Mesh {
+    pub fn from_triangles(name: &str, positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Self {
+        let face_albedo = vec![DEFAULT_ALBEDO; triangles.len()];
+        Self {
+            name: name.to_string(),
+            positions,
+            triangles,
+            face_albedo,
+        }
+    }
+
+    /// Loads an OBJ: polygons triangulated, all objects and groups merged into one mesh.
+    pub fn load_obj(path: &Path) -> Result<Self> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read {name}"))?;
+        Self::parse_obj(&name, &bytes, path.parent())
+    }
+
+    /// Parses OBJ text; `dir` is where MTL files are looked up (none: materials are ignored).
+    pub fn parse_obj(name: &str, bytes: &[u8], dir: Option<&Path>) -> Result<Self> {
+        let text = std::str::from_utf8(bytes)
+            .map_err(|e| anyhow::anyhow!("{name}: not an OBJ text file ({e})"))?;
+        if text.bytes().any(|b| b == 0) {
+            bail!("{name}: not an OBJ text file (contains NUL bytes)");
+        }
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: false,
+            ignore_points: true,
+            ignore_lines: true,
+        };
+        let mut reader = std::io::BufReader::new(text.as_bytes());
+        let dir = dir.map(Path::to_path_buf);
+        let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl| match &dir {
+            Some(d) => tobj::load_mtl(d.join(mtl)),
+            None => Err(tobj::LoadError::OpenFileFailed),
+        });
+        let (models, materials) = match loaded {
+            Ok(x) => x,
+            Err(e) => bail!("{name}: {}", describe_obj_error(text, e)),
+        };
+        let materials = materials.unwrap_or_default();
+        let mut mesh = Mesh {
+            name: name.to_string(),
+            ..Default::default()
+        };
+        for model in &models {
+            let m = &model.mesh;
+            let base = mesh.positions.len() as u64;
+            let nverts = m.positions.len() / 3;
+            for p in m.positions.chunks_exact(3) {
+                mesh.positions.push([p[0], p[1], p[2]]);
+            }
+            let albedo = m
+                .material_id
+                .and_then(|i| materials.get(i))
+                .and_then(|mat| mat.diffuse)
+                .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
+                .unwrap_or(DEFAULT_ALBEDO);
+            for (f, t) in m.indices.chunks_exact(3).enumerate() {
+                if let Some(&bad) = t.iter().find(|&&i| i as usize >= nverts) {
+                    bail!(
+                        "{name}: face {} of object '{}' uses vertex index {} but only {} exist",
+                        f + 1,
+                        model.name,
+                        bad as u64 + 1,
+                        nverts
+                    );
+                }
+                let tri = [t[0] as u64 + base, t[1] as u64 + base, t[2] as u64 + base];
+                if tri.iter().any(|&i| i > u32::MAX as u64) {
+                    bail!("{name}: more than 2^32 vertices");
+                }
+                mesh.triangles.push(tri.map(|i| i as u32));
+                mesh.face_albedo.push(albedo);
+            }
+        }
+        if let Some(i) = mesh
+            .positions
+            .iter()
+            .position(|p| p.iter().any(|c| !c.is_finite()))
+        {
+            let line = nonfinite_vertex_line(text)
+                .map(|(v, l)| format!("vertex {v} (line {l})"))
+                .unwrap_or_else(|| format!("vertex {}", i + 1));
+            bail!("{name}: {line} has a non-finite coordinate");
+        }
+        if mesh.triangles.is_empty() {
+            bail!("{name}: the mesh has no triangles");
+        }
+        Ok(mesh)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        for (i, p) in self.positions.iter().enumerate() {
+            if p.iter().any(|c| !c.is_finite()) {
+                bail!(
+                    "{}: vertex {} has a non-finite coordinate",
+                    self.name,
+                    i + 1
+                );
+            }
+        }
+        for (f, t) in self.triangles.iter().enumerate() {
+            if let Some(&bad) = t.iter().find(|&&i| i as usize >= self.positions.len()) {
+                bail!(
+                    "{}: face {} uses vertex {} but only {} exist",
+                    self.name,
+                    f + 1,
+                    bad as u64 + 1,
+                    self.positions.len()
+                );
+            }
+        }
+        if self.face_albedo.len() != self.triangles.len() {
+            bail!(
+                "{}: {} albedos for {} faces",
+                self.name,
+                self.face_albedo.len(),
+                self.triangles.len()
+            );
+        }
+        Ok(())
+    }
+
+    /// Bounding box of the vertices that faces use.
+    pub fn bbox(&self) -> Option<([f64; 3], [f64; 3])> {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for t in &self.triangles {
+            for &i in t {
+                let p = self.positions[i as usize];
+                for a in 0..3 {
+                    lo[a] = lo[a].min(p[a]);
+                    hi[a] = hi[a].max(p[a]);
+                }
+            }
+        }
+        (!self.triangles.is_empty()).then_some((lo, hi))
+    }
+
+    /// True when every face has the same albedo, so the pyramid need not carry it.
+    pub fn uniform_albedo(&self) -> bool {
+        self.face_albedo.windows(2).all(|w| w[0] == w[1])
+    }
+}
+
+/// tobj's errors name no line; find the first line that breaks the rule it complains about.
+fn describe_obj_error(text: &str, e: tobj::LoadError) -> String {
+    use tobj::LoadError as E;
+    let mut nverts: i64 = 0;
+    for (l, line) in text.lines().enumerate() {
+        let mut w = line.split_whitespace();
+        match w.next() {
+            Some("v") => {
+                nverts += 1;
+                let ok = w
+                    .clone()
+                    .take(3)
+                    .filter(|s| s.parse::<f64>().is_ok())
+                    .count()
+                    == 3;
+                if !ok && matches!(e, E::PositionParseError) {
+                    return format!("line {}: bad vertex '{}'", l + 1, line.trim());
+                }
+            }
+            Some("f") if matches!(e, E::FaceParseError | E::FaceVertexOutOfBounds) => {
+                let parts: Vec<&str> = w.collect();
+                for p in &parts {
+                    let idx = p.split('/').next().unwrap_or("");
+                    match idx.parse::<i64>() {
+                        Ok(i) if i != 0 && (i > 0 && i <= nverts || i < 0 && -i <= nverts) => {}
+                        Ok(i) => {
+                            return format!(
+                                "line {}: face uses vertex index {i} but only {nverts} vertices precede it",
+                                l + 1
+                            )
+                        }
+                        Err(_) => return format!("line {}: bad face '{}'", l + 1, line.trim()),
+                    }
+                }
+                if parts.len() < 3 && matches!(e, E::FaceParseError) {
+                    return format!("line {}: a face needs at least 3 vertices", l + 1);
+                }
+            }
+            _ => {}
+        }
+    }
+    format!("not a valid OBJ file ({e})")
+}
+
+/// (1-based vertex number, 1-based line) of the first `v` line with a non-finite coordinate.
+fn nonfinite_vertex_line(text: &str) -> Option<(usize, usize)> {
+    let mut v = 0;
+    for (l, line) in text.lines().enumerate() {
+        let mut w = line.split_whitespace();
+        if w.next() == Some("v") {
+            v += 1;
+            if w.take(3)
+                .any(|s| s.parse::<f64>().map_or(true, |x| !x.is_finite()))
+            {
+                return Some((v, l + 1));
+            }
+        }
+    }
+    None
+}
