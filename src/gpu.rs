@@ -83,7 +83,9 @@ impl GpuContext {
 
     /// Largest buffer that can be bound as one storage binding.
     pub fn max_binding(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
     }
 
     /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.

@@ -37,11 +37,11 @@ impl Grid {
         check_resolution(n)?;
         let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
         let longest = size[0].max(size[1]).max(size[2]);
-        if !(longest > 0.0) || !longest.is_finite() {
+        if longest.is_nan() || longest <= 0.0 || !longest.is_finite() {
             bail!("the mesh has no extent (all vertices coincide), so no grid can be fitted");
         }
         let h = longest / n as f64;
-        if !(h > 0.0) || !h.is_finite() {
+        if h.is_nan() || h <= 0.0 || !h.is_finite() {
             bail!("the mesh extent {longest} gives no usable voxel size at resolution {n}");
         }
         let origin = [lo[0] - h / 2.0, lo[1] - h / 2.0, lo[2] - h / 2.0];
@@ -55,7 +55,7 @@ impl Grid {
 
     /// An explicit grid, as tests use.
     pub fn explicit(origin: [f64; 3], h: f64, dims: [u32; 3]) -> Result<Self> {
-        if !(h > 0.0 && h.is_finite()) || origin.iter().any(|o| !o.is_finite()) {
+        if h.is_nan() || h <= 0.0 || !h.is_finite() || origin.iter().any(|o| !o.is_finite()) {
             bail!("an explicit grid needs a finite origin and a positive voxel size");
         }
         if dims.iter().any(|&d| d == 0 || d > MAX_RESOLUTION * 2) {
@@ -109,9 +109,9 @@ pub struct GridVertex {
 impl GridVertex {
     fn from_grid_space(g: [f64; 3]) -> Self {
         let mut v = GridVertex::default();
-        for a in 0..3 {
-            let mut c = g[a].floor();
-            let mut f = (g[a] - c) as f32;
+        for (a, &ga) in g.iter().enumerate() {
+            let mut c = ga.floor();
+            let mut f = (ga - c) as f32;
             // Rounding to f32 may carry a fraction just below 1 up to 1.0.
             if f >= 1.0 {
                 f = 0.0;
@@ -218,4 +218,49 @@ pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fit_puts_bbox_planes_mid_voxel_and_rounds_to_bricks() {
+        let g = Grid::fit([1.0, 2.0, 3.0], [11.0, 7.0, 4.0], 10).unwrap();
+        assert_eq!(g.h, 1.0);
+        assert_eq!(g.origin, [0.5, 1.5, 2.5]);
+        // 10 + 1 voxels → 16; 5 + 1 → 8; 1 + 1 → 8
+        assert_eq!(g.dims, [16, 8, 8]);
+        assert_eq!(g.level(1).dims, [8, 4, 4]);
+        assert_eq!(g.level(4).dims, [1, 1, 1]);
+    }
+
+    #[test]
+    fn grid_vertex_is_exact_far_from_the_origin() {
+        // 447 km away, 0.1 mm detail: f64 keeps it, and cell + frac carries it to the GPU.
+        let v = GridVertex::from_grid_space([447_000.000_1 / 0.01, 0.5, -3.25]);
+        assert_eq!(v.cell[0], 44_700_000);
+        assert!((v.frac[0] as f64 - 0.01).abs() < 1e-6);
+        assert_eq!((v.cell[2], v.frac[2]), (-4, 0.75));
+        let r = GridVertex::from_grid_space([2.0 - 1e-12, 0.0, 0.0]);
+        assert!(r.frac[0] < 1.0 && r.position()[0] <= 2.0);
+    }
+
+    #[test]
+    fn degenerate_is_exact_zero_cross_product() {
+        assert!(is_degenerate([[0.0; 3], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0]]));
+        assert!(is_degenerate([[1.0; 3], [1.0; 3], [0.0, 5.0, 1.0]]));
+        assert!(!is_degenerate([
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.5, 1e-300, 0.0]
+        ]));
+    }
+
+    #[test]
+    fn bad_resolutions_and_flat_meshes_are_errors() {
+        assert!(check_resolution(0).is_err());
+        assert!(check_resolution(MAX_RESOLUTION + 1).is_err());
+        assert!(Grid::fit([1.0; 3], [1.0; 3], 64).is_err());
+    }
 }

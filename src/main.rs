@@ -53,7 +53,21 @@ enum GenCmd {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // clap adds usage lines; the contract is one line.
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .next()
+                .unwrap_or("bad arguments")
+                .trim_start_matches("error: ");
+            eprintln!("hitex: error: {first} (see hitex --help)");
+            std::process::exit(2);
+        }
+    };
     if let Err(e) = run(cli) {
         let msg = format!("{e:#}");
         eprintln!(

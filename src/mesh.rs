@@ -225,3 +225,38 @@ fn nonfinite_vertex_line(text: &str) -> Option<(usize, usize)> {
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polygons_are_triangulated_and_objects_merged() {
+        let obj = b"o a\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\no b\nv 0 0 1\nv 1 0 1\nv 0 1 1\nf 5 6 7\n";
+        let m = Mesh::parse_obj("t", obj, None).unwrap();
+        assert_eq!(m.triangles.len(), 3);
+        assert_eq!(m.positions.len(), 7);
+        assert!(m.face_albedo.iter().all(|a| *a == DEFAULT_ALBEDO));
+    }
+
+    #[test]
+    fn coordinates_parse_in_f64() {
+        let obj = b"v 2678219.123456 1243079.654321 396.5\nv 2678220 1243079 396\nv 2678219 1243080 397\nf 1 2 3\n";
+        let m = Mesh::parse_obj("t", obj, None).unwrap();
+        assert_eq!(m.positions[0][0], 2678219.123456);
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let e = Mesh::parse_obj(
+            "m.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 nan\nf 1 2 4\n",
+            None,
+        );
+        let e = format!("{:#}", e.unwrap_err());
+        assert!(e.contains("m.obj") && e.contains("line 4"), "{e}");
+        let e = Mesh::parse_obj("m.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", None);
+        let e = format!("{:#}", e.unwrap_err());
+        assert!(e.contains("line 4") && e.contains("index 7"), "{e}");
+    }
+}

@@ -62,3 +62,28 @@ impl TriangleAxes {
 pub fn voxel_centre(x: [i64; 3]) -> [f64; 3] {
     x.map(|c| c as f64 + 0.5)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_boxes_touch_on_faces_edges_and_corners() {
+        // A triangle lying in the plane x = 1: both voxels x = 0 and x = 1 touch it.
+        let t = TriangleAxes::new([[1.0, 0.2, 0.2], [1.0, 0.8, 0.2], [1.0, 0.2, 0.8]]);
+        assert!(t.overlaps_voxel([0, 0, 0]) && t.overlaps_voxel([1, 0, 0]));
+        assert!(!t.overlaps_voxel([2, 0, 0]));
+        assert_eq!(t.voxel_margin([0, 0, 0]), 0.0);
+        // A triangle touching only the corner (1,1,1) of voxel 0.
+        let c = TriangleAxes::new([[1.0, 1.0, 1.0], [3.0, 1.0, 1.5], [1.0, 3.0, 1.5]]);
+        assert!(c.overlaps_voxel([0, 0, 0]));
+        assert!((c.voxel_margin([0, 0, 0])).abs() < 1e-12);
+    }
+
+    #[test]
+    fn margin_is_the_separating_distance() {
+        let t = TriangleAxes::new([[2.25, 0.2, 0.2], [2.25, 0.8, 0.2], [2.25, 0.2, 0.8]]);
+        assert!((t.voxel_margin([0, 0, 0]) - 1.25).abs() < 1e-12);
+        assert!((t.voxel_margin([2, 0, 0]) + 0.25).abs() < 1e-12);
+    }
+}

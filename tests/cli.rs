@@ -1,0 +1,108 @@
+//! The binary's contract for bad input: one line on stderr, exit code 2, no output file, no panic.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmpdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hitex-cli-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn hitex(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hitex"))
+        .args(args)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs, expects exit 2 and exactly one stderr line containing `needle`.
+fn expect_error(args: &[&str], needle: &str) {
+    let (code, _out, err) = hitex(args);
+    assert_eq!(code, 2, "{args:?}: exit code {code}, stderr: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "{args:?}: expected one stderr line, got:\n{err}"
+    );
+    assert!(
+        lines[0].contains(needle),
+        "{args:?}: '{}' lacks '{needle}'",
+        lines[0]
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked");
+}
+
+fn write(dir: &Path, name: &str, body: &[u8]) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_2() {
+    let d = tmpdir("bad");
+    expect_error(&["stats", "/no/such/mesh.obj"], "no such file");
+    let junk = write(&d, "junk.obj", &[0xff, 0xfe, 0x00, 0x13, 0x37, 0x80, 0x81]);
+    expect_error(&["stats", &junk], "not an OBJ");
+    let empty = write(&d, "empty.obj", b"# nothing here\n");
+    expect_error(&["stats", &empty], "no triangles");
+    let nan = write(&d, "nan.obj", b"v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n");
+    expect_error(&["stats", &nan], "vertex 3 (line 3)");
+    let inf = write(&d, "inf.obj", b"v 0 0 0\nv 1 0 inf\nv 0 1 0\nf 1 2 3\n");
+    expect_error(&["stats", &inf], "non-finite");
+    let oob = write(&d, "oob.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    expect_error(&["stats", &oob], "line 4");
+    let ok = write(&d, "ok.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    expect_error(&["stats", &ok, "--resolution", "0"], "--resolution 0");
+    expect_error(
+        &["stats", &ok, "--resolution", "1000000"],
+        "--resolution 1000000",
+    );
+    expect_error(&["stats", &ok, "--resolution", "abc"], "invalid value");
+    let txt = write(&d, "mesh.txt", b"hello");
+    expect_error(&["stats", &txt], "unknown scene type");
+}
+
+#[test]
+fn gen_to_an_unwritable_place_leaves_nothing() {
+    expect_error(
+        &["gen", "bamboo", "-o", "/no/such/dir/b.obj"],
+        "cannot write",
+    );
+    assert!(!Path::new("/no/such/dir/b.obj").exists());
+}
+
+#[test]
+fn committed_bamboo_is_what_gen_makes() {
+    let d = tmpdir("gen");
+    let out = d.join("bamboo.obj");
+    let (code, _, err) = hitex(&["gen", "bamboo", "-o", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    assert!(
+        std::fs::read(&out).unwrap() == std::fs::read(root.join("bamboo.obj")).unwrap(),
+        "assets/bamboo.obj differs from `hitex gen bamboo` (seed 1): regenerate it"
+    );
+    assert_eq!(
+        std::fs::read(d.join("bamboo.mtl")).unwrap(),
+        std::fs::read(root.join("bamboo.mtl")).unwrap()
+    );
+    let mesh = hitex::mesh::Mesh::load_obj(&out).unwrap();
+    assert!(
+        mesh.triangles.len() >= 40_000,
+        "{} triangles",
+        mesh.triangles.len()
+    );
+    assert!(
+        !mesh.uniform_albedo(),
+        "culms and leaves carry their own Kd"
+    );
+}

@@ -1,0 +1,95 @@
+//! Shader checks that need no device: naga parses and validates every stage, every file in
+//! shaders/ belongs to a stage, and the structs shared with Rust have the same layout.
+
+use hitex::shaders::{validate, STAGES};
+
+#[test]
+fn naga_validates_every_stage() {
+    for (stage, _) in STAGES {
+        validate(stage).unwrap_or_else(|e| panic!("shader stage {stage}:\n{e}"));
+    }
+}
+
+#[test]
+fn every_shader_file_is_compiled() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        let stem = name.trim_end_matches(".wgsl");
+        assert!(
+            stem == "common" || STAGES.iter().any(|(s, _)| *s == stem),
+            "shaders/{name} is not part of any stage in src/shaders.rs"
+        );
+    }
+}
+
+/// (member offsets, size) of struct `name` in the composed `stage`.
+fn wgsl_layout(stage: &str, name: &str) -> (Vec<(String, u32)>, u32) {
+    let module = validate(stage).unwrap();
+    for (_, ty) in module.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                let m = members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                    .collect();
+                return (m, *span);
+            }
+        }
+    }
+    panic!("struct {name} not found in stage {stage}");
+}
+
+#[test]
+fn grid_vertex_layout_matches() {
+    use hitex::grid::GridVertex;
+    let (m, size) = wgsl_layout("voxelize", "GridVertex");
+    assert_eq!(size as usize, std::mem::size_of::<GridVertex>());
+    assert_eq!(
+        m,
+        vec![
+            (
+                "cell".to_string(),
+                std::mem::offset_of!(GridVertex, cell) as u32
+            ),
+            (
+                "frac".to_string(),
+                std::mem::offset_of!(GridVertex, frac) as u32
+            ),
+        ]
+    );
+}
+
+#[test]
+fn voxelize_params_layout_matches() {
+    use hitex::voxelize::VoxelizeParams;
+    let (m, size) = wgsl_layout("voxelize", "VoxelizeParams");
+    assert_eq!(size as usize, std::mem::size_of::<VoxelizeParams>());
+    assert_eq!(
+        m,
+        vec![
+            (
+                "dims".to_string(),
+                std::mem::offset_of!(VoxelizeParams, dims) as u32
+            ),
+            (
+                "brick_dims".to_string(),
+                std::mem::offset_of!(VoxelizeParams, brick_dims) as u32
+            ),
+        ]
+    );
+}
+
+#[test]
+fn shared_constants_match() {
+    let common = hitex::shaders::COMMON;
+    assert!(common.contains(&format!("const BRICK: u32 = {}u;", hitex::grid::BRICK)));
+    assert!(common.contains(&format!(
+        "const BRICK_WORDS: u32 = {}u;",
+        hitex::grid::BRICK_WORDS
+    )));
+    assert!(common.contains(&format!(
+        "const EMPTY: u32 = 0x{:x}u;",
+        hitex::brick_pool::EMPTY
+    )));
+}
