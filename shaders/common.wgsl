@@ -3,6 +3,7 @@
 
 const BRICK: u32 = 8u;
 const BRICK_WORDS: u32 = 16u;
+const BRICK_VOXELS: u32 = 512u;
 const EMPTY: u32 = 0xffffffffu;
 const WORKGROUP: u32 = 64u;
 // Dispatches wider than this many workgroups wrap into the y dimension.

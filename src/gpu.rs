@@ -220,11 +220,13 @@ pub struct Profiler {
     set: Option<wgpu::QuerySet>,
     names: Vec<String>,
     capacity: u32,
+    /// Prepended to pass names (e.g. "L2/"), so levels can be told apart.
+    pub scope: String,
 }
 
 impl Profiler {
     pub fn new(ctx: &GpuContext, capacity: u32) -> Self {
-        let set = ctx.timestamps.then(|| {
+        let set = (ctx.timestamps && capacity > 0).then(|| {
             ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("timestamps"),
                 ty: wgpu::QueryType::Timestamp,
@@ -235,6 +237,7 @@ impl Profiler {
             set,
             names: Vec::new(),
             capacity,
+            scope: String::new(),
         }
     }
 
@@ -246,7 +249,7 @@ impl Profiler {
         if i >= self.capacity {
             return None;
         }
-        self.names.push(name.to_string());
+        self.names.push(format!("{}{name}", self.scope));
         Some(wgpu::ComputePassTimestampWrites {
             query_set: set,
             beginning_of_pass_write_index: Some(2 * i),
@@ -284,5 +287,123 @@ impl Profiler {
             }
         }
         Ok(out)
+    }
+}
+
+/// Kinds of binding a compute stage declares, in binding order.
+#[derive(Clone, Copy)]
+pub enum Bind {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// A stage's bind-group layout and its compiled entry points.
+pub struct Stage {
+    pub layout: wgpu::BindGroupLayout,
+    pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+}
+
+impl Stage {
+    /// Compiles `entries` of the composed WGSL `stage` against one layout of `binds`.
+    pub fn new(ctx: &GpuContext, stage: &str, binds: &[Bind], entries: &[&'static str]) -> Self {
+        let module = ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(stage),
+                source: wgpu::ShaderSource::Wgsl(crate::shaders::source(stage).into()),
+            });
+        let layout_entries: Vec<_> = binds
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match b {
+                        Bind::Uniform => wgpu::BufferBindingType::Uniform,
+                        Bind::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Bind::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(stage),
+                entries: &layout_entries,
+            });
+        let pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(stage),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipelines = entries
+            .iter()
+            .map(|&name| {
+                let p = ctx
+                    .device
+                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(name),
+                        layout: Some(&pl),
+                        module: &module,
+                        entry_point: Some(name),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    });
+                (name, p)
+            })
+            .collect();
+        Self { layout, pipelines }
+    }
+
+    pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Records one pass of entry point `name` over `n` invocations (workgroups of 64).
+    pub fn dispatch(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        name: &str,
+        bg: &wgpu::BindGroup,
+        n: u64,
+    ) {
+        let pipe = &self
+            .pipelines
+            .iter()
+            .find(|(n, _)| *n == name)
+            .unwrap_or_else(|| panic!("no entry point {name}"))
+            .1;
+        if n == 0 {
+            return;
+        }
+        let (gx, gy) = crate::scan::dispatch_dims(n.div_ceil(64));
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(name),
+            timestamp_writes: prof.pass(name),
+        });
+        pass.set_pipeline(pipe);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
     }
 }

@@ -126,11 +126,11 @@ fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
     let pipes = hitex::voxelize::Pipelines::new(&ctx)?;
-    let report = hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
+    let (_, report) = hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
     if json {
-        println!("{}", report.json);
+        println!("{report}");
     } else {
-        print!("{}", hitex::stats::format_text(&report.json));
+        print!("{}", hitex::stats::format_text(&report));
     }
     Ok(())
 }

@@ -2,21 +2,43 @@
 //! the naga test validates exactly these composed sources.
 
 pub const COMMON: &str = include_str!("../shaders/common.wgsl");
+const PAIRS: &str = include_str!("../shaders/pairs.wgsl");
+const FORMAT: &str = include_str!("../shaders/format.wgsl");
 
-/// (stage name, the stage's own file). Every stage is compiled as `COMMON + file`.
-pub const STAGES: &[(&str, &str)] = &[
-    ("scan", include_str!("../shaders/scan.wgsl")),
-    ("voxelize", include_str!("../shaders/voxelize.wgsl")),
+/// Shared include files (not stages of their own).
+pub const INCLUDES: &[&str] = &["common", "pairs", "format"];
+
+/// (stage name, its includes after `common`, the stage's own file).
+pub const STAGES: &[(&str, &[&str], &str)] = &[
+    ("scan", &[], include_str!("../shaders/scan.wgsl")),
+    ("pool", &[], include_str!("../shaders/pool.wgsl")),
+    (
+        "voxelize",
+        &[PAIRS],
+        include_str!("../shaders/voxelize.wgsl"),
+    ),
+    (
+        "payload",
+        &[PAIRS, FORMAT],
+        include_str!("../shaders/payload.wgsl"),
+    ),
+    ("reduce", &[FORMAT], include_str!("../shaders/reduce.wgsl")),
 ];
 
-/// The composed source of `stage`.
+/// The composed source of `stage`: common, its includes, then its own file.
 pub fn source(stage: &str) -> String {
-    let body = STAGES
+    let (_, includes, body) = STAGES
         .iter()
-        .find(|(n, _)| *n == stage)
-        .map(|(_, s)| *s)
+        .find(|(n, _, _)| *n == stage)
         .unwrap_or_else(|| panic!("unknown shader stage {stage}"));
-    format!("{COMMON}\n{body}")
+    let mut s = String::from(COMMON);
+    for inc in includes.iter() {
+        s.push('\n');
+        s.push_str(inc);
+    }
+    s.push('\n');
+    s.push_str(body);
+    s
 }
 
 /// Parses and validates a composed stage with naga, without a device.

@@ -1,69 +1,104 @@
-//! `hitex stats`: what the build made and what it cost, as text or one JSON object.
+//! `hitex stats`: what the build made and what it cost, per level, as text or one JSON object.
 
 use crate::gpu::GpuContext;
 use crate::grid::{GridMesh, BRICK};
-use crate::voxelize::{voxelize, Pipelines};
+use crate::pyramid::{build, GpuPyramid};
+use crate::voxelize::Pipelines;
 use anyhow::Result;
 use serde_json::{json, Value};
 use std::time::Instant;
 
-pub struct BuildReport {
-    pub json: Value,
+fn round3(x: f64) -> f64 {
+    (x * 1e3).round() / 1e3
 }
 
-/// Builds the level-0 pool of `mesh` and reports it. `load_ms` is the time spent loading the file.
+/// Builds the pyramid of `mesh` and reports it. `load_ms`: time spent loading and converting.
 pub fn build_report(
     ctx: &GpuContext,
     pipes: &Pipelines,
     mesh: &GridMesh,
     scene: &str,
     load_ms: f64,
-) -> Result<BuildReport> {
+) -> Result<(GpuPyramid, Value)> {
     let t = Instant::now();
-    let pool = voxelize(ctx, pipes, mesh)?;
+    let pyr = build(ctx, pipes, mesh)?;
     let build_wall_ms = t.elapsed().as_secs_f64() * 1e3;
-    let cpu = pool.download(ctx)?;
-    let voxels = cpu.voxel_count();
-    let gpu_total: f64 = pool.timings.iter().map(|(_, ms)| ms).sum();
-    let mut gpu_ms = serde_json::Map::new();
-    for (name, ms) in &pool.timings {
-        gpu_ms.insert(name.clone(), json!(round3(*ms)));
+    let json = report(ctx, &pyr, mesh, scene, load_ms, build_wall_ms);
+    Ok((pyr, json))
+}
+
+pub fn report(
+    ctx: &GpuContext,
+    pyr: &GpuPyramid,
+    mesh: &GridMesh,
+    scene: &str,
+    load_ms: f64,
+    build_wall_ms: f64,
+) -> Value {
+    let mut levels = Vec::new();
+    let (mut all_voxels, mut all_bytes) = (0u64, 0u64);
+    for (k, l) in pyr.levels.iter().enumerate() {
+        let prefix = format!("L{k}/");
+        let mut gpu = serde_json::Map::new();
+        let mut level_ms = 0.0;
+        for (name, ms) in pyr.gpu_ms.iter().filter(|(n, _)| n.starts_with(&prefix)) {
+            let pass = &name[prefix.len()..];
+            let prev = gpu.get(pass).and_then(Value::as_f64).unwrap_or(0.0);
+            gpu.insert(pass.to_string(), json!(round3(prev + ms)));
+            level_ms += ms;
+        }
+        let tables = 8 * l.bricks as u64;
+        let total = l.total_bytes();
+        all_voxels += l.voxels as u64;
+        all_bytes += total;
+        levels.push(json!({
+            "level": k,
+            "voxel_size": l.grid.h,
+            "dims": l.grid.dims,
+            "grid_voxels": l.grid.voxel_count(),
+            "voxels": l.voxels,
+            "bricks": l.bricks,
+            "bytes": { "index": l.index_bytes(), "masks": l.mask_bytes(), "tables": tables,
+                       "payload": l.payload_bytes(), "total": total },
+            "bytes_per_voxel": if l.voxels > 0 { round3(total as f64 / l.voxels as f64) } else { 0.0 },
+            "gpu_ms": gpu,
+            "gpu_total_ms": round3(level_ms),
+        }));
     }
-    let index = pool.index_bytes();
-    let masks = pool.mask_bytes();
+    let mut gpu_ms = serde_json::Map::new();
+    for (name, ms) in &pyr.gpu_ms {
+        let pass = name.split('/').nth(1).unwrap_or(name);
+        let prev = gpu_ms.get(pass).and_then(Value::as_f64).unwrap_or(0.0);
+        gpu_ms.insert(pass.to_string(), json!(round3(prev + ms)));
+    }
+    let wall: serde_json::Map<String, Value> = pyr
+        .wall_ms
+        .iter()
+        .map(|(k, v)| (k.clone(), json!(round3(*v))))
+        .collect();
     let g = mesh.grid;
-    let json = json!({
+    json!({
         "scene": scene,
         "adapter": ctx.adapter_line(),
         "grid": { "origin": g.origin, "voxel_size": g.h, "dims": g.dims },
         "brick_size": BRICK,
         "triangles": mesh.input_triangles,
         "degenerate_triangles": mesh.degenerate,
-        "pairs": pool.pairs,
-        "levels": [{
-            "level": 0,
-            "dims": g.dims,
-            "voxels": voxels,
-            "bricks": pool.bricks,
-            "bytes": { "index": index, "masks": masks, "total": index + masks },
-            "bytes_per_voxel": if voxels > 0 { (index + masks) as f64 / voxels as f64 } else { 0.0 },
-        }],
-        "voxels": voxels,
-        "bricks": pool.bricks,
-        "bytes": { "index": index, "masks": masks, "total": index + masks },
+        "albedo_channel": pyr.levels.first().is_some_and(|l| l.stride > crate::cpu::format::PAYLOAD_WORDS),
+        "pairs": pyr.pairs,
+        "levels": levels,
+        "voxels": all_voxels,
+        "bytes": all_bytes,
+        "bytes_per_voxel": if all_voxels > 0 { round3(all_bytes as f64 / all_voxels as f64) } else { 0.0 },
         "gpu_ms": gpu_ms,
-        "gpu_total_ms": round3(gpu_total),
+        "gpu_total_ms": round3(pyr.gpu_ms.iter().map(|(_, m)| m).sum()),
+        "stage_wall_ms": wall,
         "build_wall_ms": round3(build_wall_ms),
         "load_ms": round3(load_ms),
-    });
-    Ok(BuildReport { json })
+    })
 }
 
-fn round3(x: f64) -> f64 {
-    (x * 1e3).round() / 1e3
-}
-
-/// The human-readable form of a report.
+/// The human-readable form of a report (the columns of the paper's Table 1, and more).
 pub fn format_text(j: &Value) -> String {
     let mut s = String::new();
     let g = &j["grid"];
@@ -74,28 +109,34 @@ pub fn format_text(j: &Value) -> String {
         g["origin"], g["voxel_size"], g["dims"]
     );
     s += &format!(
-        "triangles  {} ({} degenerate, dropped)\n",
-        j["triangles"], j["degenerate_triangles"]
+        "triangles  {} ({} degenerate, dropped); albedo channel: {}\n",
+        j["triangles"], j["degenerate_triangles"], j["albedo_channel"]
     );
-    s += "level  dims              voxels      bricks   bytes(index+masks)  B/voxel\n";
+    s += "level  resolution        grid voxels   non-empty   bricks   bytes        B/voxel  GPU ms\n";
     for l in j["levels"].as_array().into_iter().flatten() {
+        let d = &l["dims"];
         s += &format!(
-            "{:<6} {:<17} {:<11} {:<8} {:<19} {:.2}\n",
+            "{:<6} {:<17} {:<13} {:<11} {:<8} {:<12} {:<8.2} {:.2}\n",
             l["level"].to_string(),
-            l["dims"].to_string(),
+            format!("{}x{}x{}", d[0], d[1], d[2]),
+            l["grid_voxels"].to_string(),
             l["voxels"].to_string(),
             l["bricks"].to_string(),
             l["bytes"]["total"].to_string(),
-            l["bytes_per_voxel"].as_f64().unwrap_or(0.0)
+            l["bytes_per_voxel"].as_f64().unwrap_or(0.0),
+            l["gpu_total_ms"].as_f64().unwrap_or(0.0),
         );
     }
-    s += "gpu ms    ";
+    s += &format!(
+        "all levels {} voxels, {} bytes, {} B/voxel\ngpu ms    ",
+        j["voxels"], j["bytes"], j["bytes_per_voxel"]
+    );
     for (k, v) in j["gpu_ms"].as_object().into_iter().flatten() {
         s += &format!(" {k} {v}");
     }
     s += &format!(
-        "\ntotal      gpu {} ms, build wall {} ms, load {} ms\n",
-        j["gpu_total_ms"], j["build_wall_ms"], j["load_ms"]
+        "\ntotal      gpu {} ms, build wall {} ms ({}), load {} ms\n",
+        j["gpu_total_ms"], j["build_wall_ms"], j["stage_wall_ms"], j["load_ms"]
     );
     s
 }

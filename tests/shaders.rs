@@ -5,7 +5,7 @@ use hitex::shaders::{validate, STAGES};
 
 #[test]
 fn naga_validates_every_stage() {
-    for (stage, _) in STAGES {
+    for (stage, _, _) in STAGES {
         validate(stage).unwrap_or_else(|e| panic!("shader stage {stage}:\n{e}"));
     }
 }
@@ -17,7 +17,7 @@ fn every_shader_file_is_compiled() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         let stem = name.trim_end_matches(".wgsl");
         assert!(
-            stem == "common" || STAGES.iter().any(|(s, _)| *s == stem),
+            hitex::shaders::INCLUDES.contains(&stem) || STAGES.iter().any(|(s, _, _)| *s == stem),
             "shaders/{name} is not part of any stage in src/shaders.rs"
         );
     }

@@ -1,4 +1,7 @@
 //! CPU mirrors of the GPU stages: plain loops in f64, the executable spec the GPU is tested against.
 
+pub mod format;
+pub mod payload;
+pub mod reduce;
 pub mod sat;
 pub mod voxelize;

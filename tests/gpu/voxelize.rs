@@ -8,8 +8,9 @@ use hitex::mesh::Mesh;
 
 fn gpu_pool(m: &GridMesh) -> BrickPool {
     let g = gpu();
-    let pool = hitex::voxelize::voxelize(&g.ctx, &g.pipes, m).expect("GPU voxelization");
-    pool.download(&g.ctx).expect("download")
+    let mut prof = hitex::gpu::Profiler::new(&g.ctx, 0);
+    let vox = hitex::voxelize::voxelize(&g.ctx, &g.pipes, m, &mut prof).expect("GPU voxelization");
+    vox.level.download(&g.ctx).expect("download").pool
 }
 
 /// GPU vs mirror with the near-tie rule; also checks the pool's own structure (only bricks with
@@ -243,7 +244,8 @@ fn grid_over_device_limits_is_a_clear_error() {
     )
     .unwrap();
     let g = gpu();
-    let err = match hitex::voxelize::voxelize(&g.ctx, &g.pipes, &m) {
+    let mut prof = hitex::gpu::Profiler::new(&g.ctx, 0);
+    let err = match hitex::voxelize::voxelize(&g.ctx, &g.pipes, &m, &mut prof) {
         Ok(_) => panic!("an 8192³ grid must exceed lavapipe's 128 MiB binding"),
         Err(e) => format!("{e:#}"),
     };

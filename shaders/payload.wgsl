@@ -1,0 +1,260 @@
+// Level-0 voxel payload (DESIGN step 5), on the pair walk of pairs.wgsl.
+//
+// payload_pairs: for every triangle×voxel overlap, the triangle's piece inside the voxel is
+// sampled along each axis at 16×16 points of the voxel's cross-section and OR-ed into the voxel's
+// coverage bits — the union of the pieces, so overlapping leaves never exceed 1 — and its area
+// (from the samples), albedo·area and second moment area·n·nᵀ are added with fixed-point integer
+// atomics, so the result does not depend on thread order. payload_finalize turns them into the stored format.
+// Work is done in windows of slots so the scratch fits one storage binding. Mirror:
+// src/cpu/payload.rs.
+
+struct PayloadParams {
+    slot_lo: u32,
+    slot_hi: u32,
+    voxel_lo: u32,
+    voxel_count: u32,
+    stride: u32,
+    has_albedo: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(4) var<storage, read> brick_index: array<u32>;
+@group(0) @binding(5) var<storage, read> masks: array<u32>;
+@group(0) @binding(6) var<storage, read> voxel_offsets: array<u32>;
+@group(0) @binding(7) var<storage, read_write> coverage: array<atomic<u32>>;
+@group(0) @binding(8) var<storage, read_write> sums: array<atomic<i32>>;
+@group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
+@group(0) @binding(10) var<storage, read_write> payload: array<u32>;
+@group(0) @binding(11) var<uniform> wp: PayloadParams;
+
+const COVERAGE_WORDS: u32 = 24u; // 3 axes × 16×16 bits
+const SUM_WORDS: u32 = 10u;      // area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz)
+const FIX: f32 = 65536.0;
+
+var<private> slot: u32;
+
+fn pair_begin() -> bool {
+    slot = brick_index[pair_brick];
+    return slot != EMPTY && slot >= wp.slot_lo && slot < wp.slot_hi;
+}
+
+fn pair_end() {}
+
+// Place of `bit` in the compact voxel list of `slot`.
+fn voxel_rank(bit: u32) -> u32 {
+    var r = 0u;
+    let words = bit >> 5u;
+    for (var i = 0u; i < words; i++) {
+        r += countOneBits(masks[slot * BRICK_WORDS + i]);
+    }
+    return r + countOneBits(masks[slot * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
+}
+
+// The closed half-plane A·u + B(v) >= 0, B(v) = B0 + Bv·v, as a bound on u that is linear in v:
+// u >= α + β·v (kind 1), u <= α + β·v (kind −1), or, when A = 0, the row condition
+// B0 + Bv·v >= 0 (kind 0, α = B0, β = Bv).
+struct Bound {
+    alpha: f32,
+    beta: f32,
+    kind: i32,
+}
+
+fn make_bound(a: f32, b0: f32, bv: f32) -> Bound {
+    if (a == 0.0) {
+        return Bound(b0, bv, 0);
+    }
+    return Bound(-b0 / a, -bv / a, select(-1, 1, a > 0.0));
+}
+
+fn apply_bound(iv: vec2<f32>, b: Bound, vs: f32) -> vec2<f32> {
+    let x = b.alpha + b.beta * vs;
+    if (b.kind == 1) {
+        return vec2<f32>(max(iv.x, x), iv.y);
+    }
+    if (b.kind == -1) {
+        return vec2<f32>(iv.x, min(iv.y, x));
+    }
+    if (x < 0.0) {
+        return vec2<f32>(1.0, 0.0);
+    }
+    return iv;
+}
+
+fn edge_bound(p: vec3<f32>, q: vec3<f32>, sg: f32) -> Bound {
+    let d = q.xy - p.xy;
+    return make_bound(-sg * d.y, sg * (d.y * p.x - d.x * p.y), sg * d.x);
+}
+
+// The triangle's piece in the voxel seen along an axis, with the vertices permuted so that the
+// axis is z (cyclic, so the normal permutes the same way): a sample (u, v) of the cross-section
+// is covered iff it lies in the projected triangle (3 edge functions) and the triangle's depth
+// there lies in [0, 1] (2 more) — the projection of triangle ∩ voxel box, without clipping.
+// Only rows within the triangle's v-extent are visited. Writes 16×16 sample bits (two rows per
+// word) to the coverage scratch; returns the count.
+fn raster_piece(q0: vec3<f32>, q1: vec3<f32>, q2: vec3<f32>, n: vec3<f32>, base: u32) -> u32 {
+    let sg = sign(n.z);
+    let wu = -n.x / n.z;
+    let wv = -n.y / n.z;
+    let w0 = q0.z - wu * q0.x - wv * q0.y;
+    let b0 = edge_bound(q0, q1, sg);
+    let b1 = edge_bound(q1, q2, sg);
+    let b2 = edge_bound(q2, q0, sg);
+    let b3 = make_bound(wu, w0, wv);
+    let b4 = make_bound(-wu, 1.0 - w0, -wv);
+    let vmin = min(q0.y, min(q1.y, q2.y));
+    let vmax = max(q0.y, max(q1.y, q2.y));
+    let r0 = max(0, i32(ceil(clamp(vmin * 16.0 - 0.5, -1.0, 17.0))));
+    let r1 = min(15, i32(floor(clamp(vmax * 16.0 - 0.5, -1.0, 17.0))));
+    var total = 0u;
+    var word = 0u;
+    for (var r = r0; r <= r1; r++) {
+        let vs = (f32(r) + 0.5) / 16.0;
+        var iv = vec2<f32>(0.0, 1.0);
+        iv = apply_bound(iv, b0, vs);
+        iv = apply_bound(iv, b1, vs);
+        iv = apply_bound(iv, b2, vs);
+        iv = apply_bound(iv, b3, vs);
+        iv = apply_bound(iv, b4, vs);
+        if (iv.x <= iv.y) {
+            let c0 = max(0, i32(ceil(clamp(iv.x * 16.0 - 0.5, -1.0, 17.0))));
+            let c1 = min(15, i32(floor(clamp(iv.y * 16.0 - 0.5, -1.0, 17.0))));
+            if (c0 <= c1) {
+                word |= (((2u << u32(c1)) - 1u) & ~((1u << u32(c0)) - 1u)) << (16u * u32(r & 1));
+            }
+        }
+        if ((r & 1) == 1 || r == r1) {
+            if (word != 0u) {
+                atomicOr(&coverage[base + u32(r) / 2u], word);
+                total += countOneBits(word);
+            }
+            word = 0u;
+        }
+    }
+    return total;
+}
+
+fn fix(x: f32) -> i32 {
+    return i32(round(x * FIX));
+}
+
+fn pair_hit(l: vec3<i32>) -> bool {
+    let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
+    let vi = voxel_offsets[slot] + voxel_rank(bit) - wp.voxel_lo;
+    let lf = vec3<f32>(l);
+    let p0 = pair_v[0] - lf;
+    let p1 = pair_v[1] - lf;
+    let p2 = pair_v[2] - lf;
+    let n = pair_n;
+    let an = abs(n);
+    let tiny = 1.0e-6 * (an.x + an.y + an.z);
+    let base = vi * COVERAGE_WORDS;
+    // Edge-on along an axis, the projection has no area and is skipped.
+    var counts = vec3<u32>(0u);
+    if (an.x > tiny) {
+        counts.x = raster_piece(p0.yzx, p1.yzx, p2.yzx, n.yzx, base);
+    }
+    if (an.y > tiny) {
+        counts.y = raster_piece(p0.zxy, p1.zxy, p2.zxy, n.zxy, base + 8u);
+    }
+    if (an.z > tiny) {
+        counts.z = raster_piece(p0, p1, p2, n, base + 16u);
+    }
+    // Piece area from the samples along the dominant axis (projected area / |cos|).
+    let nn = normalize(n);
+    var area = 0.0;
+    if (an.x >= an.y && an.x >= an.z) {
+        area = f32(counts.x) / 256.0 / abs(nn.x);
+    } else if (an.y >= an.z) {
+        area = f32(counts.y) / 256.0 / abs(nn.y);
+    } else {
+        area = f32(counts.z) / 256.0 / abs(nn.z);
+    }
+    if (area <= 0.0) {
+        return false;
+    }
+    let s = vi * SUM_WORDS;
+    atomicAdd(&sums[s], fix(area));
+    if (wp.has_albedo != 0u) {
+        let alb = unpack_rgb8(tri_albedo[pair_tri]);
+        atomicAdd(&sums[s + 1u], fix(area * alb.x));
+        atomicAdd(&sums[s + 2u], fix(area * alb.y));
+        atomicAdd(&sums[s + 3u], fix(area * alb.z));
+    }
+    atomicAdd(&sums[s + 4u], fix(area * nn.x * nn.x));
+    atomicAdd(&sums[s + 5u], fix(area * nn.y * nn.y));
+    atomicAdd(&sums[s + 6u], fix(area * nn.z * nn.z));
+    atomicAdd(&sums[s + 7u], fix(area * nn.x * nn.y));
+    atomicAdd(&sums[s + 8u], fix(area * nn.x * nn.z));
+    atomicAdd(&sums[s + 9u], fix(area * nn.y * nn.z));
+    return false;
+}
+
+@compute @workgroup_size(64)
+fn payload_pairs(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let p = invocation_index(gid);
+    if (p < params.brick_dims.w) {
+        visit_pair(p);
+    }
+}
+
+fn axis_normal(m: vec3<f32>, a: u32) -> vec3<f32> {
+    if (dot(m, m) > 0.0) {
+        return m;
+    }
+    var e = vec3<f32>(0.0);
+    e[a] = 1.0;
+    return e;
+}
+
+@compute @workgroup_size(64)
+fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let v = invocation_index(gid);
+    if (v >= wp.voxel_count) {
+        return;
+    }
+    let cb = v * COVERAGE_WORDS;
+    var rho = vec3<f32>(0.0);
+    var mask = vec3<u32>(0u);
+    for (var a = 0u; a < 3u; a++) {
+        var count = 0u;
+        var m = 0u;
+        for (var i = 0u; i < 8u; i++) {
+            let w = atomicLoad(&coverage[cb + 8u * a + i]);
+            count += countOneBits(w);
+            // word i holds rows 2i (low half) and 2i+1; mask row cv = rows 4cv..4cv+3
+            let rows = (w & 0xffffu) | (w >> 16u);
+            for (var cu = 0u; cu < 4u; cu++) {
+                if (((rows >> (4u * cu)) & 0xfu) != 0u) {
+                    m |= 1u << (cu + 4u * (i / 2u));
+                }
+            }
+        }
+        rho[a] = f32(count) / 256.0;
+        mask[a] = m;
+    }
+    let s = v * SUM_WORDS;
+    let xx = f32(atomicLoad(&sums[s + 4u]));
+    let yy = f32(atomicLoad(&sums[s + 5u]));
+    let zz = f32(atomicLoad(&sums[s + 6u]));
+    let xy = f32(atomicLoad(&sums[s + 7u]));
+    let xz = f32(atomicLoad(&sums[s + 8u]));
+    let yz = f32(atomicLoad(&sums[s + 9u]));
+    let nx = axis_normal(vec3<f32>(xx, xy, xz), 0u);
+    let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
+    let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
+    let w = encode_voxel(rho, mask, nx, ny, nz);
+    let o = (wp.voxel_lo + v) * wp.stride;
+    payload[o] = w.x;
+    payload[o + 1u] = w.y;
+    payload[o + 2u] = w.z;
+    payload[o + 3u] = w.w;
+    if (wp.has_albedo != 0u) {
+        let area = f32(atomicLoad(&sums[s]));
+        var alb = vec3<f32>(0.8);
+        if (area > 0.0) {
+            alb = vec3<f32>(f32(atomicLoad(&sums[s + 1u])), f32(atomicLoad(&sums[s + 2u])), f32(atomicLoad(&sums[s + 3u]))) / area;
+        }
+        payload[o + 4u] = pack_rgba8(alb);
+    }
+}

@@ -1,0 +1,242 @@
+// Level k+1 from level k, 2×2×2 (DESIGN step 6). Mirror: src/cpu/reduce.rs.
+//
+// occupancy: OR of the children. Directional density along axis a: the parent's cross-section is
+// four quadrants, each covered by two children stacked along a; stacked children combine as a
+// union, not an average, so a wall one voxel thick stays opaque head-on at every level. The union
+// uses the coverage masks to estimate how much the two children overlap: per mask cell the
+// children are taken as uniformly covered at their mean fill, so identical masks (aligned plates)
+// overlap fully and scattered specks combine independently. Masks: OR, downsampled 2×2 into
+// the quadrant. Normals and albedo: coverage-weighted merge.
+
+struct ReduceParams {
+    // xyz: child-level brick dims; w: child slots
+    child_bricks: vec4<u32>,
+    // xyz: parent-level brick dims; w: parent slots
+    parent_bricks: vec4<u32>,
+    // xyz: child-level voxel dims; w: payload stride (words)
+    child_dims: vec4<u32>,
+    // x: has albedo
+    flags: vec4<u32>,
+}
+
+@group(0) @binding(0) var<uniform> rp: ReduceParams;
+@group(0) @binding(1) var<storage, read> child_index: array<u32>;
+@group(0) @binding(2) var<storage, read> child_masks: array<u32>;
+@group(0) @binding(3) var<storage, read> child_slot_brick: array<u32>;
+@group(0) @binding(4) var<storage, read> child_offsets: array<u32>;
+@group(0) @binding(5) var<storage, read> child_payload: array<u32>;
+@group(0) @binding(6) var<storage, read_write> parent_flags: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read> parent_index: array<u32>;
+@group(0) @binding(8) var<storage, read_write> parent_masks: array<atomic<u32>>;
+@group(0) @binding(9) var<storage, read> parent_slot_brick: array<u32>;
+@group(0) @binding(10) var<storage, read> parent_offsets: array<u32>;
+@group(0) @binding(11) var<storage, read_write> parent_payload: array<u32>;
+
+fn brick_coords(b: u32, bd: vec3<u32>) -> vec3<u32> {
+    return vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+}
+
+fn brick_linear(c: vec3<u32>, bd: vec3<u32>) -> u32 {
+    return c.x + bd.x * (c.y + bd.y * c.z);
+}
+
+@compute @workgroup_size(64)
+fn reduce_mark(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let s = invocation_index(gid);
+    if (s >= rp.child_bricks.w) {
+        return;
+    }
+    let cb = brick_coords(child_slot_brick[s], rp.child_bricks.xyz);
+    atomicOr(&parent_flags[brick_linear(cb / 2u, rp.parent_bricks.xyz)], 1u);
+}
+
+@compute @workgroup_size(64)
+fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let s = invocation_index(gid);
+    if (s >= rp.child_bricks.w) {
+        return;
+    }
+    let cb = brick_coords(child_slot_brick[s], rp.child_bricks.xyz);
+    let ps = parent_index[brick_linear(cb / 2u, rp.parent_bricks.xyz)];
+    let off = (cb % 2u) * (BRICK / 2u);
+    var bits: array<u32, 16>;
+    for (var w = 0u; w < BRICK_WORDS; w++) {
+        var m = child_masks[s * BRICK_WORDS + w];
+        while (m != 0u) {
+            let bit = w * 32u + firstTrailingBit(m);
+            m &= m - 1u;
+            let c = vec3<u32>(bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK));
+            let p = off + c / 2u;
+            let pbit = p.x + BRICK * (p.y + BRICK * p.z);
+            bits[pbit >> 5u] |= 1u << (pbit & 31u);
+        }
+    }
+    for (var w = 0u; w < BRICK_WORDS; w++) {
+        if (bits[w] != 0u) {
+            atomicOr(&parent_masks[ps * BRICK_WORDS + w], bits[w]);
+        }
+    }
+}
+
+// Union coverage of two stacked children (see the header).
+fn union_coverage(r0: f32, m0: u32, r1: f32, m1: u32) -> f32 {
+    if (r0 <= 0.0 || m0 == 0u) {
+        return r1;
+    }
+    if (r1 <= 0.0 || m1 == 0u) {
+        return r0;
+    }
+    let c0 = min(1.0, r0 * 16.0 / f32(countOneBits(m0)));
+    let c1 = min(1.0, r1 * 16.0 / f32(countOneBits(m1)));
+    let overlap = f32(countOneBits(m0 & m1)) / 16.0 * c0 * c1;
+    return clamp(r0 + r1 - overlap, max(r0, r1), min(1.0, r0 + r1));
+}
+
+// A child's 4×4 mask OR-downsampled into its quadrant (qu, qv) of the parent's 4×4 mask.
+fn mask_to_quadrant(m: u32, qu: u32, qv: u32) -> u32 {
+    var out = 0u;
+    for (var cv = 0u; cv < 4u; cv++) {
+        for (var cu = 0u; cu < 4u; cu++) {
+            if ((m & (1u << (cu + 4u * cv))) != 0u) {
+                out |= 1u << ((2u * qu + cu / 2u) + 4u * (2u * qv + cv / 2u));
+            }
+        }
+    }
+    return out;
+}
+
+fn child_rank(cs: u32, bit: u32) -> u32 {
+    var r = 0u;
+    let words = bit >> 5u;
+    for (var i = 0u; i < words; i++) {
+        r += countOneBits(child_masks[cs * BRICK_WORDS + i]);
+    }
+    return r + countOneBits(child_masks[cs * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
+}
+
+fn parent_rank(ps: u32, bit: u32) -> u32 {
+    var r = 0u;
+    let words = bit >> 5u;
+    for (var i = 0u; i < words; i++) {
+        r += countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + i]));
+    }
+    return r + countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + words]) & ((1u << (bit & 31u)) - 1u));
+}
+
+// Density of the parent along one axis from its four quadrant columns (two children each).
+fn axis_density(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> f32 {
+    return (union_coverage(r0.x, m0.x, r1.x, m1.x) + union_coverage(r0.y, m0.y, r1.y, m1.y)
+        + union_coverage(r0.z, m0.z, r1.z, m1.z) + union_coverage(r0.w, m0.w, r1.w, m1.w)) / 4.0;
+}
+
+fn axis_mask(m: vec4<u32>) -> u32 {
+    return mask_to_quadrant(m.x, 0u, 0u) | mask_to_quadrant(m.y, 1u, 0u)
+        | mask_to_quadrant(m.z, 0u, 1u) | mask_to_quadrant(m.w, 1u, 1u);
+}
+
+fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
+    if (dot(n, n) > 0.0) {
+        return n;
+    }
+    var e = vec3<f32>(0.0);
+    e[a] = 1.0;
+    return e;
+}
+
+// One invocation per (parent slot, voxel bit). Children j = dx + 2dy + 4dz; along axis a a child
+// lies in layer d_a of quadrant q = d_u + 2·d_v, (u, v) = (a+1, a+2). Quadrant values live in
+// vec4 lanes rather than private arrays (which llvmpipe spills to memory).
+@compute @workgroup_size(64)
+fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = invocation_index(gid);
+    let ps = i / BRICK_VOXELS;
+    let pbit = i % BRICK_VOXELS;
+    if (ps >= rp.parent_bricks.w) {
+        return;
+    }
+    if ((atomicLoad(&parent_masks[ps * BRICK_WORDS + (pbit >> 5u)]) & (1u << (pbit & 31u))) == 0u) {
+        return;
+    }
+    let pb = brick_coords(parent_slot_brick[ps], rp.parent_bricks.xyz);
+    let pv = pb * BRICK + vec3<u32>(pbit % BRICK, (pbit / BRICK) % BRICK, pbit / (BRICK * BRICK));
+    let stride = rp.child_dims.w;
+
+    var rx0 = vec4<f32>(0.0);
+    var rx1 = vec4<f32>(0.0);
+    var ry0 = vec4<f32>(0.0);
+    var ry1 = vec4<f32>(0.0);
+    var rz0 = vec4<f32>(0.0);
+    var rz1 = vec4<f32>(0.0);
+    var mx0 = vec4<u32>(0u);
+    var mx1 = vec4<u32>(0u);
+    var my0 = vec4<u32>(0u);
+    var my1 = vec4<u32>(0u);
+    var mz0 = vec4<u32>(0u);
+    var mz1 = vec4<u32>(0u);
+    var nx = vec3<f32>(0.0);
+    var ny = vec3<f32>(0.0);
+    var nz = vec3<f32>(0.0);
+    var alb = vec3<f32>(0.0);
+    var wsum = 0.0;
+    for (var j = 0u; j < 8u; j++) {
+        let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
+        let c = pv * 2u + d;
+        if (any(c >= rp.child_dims.xyz)) {
+            continue;
+        }
+        let cs = child_index[brick_linear(c / BRICK, rp.child_bricks.xyz)];
+        if (cs == EMPTY) {
+            continue;
+        }
+        let lc = c % BRICK;
+        let cbit = lc.x + BRICK * (lc.y + BRICK * lc.z);
+        if ((child_masks[cs * BRICK_WORDS + (cbit >> 5u)] & (1u << (cbit & 31u))) == 0u) {
+            continue;
+        }
+        let o = (child_offsets[cs] + child_rank(cs, cbit)) * stride;
+        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u]);
+        let qx = d.y + 2u * d.z;
+        let qy = d.z + 2u * d.x;
+        let qz = d.x + 2u * d.y;
+        if (d.x == 0u) {
+            rx0[qx] = v.rho.x;
+            mx0[qx] = v.mask.x;
+        } else {
+            rx1[qx] = v.rho.x;
+            mx1[qx] = v.mask.x;
+        }
+        if (d.y == 0u) {
+            ry0[qy] = v.rho.y;
+            my0[qy] = v.mask.y;
+        } else {
+            ry1[qy] = v.rho.y;
+            my1[qy] = v.mask.y;
+        }
+        if (d.z == 0u) {
+            rz0[qz] = v.rho.z;
+            mz0[qz] = v.mask.z;
+        } else {
+            rz1[qz] = v.rho.z;
+            mz1[qz] = v.mask.z;
+        }
+        nx += v.rho.x * v.nx;
+        ny += v.rho.y * v.ny;
+        nz += v.rho.z * v.nz;
+        if (rp.flags.x != 0u) {
+            let wt = v.rho.x + v.rho.y + v.rho.z + 1.0e-3;
+            alb += wt * unpack_rgb8(child_payload[o + 4u]);
+            wsum += wt;
+        }
+    }
+    let prho = vec3<f32>(axis_density(rx0, mx0, rx1, mx1), axis_density(ry0, my0, ry1, my1), axis_density(rz0, mz0, rz1, mz1));
+    let pmask = vec3<u32>(axis_mask(mx0 | mx1), axis_mask(my0 | my1), axis_mask(mz0 | mz1));
+    let w = encode_voxel(prho, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u));
+    let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
+    parent_payload[o] = w.x;
+    parent_payload[o + 1u] = w.y;
+    parent_payload[o + 2u] = w.z;
+    parent_payload[o + 3u] = w.w;
+    if (rp.flags.x != 0u) {
+        parent_payload[o + 4u] = pack_rgba8(alb / wsum);
+    }
+}

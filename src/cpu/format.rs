@@ -1,0 +1,117 @@
+//! The voxel payload format (mirror of `shaders/format.wgsl`; see there for the word layout).
+
+pub const PAYLOAD_WORDS: u32 = 4;
+
+/// Payload words per voxel: the albedo word only when the scene's albedo varies.
+pub fn stride(has_albedo: bool) -> u32 {
+    PAYLOAD_WORDS + has_albedo as u32
+}
+
+pub fn quantize_unit(x: f64) -> u32 {
+    (x.clamp(0.0, 1.0) * 255.0).round() as u32
+}
+
+pub fn dequantize_unit(q: u32) -> f64 {
+    (q & 255) as f64 / 255.0
+}
+
+fn sign_not_zero(x: f64) -> f64 {
+    if x >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+pub fn oct_encode(n: [f64; 3]) -> u32 {
+    let l1 = n[0].abs() + n[1].abs() + n[2].abs();
+    let (mut px, mut py) = (n[0] / l1, n[1] / l1);
+    if n[2] < 0.0 {
+        let (ox, oy) = (px, py);
+        px = (1.0 - oy.abs()) * sign_not_zero(ox);
+        py = (1.0 - ox.abs()) * sign_not_zero(oy);
+    }
+    let q = |p: f64| ((p * 0.5 + 0.5).clamp(0.0, 1.0) * 255.0).round() as u32;
+    q(px) | (q(py) << 8)
+}
+
+pub fn oct_decode(e: u32) -> [f64; 3] {
+    let fx = (e & 255) as f64 / 255.0 * 2.0 - 1.0;
+    let fy = ((e >> 8) & 255) as f64 / 255.0 * 2.0 - 1.0;
+    let mut n = [fx, fy, 1.0 - fx.abs() - fy.abs()];
+    let t = (-n[2]).max(0.0);
+    n[0] += if n[0] >= 0.0 { -t } else { t };
+    n[1] += if n[1] >= 0.0 { -t } else { t };
+    normalize(n)
+}
+
+pub fn normalize(n: [f64; 3]) -> [f64; 3] {
+    let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    n.map(|c| c / l)
+}
+
+/// A decoded voxel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Voxel {
+    pub rho: [f64; 3],
+    pub mask: [u32; 3],
+    /// Visible normal facing +a, per axis a.
+    pub normal: [[f64; 3]; 3],
+    pub albedo: Option<[f64; 3]>,
+}
+
+pub fn decode(w: &[u32]) -> Voxel {
+    Voxel {
+        rho: [
+            dequantize_unit(w[0]),
+            dequantize_unit(w[0] >> 8),
+            dequantize_unit(w[0] >> 16),
+        ],
+        mask: [w[1] & 0xffff, w[1] >> 16, w[2] & 0xffff],
+        normal: [
+            oct_decode(w[2] >> 16),
+            oct_decode(w[3] & 0xffff),
+            oct_decode(w[3] >> 16),
+        ],
+        albedo: w.get(4).map(|&c| unpack_rgb8(c)),
+    }
+}
+
+/// Encodes rho, masks and normals (and albedo when given) into `stride(albedo.is_some())` words.
+pub fn encode(
+    rho: [f64; 3],
+    mask: [u32; 3],
+    normal: [[f64; 3]; 3],
+    albedo: Option<[f64; 3]>,
+) -> Vec<u32> {
+    let mut w = vec![
+        quantize_unit(rho[0]) | (quantize_unit(rho[1]) << 8) | (quantize_unit(rho[2]) << 16),
+        (mask[0] & 0xffff) | (mask[1] << 16),
+        (mask[2] & 0xffff) | (oct_encode(normal[0]) << 16),
+        oct_encode(normal[1]) | (oct_encode(normal[2]) << 16),
+    ];
+    if let Some(a) = albedo {
+        w.push(pack_rgba8(a));
+    }
+    w
+}
+
+pub fn pack_rgba8(c: [f64; 3]) -> u32 {
+    quantize_unit(c[0]) | (quantize_unit(c[1]) << 8) | (quantize_unit(c[2]) << 16) | (255 << 24)
+}
+
+pub fn unpack_rgb8(w: u32) -> [f64; 3] {
+    [
+        dequantize_unit(w),
+        dequantize_unit(w >> 8),
+        dequantize_unit(w >> 16),
+    ]
+}
+
+/// Angle in degrees between two unit vectors.
+pub fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}

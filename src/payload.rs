@@ -1,0 +1,128 @@
+//! Level-0 voxel payload on the GPU (`shaders/payload.wgsl`): directional union density,
+//! coverage masks, per-axis visible normals and (when the scene needs it) albedo, from the
+//! triangle pieces clipped to each voxel. Mirror: `src/cpu/payload.rs`.
+
+use crate::gpu::{Bind, GpuContext, Profiler, Stage};
+use crate::grid::GridMesh;
+use crate::voxelize::{Pipelines, Voxelized};
+use anyhow::Result;
+
+/// Uniform block of `payload.wgsl` (`PayloadParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PayloadParams {
+    pub slot_lo: u32,
+    pub slot_hi: u32,
+    pub voxel_lo: u32,
+    pub voxel_count: u32,
+    pub stride: u32,
+    pub has_albedo: u32,
+    pub _pad: [u32; 2],
+}
+
+/// Scratch words per voxel: 3 × 16×16 coverage bits, then the fixed-point sums.
+const COVERAGE_WORDS: u64 = 24;
+const SUM_WORDS: u64 = 10;
+
+pub fn stage(ctx: &GpuContext) -> Stage {
+    use Bind::*;
+    Stage::new(
+        ctx,
+        "payload",
+        &[
+            Uniform, Read, Read, ReadWrite, // pair walk
+            Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform,
+        ],
+        &["payload_pairs", "payload_finalize"],
+    )
+}
+
+/// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
+/// when the scene's albedo is uniform (the pyramid then carries no albedo channel).
+pub fn compute(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mesh: &GridMesh,
+    vox: &mut Voxelized,
+    albedo: Option<&[u32]>,
+    prof: &mut Profiler,
+) -> Result<()> {
+    let has_albedo = albedo.is_some();
+    let stride = crate::cpu::format::stride(has_albedo);
+    let level = &mut vox.level;
+    level.stride = stride;
+    let voxels = level.voxels as u64;
+    ctx.check_binding("the level-0 payload", voxels * stride as u64 * 4)?;
+    let _ = mesh;
+    ctx.scoped("voxel payload", || {
+        let payload = ctx.storage("payload", voxels * stride as u64 * 4);
+        let tri_albedo = ctx.storage_init(
+            "triangle albedo",
+            bytemuck::cast_slice(albedo.unwrap_or(&[])),
+        );
+        // Windows of slots whose scratch fits one binding.
+        let budget = (ctx.max_binding() / (COVERAGE_WORDS * 4))
+            .min(1 << 20)
+            .max(BRICK_VOXELS);
+        let offsets = ctx.read_u32s(&level.offsets, 0, level.bricks as u64)?;
+        let mut windows = Vec::new();
+        let mut s0 = 0usize;
+        while s0 < offsets.len() {
+            let mut s1 = s0 + 1;
+            let v0 = offsets[s0] as u64;
+            while s1 < offsets.len() && offsets[s1] as u64 - v0 <= budget - BRICK_VOXELS {
+                s1 += 1;
+            }
+            let v1 = offsets.get(s1).map_or(voxels, |&o| o as u64);
+            windows.push((s0 as u32, s1 as u32, v0, v1 - v0));
+            s0 = s1;
+        }
+        let max_win = windows.iter().map(|w| w.3).max().unwrap_or(1).max(1);
+        let coverage = ctx.storage("coverage scratch", max_win * COVERAGE_WORDS * 4);
+        let sums = ctx.storage("sum scratch", max_win * SUM_WORDS * 4);
+        let i = &vox.inputs;
+        for (slot_lo, slot_hi, voxel_lo, count) in windows {
+            let wp = PayloadParams {
+                slot_lo,
+                slot_hi,
+                voxel_lo: voxel_lo as u32,
+                voxel_count: count as u32,
+                stride,
+                has_albedo: has_albedo as u32,
+                _pad: [0; 2],
+            };
+            let wbuf = ctx.uniform("payload window", &wp);
+            let bg = pipes.payload.bind(
+                ctx,
+                &[
+                    &i.params,
+                    &i.vertices,
+                    &i.indices,
+                    &i.offsets,
+                    &level.index,
+                    &level.masks,
+                    &level.offsets,
+                    &coverage,
+                    &sums,
+                    &tri_albedo,
+                    &payload,
+                    &wbuf,
+                ],
+            );
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            enc.clear_buffer(&coverage, 0, None);
+            enc.clear_buffer(&sums, 0, None);
+            pipes
+                .payload
+                .dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
+            pipes
+                .payload
+                .dispatch(&mut enc, prof, "payload_finalize", &bg, count);
+            ctx.queue.submit([enc.finish()]);
+        }
+        level.payload = payload;
+        Ok(())
+    })
+}
+
+const BRICK_VOXELS: u64 = crate::grid::BRICK_VOXELS as u64;
