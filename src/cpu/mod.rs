@@ -2,6 +2,7 @@
 
 pub mod format;
 pub mod payload;
+pub mod rays;
 pub mod reduce;
 pub mod sat;
 pub mod voxelize;

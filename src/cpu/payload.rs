@@ -232,7 +232,33 @@ pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
     let order = payload_order(pool);
     let [dx, dy, _] = m.grid.dims.map(|d| d as u64);
     let lin = |x: [i64; 3]| x[0] as u64 + dx * (x[1] as u64 + dy * x[2] as u64);
-    // (voxel, triangle) overlaps, sorted by voxel.
+    let overlaps = overlaps(m);
+    let payload: Vec<u32> = order
+        .par_iter()
+        .flat_map_iter(|&x| {
+            let key = lin(x);
+            let start = overlaps.partition_point(|&(v, _)| v < key);
+            let mut acc = Accum::default();
+            for &(v, t) in &overlaps[start..] {
+                if v != key {
+                    break;
+                }
+                add_piece(m, t as usize, x, has_albedo, &mut acc);
+            }
+            finalize(&acc, has_albedo)
+        })
+        .collect();
+    Level {
+        pool: pool.clone(),
+        stride: format::stride(has_albedo),
+        payload,
+    }
+}
+
+/// Every (voxel, triangle) pair that overlaps (exact SAT in f64), sorted by linear voxel index.
+pub fn overlaps(m: &GridMesh) -> Vec<(u64, u32)> {
+    let [dx, dy, _] = m.grid.dims.map(|d| d as u64);
+    let lin = |x: [i64; 3]| x[0] as u64 + dx * (x[1] as u64 + dy * x[2] as u64);
     let mut overlaps: Vec<(u64, u32)> = (0..m.triangles.len())
         .into_par_iter()
         .flat_map_iter(|t| {
@@ -255,24 +281,5 @@ pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
         })
         .collect();
     overlaps.par_sort_unstable();
-    let payload: Vec<u32> = order
-        .par_iter()
-        .flat_map_iter(|&x| {
-            let key = lin(x);
-            let start = overlaps.partition_point(|&(v, _)| v < key);
-            let mut acc = Accum::default();
-            for &(v, t) in &overlaps[start..] {
-                if v != key {
-                    break;
-                }
-                add_piece(m, t as usize, x, has_albedo, &mut acc);
-            }
-            finalize(&acc, has_albedo)
-        })
-        .collect();
-    Level {
-        pool: pool.clone(),
-        stride: format::stride(has_albedo),
-        payload,
-    }
+    overlaps
 }

@@ -1,0 +1,292 @@
+//! The pyramid: level-0 payload vs its mirror and vs ray-measured coverage, the reduction vs its
+//! mirror and vs voxelizing coarser grids, the one-voxel wall, determinism.
+
+use crate::{gpu, shared_mesh};
+use hitex::cpu::format::{angle_deg, decode, Voxel};
+use hitex::cpu::payload::{overlaps, payload_order};
+use hitex::cpu::voxelize::{compare_with_ties, voxelize as mirror_voxelize, TIE_EPS};
+use hitex::grid::{Grid, GridMesh};
+use hitex::mesh::Mesh;
+use hitex::pyramid::{Level, Pyramid};
+
+pub fn gpu_pyramid(m: &GridMesh) -> Pyramid {
+    let g = gpu();
+    let p = hitex::pyramid::build(&g.ctx, &g.pipes, m).expect("GPU pyramid");
+    p.download(&g.ctx).expect("download")
+}
+
+fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
+    let s = l.stride as usize;
+    payload_order(&l.pool)
+        .into_iter()
+        .enumerate()
+        .map(|(i, x)| (x, decode(&l.payload[i * s..(i + 1) * s])))
+        .collect()
+}
+
+/// Agreement of two levels with the same occupancy, as (max |Δρ| in 1/255 steps, share of voxels
+/// with any |Δρ| > 1 step, share with a mask difference, max normal angle among voxels with
+/// |ρ| ≥ 0.1 on that axis, max albedo step).
+fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
+    assert_eq!(a.pool, b.pool, "occupancy differs");
+    assert_eq!(a.stride, b.stride);
+    let (va, vb) = (voxels(a), voxels(b));
+    let (mut max_d, mut big, mut masks, mut ang, mut alb) = (0u32, 0usize, 0usize, 0f64, 0u32);
+    for ((_, x), (_, y)) in va.iter().zip(&vb) {
+        let mut over = false;
+        for k in 0..3 {
+            let d = ((x.rho[k] * 255.0).round() as i64 - (y.rho[k] * 255.0).round() as i64)
+                .unsigned_abs() as u32;
+            max_d = max_d.max(d);
+            over |= d > 1;
+            if x.rho[k] >= 0.1 && y.rho[k] >= 0.1 {
+                ang = ang.max(angle_deg(x.normal[k], y.normal[k]));
+            }
+        }
+        big += over as usize;
+        masks += (x.mask != y.mask) as usize;
+        if let (Some(p), Some(q)) = (x.albedo, y.albedo) {
+            for k in 0..3 {
+                alb = alb.max(((p[k] - q[k]).abs() * 255.0).round() as u32);
+            }
+        }
+    }
+    let n = va.len().max(1) as f64;
+    (max_d, big as f64 / n, masks as f64 / n, ang, alb)
+}
+
+fn payload_vs_mirror(label: &str, m: &GridMesh) {
+    let p = gpu_pyramid(m);
+    let l0 = &p.levels[0];
+    let mirror = hitex::cpu::payload::level0(m, &l0.pool);
+    let (max_d, big, masks, ang, alb) = agreement(l0, &mirror);
+    eprintln!(
+        "{label}: level 0 GPU vs mirror over {} voxels: max |Δρ| {max_d}/255, >1 step {:.4}%, \
+         mask differs {:.4}%, max normal angle {ang:.2}°, max albedo step {alb}",
+        l0.voxels(),
+        big * 100.0,
+        masks * 100.0
+    );
+    // Tolerance: ρ = count/256 of 16×16 samples; f32 vs f64 moves a sample only when an edge or
+    // the depth bound passes within ~1e-6 voxel of it, so ρ differs by at most one 1/255 step on
+    // all but a handful of voxels; masks follow the same samples. Normals: u8 octahedral steps
+    // (~0.5°) plus f32 sums.
+    assert!(
+        big <= 1e-3,
+        "{label}: {:.4}% of voxels differ by more than one ρ step",
+        big * 100.0
+    );
+    assert!(max_d <= 8, "{label}: ρ differs by {max_d}/255");
+    assert!(
+        masks <= 2e-3,
+        "{label}: {:.4}% of masks differ",
+        masks * 100.0
+    );
+    assert!(ang <= 2.0, "{label}: normals differ by {ang:.2}°");
+    assert!(alb <= 1, "{label}: albedo differs by {alb} steps");
+    for (k, l) in p.levels.iter().enumerate().skip(1) {
+        let child = &p.levels[k - 1];
+        let mirror = hitex::cpu::reduce::reduce(child, l.grid());
+        let (max_d, big, masks, ang, alb) = agreement(l, &mirror);
+        eprintln!(
+            "{label}: level {k} GPU vs mirror over {} voxels: max |Δρ| {max_d}/255, >1 step {:.4}%, \
+             masks {:.4}%, normal {ang:.2}°, albedo {alb}",
+            l.voxels(),
+            big * 100.0,
+            masks * 100.0
+        );
+        // Same inputs (the GPU's level k−1), f32 vs f64 in the union and the normalization:
+        // one quantization step at most; masks are integer ORs and must match.
+        assert!(
+            max_d <= 1 && masks == 0.0 && ang <= 2.0 && alb <= 1,
+            "{label}: level {k}"
+        );
+    }
+}
+
+#[test]
+fn payload_and_reduction_match_mirror() {
+    for (name, res) in [
+        ("bunny_npm_lowres.obj", 64),
+        ("utah_teapot.obj", 64),
+        ("bunny_npm_lowres.obj", 128),
+    ] {
+        let Some(mesh) = shared_mesh(name) else {
+            return;
+        };
+        payload_vs_mirror(
+            &format!("{name} @ {res}"),
+            &GridMesh::fit(&mesh, res).unwrap(),
+        );
+    }
+}
+
+#[test]
+fn albedo_channel_only_when_needed() {
+    let bamboo =
+        Mesh::load_obj(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj"))
+            .unwrap();
+    let m = GridMesh::fit(&bamboo, 96).unwrap();
+    payload_vs_mirror("bamboo @ 96 (two materials)", &m);
+    assert!(gpu_pyramid(&m).has_albedo());
+    let Some(bunny) = shared_mesh("bunny_npm_lowres.obj") else {
+        return;
+    };
+    assert!(!gpu_pyramid(&GridMesh::fit(&bunny, 32).unwrap()).has_albedo());
+}
+
+/// Mean, p99 and max |Δρ| between the GPU's ρ and 32×32 rays per voxel face.
+fn rho_error(m: &GridMesh) -> (f64, f64, f64) {
+    use rayon::prelude::*;
+    let p = gpu_pyramid(m);
+    let l0 = &p.levels[0];
+    let ov = overlaps(m);
+    let [dx, dy, _] = m.grid.dims.map(|d| d as u64);
+    let vox = voxels(l0);
+    let mut err: Vec<f64> = vox
+        .par_iter()
+        .flat_map_iter(|(x, v)| {
+            let key = x[0] as u64 + dx * (x[1] as u64 + dy * x[2] as u64);
+            let s = ov.partition_point(|&(k, _)| k < key);
+            let tris: Vec<u32> = ov[s..]
+                .iter()
+                .take_while(|&&(k, _)| k == key)
+                .map(|&(_, t)| t)
+                .collect();
+            (0..3).map(move |a| {
+                (v.rho[a] - hitex::cpu::rays::voxel_coverage(m, &tris, *x, 1.0, a, 32)).abs()
+            })
+        })
+        .collect();
+    err.sort_by(f64::total_cmp);
+    let mean = err.iter().sum::<f64>() / err.len() as f64;
+    (
+        mean,
+        err[(err.len() as f64 * 0.99) as usize],
+        *err.last().unwrap(),
+    )
+}
+
+#[test]
+fn density_matches_ray_measured_coverage() {
+    for name in ["bunny_npm_lowres.obj", "utah_teapot.obj"] {
+        let Some(mesh) = shared_mesh(name) else {
+            return;
+        };
+        for res in [64, 256] {
+            let (mean, p99, max) = rho_error(&GridMesh::fit(&mesh, res).unwrap());
+            eprintln!(
+                "{name} @ {res}: |Δρ| vs 32×32 rays: mean {mean:.4}, p99 {p99:.4}, max {max:.4}"
+            );
+            assert!(mean <= 0.03, "{name} @ {res}: mean |Δρ| {mean}");
+        }
+    }
+}
+
+#[test]
+fn reduced_occupancy_equals_coarser_voxelization() {
+    for name in ["bunny_npm_lowres.obj", "utah_teapot.obj"] {
+        let Some(mesh) = shared_mesh(name) else {
+            return;
+        };
+        let m0 = GridMesh::fit(&mesh, 128).unwrap();
+        let p = gpu_pyramid(&m0);
+        for k in 1..=3u32 {
+            let g = m0.grid.level(k);
+            let mk = GridMesh::new(&mesh, Grid::explicit(g.origin, g.h, g.dims).unwrap()).unwrap();
+            let reduced = &p.levels[k as usize].pool;
+            let direct = mirror_voxelize(&mk);
+            let ties = compare_with_ties(&mk, reduced, &direct, TIE_EPS)
+                .unwrap_or_else(|e| panic!("{name} level {k}: {e}"));
+            eprintln!(
+                "{name} level {k}: {} voxels, OR-reduction = voxelization at 2^k·h ({} near ties)",
+                reduced.voxel_count(),
+                ties.len()
+            );
+        }
+    }
+}
+
+/// A closed axis-aligned box mesh [lo, hi].
+pub fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
+    let p: Vec<[f64; 3]> = (0..8)
+        .map(|i| [0, 1, 2].map(|a| if i >> a & 1 == 1 { hi[a] } else { lo[a] }))
+        .collect();
+    let quads = [
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+    ];
+    let t = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    Mesh::from_triangles("box", p, t)
+}
+
+#[test]
+fn one_voxel_wall_stays_opaque_at_every_level() {
+    // Slab z ∈ [20.25, 21.25] (one level-0 voxel thick, off the grid planes), x, y ∈ [4.3, 59.7].
+    let (lo, hi) = ([4.3, 4.3, 20.25], [59.7, 59.7, 21.25]);
+    let m = GridMesh::new(
+        &box_mesh(lo, hi),
+        Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap(),
+    )
+    .unwrap();
+    let p = gpu_pyramid(&m);
+    let l0 = &p.levels[0];
+    for (k, l) in p.levels.iter().enumerate() {
+        let s = (1u64 << k) as f64;
+        let (mut n, mut min_rho) = (0, 1.0f64);
+        for (x, v) in voxels(l) {
+            let inside = (0..2).all(|a| x[a] as f64 * s >= lo[a] && (x[a] + 1) as f64 * s <= hi[a]);
+            if inside {
+                n += 1;
+                min_rho = min_rho.min(v.rho[2]);
+            }
+        }
+        // The isotropic, averaged density of voxel cone tracers: level-0 opacity max(ρ) averaged
+        // over the 2^k cube, empty voxels counting 0.
+        let side = 1i64 << k;
+        let iso = {
+            let opaque: std::collections::HashMap<[i64; 3], f64> = voxels(l0)
+                .into_iter()
+                .map(|(x, v)| (x, v.rho[0].max(v.rho[1]).max(v.rho[2])))
+                .collect();
+            let c = [32 / side, 32 / side, 20 / side];
+            let mut sum = 0.0;
+            for dz in 0..side {
+                for dy in 0..side {
+                    for dx in 0..side {
+                        sum += opaque
+                            .get(&[c[0] * side + dx, c[1] * side + dy, c[2] * side + dz])
+                            .unwrap_or(&0.0);
+                    }
+                }
+            }
+            sum / (side * side * side) as f64
+        };
+        eprintln!("slab level {k}: {n} voxels inside the projection, min ρz {min_rho:.4}; isotropic average {iso:.4}");
+        if n > 0 {
+            assert!(min_rho >= 0.999, "level {k}: ρz {min_rho} < 0.999");
+        }
+        if k <= 3 {
+            assert!(
+                n > 0,
+                "level {k} has no voxel wholly inside the slab's projection"
+            );
+        }
+    }
+}
+
+#[test]
+fn two_builds_give_identical_pyramids() {
+    let Some(mesh) = shared_mesh("utah_teapot.obj") else {
+        return;
+    };
+    let m = GridMesh::fit(&mesh, 96).unwrap();
+    assert_eq!(gpu_pyramid(&m), gpu_pyramid(&m));
+}
