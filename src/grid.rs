@@ -37,10 +37,15 @@ impl Grid {
         check_resolution(n)?;
         let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
         let longest = size[0].max(size[1]).max(size[2]);
-        if longest.is_nan() || longest <= 0.0 || !longest.is_finite() {
-            bail!("the mesh has no extent (all vertices coincide), so no grid can be fitted");
+        if longest.is_nan() || longest < 0.0 || !longest.is_finite() {
+            bail!("the mesh's bounding box is not finite, so no grid can be fitted");
         }
-        let h = longest / n as f64;
+        // All vertices in one point (only degenerate faces): any voxel size gives an empty pyramid.
+        let h = if longest > 0.0 {
+            longest / n as f64
+        } else {
+            1.0 / n as f64
+        };
         if h.is_nan() || h <= 0.0 || !h.is_finite() {
             bail!("the mesh extent {longest} gives no usable voxel size at resolution {n}");
         }
@@ -261,6 +266,7 @@ mod tests {
     fn bad_resolutions_and_flat_meshes_are_errors() {
         assert!(check_resolution(0).is_err());
         assert!(check_resolution(MAX_RESOLUTION + 1).is_err());
-        assert!(Grid::fit([1.0; 3], [1.0; 3], 64).is_err());
+        assert!(Grid::fit([1.0; 3], [1.0; 3], 64).is_ok_and(|g| g.h > 0.0));
+        assert!(Grid::fit([0.0; 3], [f64::INFINITY, 0.0, 0.0], 64).is_err());
     }
 }

@@ -2,12 +2,17 @@
 //! triangle mesh with wgpu compute shaders, stage by stage as the files are named:
 //! mesh → grid → voxelize (brick pool) → … Each GPU stage has a CPU mirror in `cpu/`.
 
+// The CPU mirrors index axes and words the way the shaders do; iterator rewrites would hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bamboo;
 pub mod brick_pool;
 pub mod cpu;
 pub mod gpu;
 pub mod grid;
+pub mod htex;
 pub mod mesh;
+pub mod output;
 pub mod payload;
 pub mod pool;
 pub mod pyramid;

@@ -1,6 +1,6 @@
 //! The `hitex` command line (DESIGN "CLI"). Every failure is one line on stderr and exit code 2.
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use hitex::gpu::GpuContext;
 use hitex::grid::GridMesh;
@@ -25,7 +25,7 @@ struct Cli {
 enum Cmd {
     /// Build the pyramid and print, per level, dims, voxels, bricks, bytes and GPU ms.
     Stats {
-        /// Mesh (OBJ); defaults to assets/bamboo.obj.
+        /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
         scene: Option<PathBuf>,
         /// Voxels along the longest side of the bounding box.
         #[arg(long, default_value_t = 256)]
@@ -33,6 +33,14 @@ enum Cmd {
         /// Print one JSON object on stdout.
         #[arg(long)]
         json: bool,
+    },
+    /// Build the pyramid of a mesh once and save it (.htex) for stats, render, view and bench.
+    Build {
+        mesh: PathBuf,
+        #[arg(long, default_value_t = 256)]
+        resolution: u32,
+        #[arg(short = 'o', long)]
+        out: PathBuf,
     },
     /// Generate a procedural scene.
     Gen {
@@ -85,13 +93,23 @@ fn run(cli: Cli) -> Result<()> {
             resolution,
             json,
         } => stats(scene, resolution, json),
+        Cmd::Build {
+            mesh,
+            resolution,
+            out,
+        } => build(&mesh, resolution, &out),
         Cmd::Gen {
             what: GenCmd::Bamboo { seed, out },
         } => gen_bamboo(seed, &out),
     }
 }
 
-fn load_mesh(scene: Option<PathBuf>) -> Result<(Mesh, String)> {
+enum Scene {
+    Mesh(Mesh),
+    Pyramid(hitex::pyramid::Pyramid),
+}
+
+fn load_scene(scene: Option<PathBuf>) -> Result<(Scene, String)> {
     let path = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
     let name = path.display().to_string();
     if !path.exists() {
@@ -103,17 +121,15 @@ fn load_mesh(scene: Option<PathBuf>) -> Result<(Mesh, String)> {
         .map(str::to_ascii_lowercase)
         .as_deref()
     {
-        Some("obj") => Ok((Mesh::load_obj(&path)?, name)),
-        _ => bail!("{name}: unknown scene type (expected a .obj mesh)"),
+        Some("obj") => Ok((Scene::Mesh(Mesh::load_obj(&path)?), name)),
+        Some("htex") => Ok((Scene::Pyramid(hitex::htex::load(&path)?), name)),
+        _ => bail!("{name}: unknown scene type (expected a .obj mesh or a .htex pyramid)"),
     }
 }
 
-fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
-    hitex::grid::check_resolution(resolution)?;
-    let t = Instant::now();
-    let (mesh, name) = load_mesh(scene)?;
-    let gm = GridMesh::fit(&mesh, resolution)?;
-    let load_ms = t.elapsed().as_secs_f64() * 1e3;
+/// Grid-space mesh with the warnings a user should see.
+fn grid_mesh(mesh: &Mesh, name: &str, resolution: u32) -> Result<GridMesh> {
+    let gm = GridMesh::fit(mesh, resolution)?;
     if gm.degenerate > 0 {
         eprintln!(
             "hitex: warning: {name}: dropped {} degenerate triangles",
@@ -121,12 +137,36 @@ fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
         );
     }
     if gm.triangles.is_empty() {
-        eprintln!("hitex: warning: {name}: only degenerate triangles; the pool is empty");
+        eprintln!("hitex: warning: {name}: only degenerate triangles; the pyramid is empty");
     }
+    Ok(gm)
+}
+
+fn gpu() -> Result<(GpuContext, hitex::voxelize::Pipelines)> {
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
     let pipes = hitex::voxelize::Pipelines::new(&ctx)?;
-    let (_, report) = hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
+    Ok((ctx, pipes))
+}
+
+fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
+    hitex::grid::check_resolution(resolution)?;
+    let t = Instant::now();
+    let (scene, name) = load_scene(scene)?;
+    let report = match scene {
+        Scene::Mesh(mesh) => {
+            let gm = grid_mesh(&mesh, &name, resolution)?;
+            let load_ms = t.elapsed().as_secs_f64() * 1e3;
+            let (ctx, pipes) = gpu()?;
+            hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?.1
+        }
+        Scene::Pyramid(p) => {
+            let load_ms = t.elapsed().as_secs_f64() * 1e3;
+            let (ctx, _) = gpu()?;
+            let gp = p.upload(&ctx)?;
+            hitex::stats::report(&ctx, &gp, None, &name, load_ms, None)
+        }
+    };
     if json {
         println!("{report}");
     } else {
@@ -135,19 +175,25 @@ fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` via a temporary file and a rename: no half-written output.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("out"),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+fn build(mesh: &Path, resolution: u32, out: &Path) -> Result<()> {
+    hitex::grid::check_resolution(resolution)?;
+    let (scene, name) = load_scene(Some(mesh.to_path_buf()))?;
+    let Scene::Mesh(mesh) = scene else {
+        bail!("{name}: already a pyramid; build takes a mesh")
+    };
+    let gm = grid_mesh(&mesh, &name, resolution)?;
+    let (ctx, pipes) = gpu()?;
+    let t = Instant::now();
+    let p = hitex::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)?;
+    hitex::htex::save(out, &p)?;
+    let voxels: usize = p.levels.iter().map(|l| l.voxels()).sum();
+    eprintln!(
+        "hitex: wrote {} ({} levels, {voxels} voxels) in {:.0} ms",
+        out.display(),
+        p.levels.len(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    Ok(())
 }
 
 fn gen_bamboo(seed: u64, out: &Path) -> Result<()> {
@@ -157,8 +203,8 @@ fn gen_bamboo(seed: u64, out: &Path) -> Result<()> {
         .and_then(|n| n.to_str())
         .unwrap_or("bamboo.mtl");
     let (obj, mtl) = hitex::bamboo::generate(seed, mtl_name);
-    write_atomic(&mtl_path, mtl.as_bytes())?;
-    write_atomic(out, obj.as_bytes())?;
+    hitex::output::write_atomic(&mtl_path, mtl.as_bytes())?;
+    hitex::output::write_atomic(out, obj.as_bytes())?;
     eprintln!("hitex: wrote {} and {}", out.display(), mtl_path.display());
     Ok(())
 }

@@ -52,8 +52,16 @@ pub fn compute(
     let level = &mut vox.level;
     level.stride = stride;
     let voxels = level.voxels as u64;
-    ctx.check_binding("the level-0 payload", voxels * stride as u64 * 4)?;
-    let _ = mesh;
+    let bytes = voxels * stride as u64 * 4;
+    if bytes > ctx.max_binding() {
+        anyhow::bail!(
+            "the level-0 payload needs {} MiB, over the device's {} MiB storage binding limit; \
+             the largest resolution that fits is about {}",
+            bytes >> 20,
+            ctx.max_binding() >> 20,
+            crate::pool::largest_fitting(mesh.grid, bytes, ctx.max_binding(), 2.0)
+        );
+    }
     ctx.scoped("voxel payload", || {
         let payload = ctx.storage("payload", voxels * stride as u64 * 4);
         let tri_albedo = ctx.storage_init(
@@ -61,9 +69,7 @@ pub fn compute(
             bytemuck::cast_slice(albedo.unwrap_or(&[])),
         );
         // Windows of slots whose scratch fits one binding.
-        let budget = (ctx.max_binding() / (COVERAGE_WORDS * 4))
-            .min(1 << 20)
-            .max(BRICK_VOXELS);
+        let budget = (ctx.max_binding() / (COVERAGE_WORDS * 4)).clamp(BRICK_VOXELS, 1 << 20);
         let offsets = ctx.read_u32s(&level.offsets, 0, level.bricks as u64)?;
         let mut windows = Vec::new();
         let mut s0 = 0usize;

@@ -139,3 +139,64 @@ impl GpuPyramid {
         })
     }
 }
+
+impl Level {
+    /// Slot → brick table and per-slot voxel offsets, as the GPU keeps them.
+    pub fn tables(&self) -> (Vec<u32>, Vec<u32>) {
+        let slots = self.pool.bricks();
+        let mut slot_brick = vec![0u32; slots];
+        for (b, &s) in self.pool.index.iter().enumerate() {
+            if s != crate::brick_pool::EMPTY {
+                slot_brick[s as usize] = b as u32;
+            }
+        }
+        let mut offsets = Vec::with_capacity(slots);
+        let mut run = 0u32;
+        for s in 0..slots {
+            offsets.push(run);
+            let w = crate::grid::BRICK_WORDS as usize;
+            run += self.pool.masks[s * w..(s + 1) * w]
+                .iter()
+                .map(|m| m.count_ones())
+                .sum::<u32>();
+        }
+        (slot_brick, offsets)
+    }
+
+    pub fn upload(&self, ctx: &GpuContext) -> Result<GpuLevel> {
+        let (slot_brick, offsets) = self.tables();
+        for (what, words) in [
+            ("brick index", self.pool.index.len()),
+            ("payload", self.payload.len()),
+        ] {
+            ctx.check_binding(&format!("the {what}"), words as u64 * 4)?;
+        }
+        Ok(GpuLevel {
+            grid: self.grid(),
+            bricks: self.pool.bricks() as u32,
+            voxels: self.voxels() as u32,
+            stride: self.stride,
+            index: ctx.storage_init("brick index", bytemuck::cast_slice(&self.pool.index)),
+            masks: ctx.storage_init("brick masks", bytemuck::cast_slice(&self.pool.masks)),
+            slot_brick: ctx.storage_init("slot brick", bytemuck::cast_slice(&slot_brick)),
+            offsets: ctx.storage_init("voxel offsets", bytemuck::cast_slice(&offsets)),
+            payload: ctx.storage_init("payload", bytemuck::cast_slice(&self.payload)),
+        })
+    }
+}
+
+impl Pyramid {
+    pub fn upload(&self, ctx: &GpuContext) -> Result<GpuPyramid> {
+        let levels = self
+            .levels
+            .iter()
+            .map(|l| l.upload(ctx))
+            .collect::<Result<_>>()?;
+        Ok(GpuPyramid {
+            levels,
+            pairs: 0,
+            gpu_ms: Vec::new(),
+            wall_ms: Vec::new(),
+        })
+    }
+}

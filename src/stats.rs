@@ -23,17 +23,17 @@ pub fn build_report(
     let t = Instant::now();
     let pyr = build(ctx, pipes, mesh)?;
     let build_wall_ms = t.elapsed().as_secs_f64() * 1e3;
-    let json = report(ctx, &pyr, mesh, scene, load_ms, build_wall_ms);
+    let json = report(ctx, &pyr, Some(mesh), scene, load_ms, Some(build_wall_ms));
     Ok((pyr, json))
 }
 
 pub fn report(
     ctx: &GpuContext,
     pyr: &GpuPyramid,
-    mesh: &GridMesh,
+    mesh: Option<&GridMesh>,
     scene: &str,
     load_ms: f64,
-    build_wall_ms: f64,
+    build_wall_ms: Option<f64>,
 ) -> Value {
     let mut levels = Vec::new();
     let (mut all_voxels, mut all_bytes) = (0u64, 0u64);
@@ -76,14 +76,14 @@ pub fn report(
         .iter()
         .map(|(k, v)| (k.clone(), json!(round3(*v))))
         .collect();
-    let g = mesh.grid;
+    let g = pyr.levels[0].grid;
     json!({
         "scene": scene,
         "adapter": ctx.adapter_line(),
         "grid": { "origin": g.origin, "voxel_size": g.h, "dims": g.dims },
         "brick_size": BRICK,
-        "triangles": mesh.input_triangles,
-        "degenerate_triangles": mesh.degenerate,
+        "triangles": mesh.map(|m| m.input_triangles),
+        "degenerate_triangles": mesh.map(|m| m.degenerate),
         "albedo_channel": pyr.levels.first().is_some_and(|l| l.stride > crate::cpu::format::PAYLOAD_WORDS),
         "pairs": pyr.pairs,
         "levels": levels,
@@ -93,7 +93,7 @@ pub fn report(
         "gpu_ms": gpu_ms,
         "gpu_total_ms": round3(pyr.gpu_ms.iter().map(|(_, m)| m).sum()),
         "stage_wall_ms": wall,
-        "build_wall_ms": round3(build_wall_ms),
+        "build_wall_ms": build_wall_ms.map(round3),
         "load_ms": round3(load_ms),
     })
 }
@@ -108,10 +108,17 @@ pub fn format_text(j: &Value) -> String {
         "grid       origin {} voxel {} dims {}\n",
         g["origin"], g["voxel_size"], g["dims"]
     );
-    s += &format!(
-        "triangles  {} ({} degenerate, dropped); albedo channel: {}\n",
-        j["triangles"], j["degenerate_triangles"], j["albedo_channel"]
-    );
+    if j["triangles"].is_null() {
+        s += &format!(
+            "triangles  (a saved pyramid); albedo channel: {}\n",
+            j["albedo_channel"]
+        );
+    } else {
+        s += &format!(
+            "triangles  {} ({} degenerate, dropped); albedo channel: {}\n",
+            j["triangles"], j["degenerate_triangles"], j["albedo_channel"]
+        );
+    }
     s += "level  resolution        grid voxels   non-empty   bricks   bytes        B/voxel  GPU ms\n";
     for l in j["levels"].as_array().into_iter().flatten() {
         let d = &l["dims"];

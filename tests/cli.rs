@@ -67,6 +67,20 @@ fn bad_input_is_one_line_and_exit_2() {
         "--resolution 1000000",
     );
     expect_error(&["stats", &ok, "--resolution", "abc"], "invalid value");
+    let fake = write(&d, "fake.htex", b"HITEX3D\0\x01\0\0\0garbage");
+    expect_error(&["stats", &fake], "not a usable hitex pyramid");
+    expect_error(
+        &[
+            "build",
+            &ok,
+            "--resolution",
+            "0",
+            "-o",
+            d.join("x.htex").to_str().unwrap(),
+        ],
+        "--resolution 0",
+    );
+    assert!(!d.join("x.htex").exists());
     let txt = write(&d, "mesh.txt", b"hello");
     expect_error(&["stats", &txt], "unknown scene type");
 }

@@ -290,3 +290,15 @@ fn two_builds_give_identical_pyramids() {
     let m = GridMesh::fit(&mesh, 96).unwrap();
     assert_eq!(gpu_pyramid(&m), gpu_pyramid(&m));
 }
+
+#[test]
+fn saved_pyramid_round_trips_through_the_gpu() {
+    let Some(mesh) = shared_mesh("bunny_npm_lowres.obj") else {
+        return;
+    };
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
+    let q = hitex::htex::decode("b.htex", &hitex::htex::encode(&p)).unwrap();
+    assert_eq!(p, q);
+    let g = gpu();
+    assert_eq!(q.upload(&g.ctx).unwrap().download(&g.ctx).unwrap(), p);
+}
