@@ -15,8 +15,8 @@ struct PayloadParams {
     voxel_count: u32,
     stride: u32,
     has_albedo: u32,
-    _pad0: u32,
-    _pad1: u32,
+    hit_capacity: u32,
+    _pad: u32,
 }
 
 @group(0) @binding(4) var<storage, read> brick_index: array<u32>;
@@ -27,28 +27,56 @@ struct PayloadParams {
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
 @group(0) @binding(10) var<storage, read_write> payload: array<u32>;
 @group(0) @binding(11) var<uniform> wp: PayloadParams;
+// [0]: hit count; then 3 words per hit: triangle, voxel (in the window), slot << 9 | bit.
+@group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read> slot_brick: array<u32>;
 
 const COVERAGE_WORDS: u32 = 24u; // 3 axes × 16×16 bits
 const SUM_WORDS: u32 = 10u;      // area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz)
 const FIX: f32 = 65536.0;
 
 var<private> slot: u32;
+// The brick's occupancy words and, per word, the count of set bits before it (for ranks), kept
+// in vec4 lanes: llvmpipe spills private arrays to memory.
+var<private> mword: array<vec4<u32>, 4>;
+var<private> mprefix: array<vec4<u32>, 4>;
 
 fn pair_begin() -> bool {
     slot = brick_index[pair_brick];
-    return slot != EMPTY && slot >= wp.slot_lo && slot < wp.slot_hi;
+    if (slot == EMPTY || slot < wp.slot_lo || slot >= wp.slot_hi) {
+        return false;
+    }
+    var run = 0u;
+    for (var q = 0u; q < 4u; q++) {
+        var w = vec4<u32>(0u);
+        var p = vec4<u32>(0u);
+        for (var c = 0u; c < 4u; c++) {
+            w[c] = masks[slot * BRICK_WORDS + 4u * q + c];
+            p[c] = run;
+            run += countOneBits(w[c]);
+        }
+        mword[q] = w;
+        mprefix[q] = p;
+    }
+    return true;
 }
 
 fn pair_end() {}
 
 // Place of `bit` in the compact voxel list of `slot`.
 fn voxel_rank(bit: u32) -> u32 {
-    var r = 0u;
-    let words = bit >> 5u;
-    for (var i = 0u; i < words; i++) {
-        r += countOneBits(masks[slot * BRICK_WORDS + i]);
+    let w = bit >> 5u;
+    let q = w >> 2u;
+    let c = w & 3u;
+    var word = 0u;
+    var before = 0u;
+    switch q {
+        case 0u: { word = mword[0][c]; before = mprefix[0][c]; }
+        case 1u: { word = mword[1][c]; before = mprefix[1][c]; }
+        case 2u: { word = mword[2][c]; before = mprefix[2][c]; }
+        default: { word = mword[3][c]; before = mprefix[3][c]; }
     }
-    return r + countOneBits(masks[slot * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
+    return before + countOneBits(word & ((1u << (bit & 31u)) - 1u));
 }
 
 // The closed half-plane A·u + B(v) >= 0, B(v) = B0 + Bv·v, as a bound on u that is linear in v:
@@ -138,14 +166,45 @@ fn fix(x: f32) -> i32 {
     return i32(round(x * FIX));
 }
 
+// The walk only records overlaps: rasterizing inside its divergent loops would run with few
+// active SIMD lanes; payload_raster then takes one overlap per invocation.
 fn pair_hit(l: vec3<i32>) -> bool {
     let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
     let vi = voxel_offsets[slot] + voxel_rank(bit) - wp.voxel_lo;
+    let h = atomicAdd(&hits[0], 1u);
+    if (h < wp.hit_capacity) {
+        atomicStore(&hits[1u + 3u * h], pair_tri);
+        atomicStore(&hits[2u + 3u * h], vi);
+        atomicStore(&hits[3u + 3u * h], (slot << 9u) | bit);
+    }
+    return false;
+}
+
+@compute @workgroup_size(64)
+fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let h = invocation_index(gid);
+    if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
+        return;
+    }
+    let t = atomicLoad(&hits[1u + 3u * h]);
+    let vi = atomicLoad(&hits[2u + 3u * h]);
+    let sb = atomicLoad(&hits[3u + 3u * h]);
+    let bd = params.brick_dims.xyz;
+    let b = slot_brick[sb >> 9u];
+    let origin = vec3<i32>(vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y)) * BRICK);
+    let bit = sb & 511u;
+    let l = vec3<u32>(bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK));
+    // The same arithmetic as the walk: vertices relative to the brick corner, then to the voxel.
+    var r: array<vec3<f32>, 3>;
+    for (var k = 0u; k < 3u; k++) {
+        let gv = vertices[indices[3u * t + k]];
+        r[k] = vec3<f32>(gv.cell.xyz - origin) + gv.frac.xyz;
+    }
+    let n = cross(r[1] - r[0], r[2] - r[1]);
     let lf = vec3<f32>(l);
-    let p0 = pair_v[0] - lf;
-    let p1 = pair_v[1] - lf;
-    let p2 = pair_v[2] - lf;
-    let n = pair_n;
+    let p0 = r[0] - lf;
+    let p1 = r[1] - lf;
+    let p2 = r[2] - lf;
     let an = abs(n);
     let tiny = 1.0e-6 * (an.x + an.y + an.z);
     let base = vi * COVERAGE_WORDS;
@@ -171,12 +230,12 @@ fn pair_hit(l: vec3<i32>) -> bool {
         area = f32(counts.z) / 256.0 / abs(nn.z);
     }
     if (area <= 0.0) {
-        return false;
+        return;
     }
     let s = vi * SUM_WORDS;
     atomicAdd(&sums[s], fix(area));
     if (wp.has_albedo != 0u) {
-        let alb = unpack_rgb8(tri_albedo[pair_tri]);
+        let alb = unpack_rgb8(tri_albedo[t]);
         atomicAdd(&sums[s + 1u], fix(area * alb.x));
         atomicAdd(&sums[s + 2u], fix(area * alb.y));
         atomicAdd(&sums[s + 3u], fix(area * alb.z));
@@ -187,8 +246,9 @@ fn pair_hit(l: vec3<i32>) -> bool {
     atomicAdd(&sums[s + 7u], fix(area * nn.x * nn.y));
     atomicAdd(&sums[s + 8u], fix(area * nn.x * nn.z));
     atomicAdd(&sums[s + 9u], fix(area * nn.y * nn.z));
-    return false;
+    return;
 }
+
 
 @compute @workgroup_size(64)
 fn payload_pairs(@builtin(global_invocation_id) gid: vec3<u32>) {

@@ -6,6 +6,8 @@
 @group(0) @binding(4) var<storage, read_write> brick_flags: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read_write> brick_index: array<u32>;
 @group(0) @binding(6) var<storage, read_write> pool: array<atomic<u32>>;
+// Triangle×voxel overlaps per slot, so the payload stage can size its hit lists.
+@group(0) @binding(7) var<storage, read_write> slot_hits: array<atomic<u32>>;
 
 const MODE_MARK: u32 = 0u;
 const MODE_FILL: u32 = 1u;
@@ -13,12 +15,14 @@ const MODE_FILL: u32 = 1u;
 var<private> mode: u32;
 var<private> slot: u32;
 var<private> bits: array<u32, 16>;
+var<private> nhits: u32;
 
 fn pair_begin() -> bool {
     if (mode == MODE_MARK) {
         return atomicLoad(&brick_flags[pair_brick]) == 0u;
     }
     slot = brick_index[pair_brick];
+    nhits = 0u;
     for (var i = 0u; i < BRICK_WORDS; i++) {
         bits[i] = 0u;
     }
@@ -32,6 +36,7 @@ fn pair_hit(l: vec3<i32>) -> bool {
     }
     let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
     bits[bit >> 5u] |= 1u << (bit & 31u);
+    nhits++;
     return false;
 }
 
@@ -41,6 +46,9 @@ fn pair_end() {
             if (bits[i] != 0u) {
                 atomicOr(&pool[slot * BRICK_WORDS + i], bits[i]);
             }
+        }
+        if (nhits > 0u) {
+            atomicAdd(&slot_hits[slot], nhits);
         }
     }
 }

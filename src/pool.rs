@@ -88,7 +88,8 @@ pub fn scan_flags(
 }
 
 /// Masks, slot table and offsets of a pool whose flags were scanned; `fill` records what writes
-/// the occupancy masks (it gets the masks buffer). Returns the level without payload.
+/// the occupancy masks (it gets the masks buffer and the slot count). Returns the level without
+/// payload.
 pub fn allocate(
     ctx: &GpuContext,
     pool_stage: &Stage,
@@ -96,7 +97,7 @@ pub fn allocate(
     prof: &mut Profiler,
     grid: Grid,
     flagged: Flagged,
-    fill: impl FnOnce(&mut wgpu::CommandEncoder, &mut Profiler, &wgpu::Buffer),
+    fill: impl FnOnce(&mut wgpu::CommandEncoder, &mut Profiler, &wgpu::Buffer, u32),
 ) -> Result<(GpuLevel, wgpu::Buffer)> {
     let bricks = ctx.read_u32s(&flagged.total, 0, 1)?[0];
     let limit = ctx.max_binding();
@@ -134,7 +135,7 @@ pub fn allocate(
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     pool_stage.dispatch(&mut enc, prof, "assign_slots", &bg, grid.brick_count());
     enc.clear_buffer(&masks, 0, None);
-    fill(&mut enc, prof, &masks);
+    fill(&mut enc, prof, &masks, bricks);
     pool_stage.dispatch(&mut enc, prof, "count_voxels", &bg, bricks as u64);
     let total = scan.scan(ctx, &mut enc, prof, "scan_voxels", &offsets, bricks as u64);
     ctx.queue.submit([enc.finish()]);

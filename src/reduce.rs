@@ -95,7 +95,7 @@ pub fn reduce(
             prof,
             pgrid,
             flagged,
-            |enc, prof, masks| {
+            |enc, prof, masks, _| {
                 let bg = bind(&pbuf, [&pindex, masks, &none_r, &none_r, &none_w]);
                 pipes
                     .reduce

@@ -28,7 +28,7 @@ pub struct VoxelizeParams {
 const MAX_PAIRS: u64 = 1 << 31;
 
 /// Storage buffers the largest stage binds at once (payload.wgsl); checked against the device.
-const STORAGE_BUFFERS_NEEDED: u32 = 11;
+const STORAGE_BUFFERS_NEEDED: u32 = 12;
 
 /// All compiled pipelines, built once per device (lavapipe compiles slowly).
 pub struct Pipelines {
@@ -54,7 +54,7 @@ impl Pipelines {
                     ctx,
                     "voxelize",
                     &[
-                        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+                        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
                     ],
                     &["count_pairs", "mark_bricks", "fill_bricks"],
                 ),
@@ -79,6 +79,8 @@ pub struct Voxelized {
     pub level: GpuLevel,
     pub inputs: PairInputs,
     pub pairs: u64,
+    /// Triangle×voxel overlaps per slot.
+    pub slot_hits: wgpu::Buffer,
 }
 
 /// Voxelizes `mesh` on the GPU into the level-0 brick pool.
@@ -126,22 +128,22 @@ pub fn voxelize(
         let flags = ctx.storage("brick flags", nb * 4);
         let no_index = ctx.storage("no index yet", 4);
         let no_pool = ctx.storage("no pool yet", 64);
-        let bind = |index: &wgpu::Buffer, pool: &wgpu::Buffer| {
+        let no_hits = ctx.storage("no hits yet", 64);
+        let bind = |index: &wgpu::Buffer, pool: &wgpu::Buffer, hits: &wgpu::Buffer| {
             let i = &inputs;
-            st.bind(
-                ctx,
-                &[
-                    &i.params,
-                    &i.vertices,
-                    &i.indices,
-                    &i.offsets,
-                    &flags,
-                    index,
-                    pool,
-                ],
-            )
+            let bufs = [
+                &i.params,
+                &i.vertices,
+                &i.indices,
+                &i.offsets,
+                &flags,
+                index,
+                pool,
+                hits,
+            ];
+            st.bind(ctx, &bufs)
         };
-        let bg = bind(&no_index, &no_pool);
+        let bg = bind(&no_index, &no_pool, &no_hits);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&flags, 0, None);
         st.dispatch(&mut enc, prof, "count_pairs", &bg, tris);
@@ -152,22 +154,24 @@ pub fn voxelize(
         let flagged = scan_flags(ctx, &pipes.scan, &mut enc, prof, &grid, flags.clone());
         ctx.queue.submit([enc.finish()]);
         let index = flagged.index.clone();
-        let (level, _) = allocate(
-            ctx,
-            &pipes.pool,
-            &pipes.scan,
-            prof,
-            grid,
-            flagged,
-            |enc, prof, masks| {
-                let bg = bind(&index, masks);
-                st.dispatch(enc, prof, "fill_bricks", &bg, pairs);
-            },
-        )?;
+        let mut slot_hits = None;
+        let fill = |enc: &mut wgpu::CommandEncoder,
+                    prof: &mut Profiler,
+                    masks: &wgpu::Buffer,
+                    slots: u32| {
+            let hits = ctx.storage("slot hits", slots as u64 * 4);
+            enc.clear_buffer(&hits, 0, None);
+            let bg = bind(&index, masks, &hits);
+            st.dispatch(enc, prof, "fill_bricks", &bg, pairs);
+            slot_hits = Some(hits);
+        };
+        let (level, _) = allocate(ctx, &pipes.pool, &pipes.scan, prof, grid, flagged, fill)?;
+        let slot_hits = slot_hits.expect("allocate runs the fill");
         Ok(Voxelized {
             level,
             inputs,
             pairs,
+            slot_hits,
         })
     })
 }
