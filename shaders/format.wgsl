@@ -3,13 +3,13 @@
 //
 // Per stored voxel, PAYLOAD_WORDS u32 (+1 RGBA8 albedo word when the scene's albedo varies):
 //   w0: ρx | ρy << 8 | ρz << 16       directional density along each axis, u8 fraction of 255
-//   w1: mask_x | mask_y << 16          4×4 coverage masks: bit cu + 4·cv, (u, v) = axes (a+1, a+2)
-//   w2: mask_z | oct(n_x) << 16
-//   w3: oct(n_y) | oct(n_z) << 16      per-axis visible normal: the surface normal flipped toward
-//                                      +a, weighted by projected area (−n for a viewer on −a),
+//   w1, w2, w3: the coverage mask along x, y, z: 4×4 cells of the cross-section, bit cu + 4·cv,
+//       (u, v) = axes (a+1, a+2); low 16 bits: cells touched, high 16 bits: cells fully covered
+//   w4: oct(n_x) | oct(n_y) << 16      per-axis visible normal: the surface normal flipped toward
+//   w5: oct(n_z)                       +a, weighted by projected area (−n for a viewer on −a),
 //                                      octahedral u8×2
 
-const PAYLOAD_WORDS: u32 = 4u;
+const PAYLOAD_WORDS: u32 = 6u;
 
 fn quantize_unit(x: f32) -> u32 {
     return u32(round(clamp(x, 0.0, 1.0) * 255.0));
@@ -51,22 +51,51 @@ struct Voxel {
     nz: vec3<f32>,
 }
 
-fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32) -> Voxel {
+fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32) -> Voxel {
     var v: Voxel;
     v.rho = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
-    v.mask = vec3<u32>(w1 & 0xffffu, w1 >> 16u, w2 & 0xffffu);
-    v.nx = oct_decode(w2 >> 16u);
-    v.ny = oct_decode(w3 & 0xffffu);
-    v.nz = oct_decode(w3 >> 16u);
+    v.mask = vec3<u32>(w1, w2, w3);
+    v.nx = oct_decode(w4 & 0xffffu);
+    v.ny = oct_decode(w4 >> 16u);
+    v.nz = oct_decode(w5 & 0xffffu);
     return v;
 }
 
-fn encode_voxel(rho: vec3<f32>, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>) -> vec4<u32> {
+struct Words {
+    a: vec3<u32>,
+    b: vec3<u32>,
+}
+
+fn encode_voxel(rho: vec3<f32>, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>) -> Words {
     let w0 = quantize_unit(rho.x) | (quantize_unit(rho.y) << 8u) | (quantize_unit(rho.z) << 16u);
-    let w1 = (mask.x & 0xffffu) | (mask.y << 16u);
-    let w2 = (mask.z & 0xffffu) | (oct_encode(nx) << 16u);
-    let w3 = oct_encode(ny) | (oct_encode(nz) << 16u);
-    return vec4<u32>(w0, w1, w2, w3);
+    let w4 = oct_encode(nx) | (oct_encode(ny) << 16u);
+    return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz)));
+}
+
+fn store_voxel(w: Words, o: u32) {
+    payload_out[o] = w.a.x;
+    payload_out[o + 1u] = w.a.y;
+    payload_out[o + 2u] = w.a.z;
+    payload_out[o + 3u] = w.b.x;
+    payload_out[o + 4u] = w.b.y;
+    payload_out[o + 5u] = w.b.z;
+}
+
+// Estimated fill of the touched-but-not-full cells of a mask: what ρ leaves after the full cells.
+fn partial_fill(rho: f32, m: u32) -> f32 {
+    let full = countOneBits(m >> 16u);
+    let part = countOneBits((m & 0xffffu) & ~(m >> 16u));
+    if (part == 0u) {
+        return 0.0;
+    }
+    return clamp((rho * 16.0 - f32(full)) / f32(part), 0.0, 1.0);
+}
+
+fn cell_fill(m: u32, p: f32, c: u32) -> f32 {
+    if (((m >> (16u + c)) & 1u) != 0u) {
+        return 1.0;
+    }
+    return select(0.0, p, ((m >> c) & 1u) != 0u);
 }
 
 fn pack_rgba8(c: vec3<f32>) -> u32 {

@@ -25,7 +25,7 @@ struct PayloadParams {
 @group(0) @binding(7) var<storage, read_write> coverage: array<atomic<u32>>;
 @group(0) @binding(8) var<storage, read_write> sums: array<atomic<i32>>;
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
-@group(0) @binding(10) var<storage, read_write> payload: array<u32>;
+@group(0) @binding(10) var<storage, read_write> payload_out: array<u32>;
 @group(0) @binding(11) var<uniform> wp: PayloadParams;
 // [0]: hit count; then 3 words per hit: triangle, voxel (in the window), slot << 9 | bit.
 @group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
@@ -279,14 +279,26 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var a = 0u; a < 3u; a++) {
         var count = 0u;
         var m = 0u;
+        var all_rows = 0u;
         for (var i = 0u; i < 8u; i++) {
             let w = atomicLoad(&coverage[cb + 8u * a + i]);
             count += countOneBits(w);
-            // word i holds rows 2i (low half) and 2i+1; mask row cv = rows 4cv..4cv+3
+            // word i holds rows 2i (low half) and 2i+1; mask row cv = rows 4cv..4cv+3: a cell is
+            // touched if any of its 16 samples is covered, full if all are
             let rows = (w & 0xffffu) | (w >> 16u);
+            let both = (w & 0xffffu) & (w >> 16u);
+            if ((i & 1u) == 0u) {
+                all_rows = both;
+            } else {
+                all_rows &= both;
+            }
             for (var cu = 0u; cu < 4u; cu++) {
+                let c = cu + 4u * (i / 2u);
                 if (((rows >> (4u * cu)) & 0xfu) != 0u) {
-                    m |= 1u << (cu + 4u * (i / 2u));
+                    m |= 1u << c;
+                }
+                if ((i & 1u) == 1u && ((all_rows >> (4u * cu)) & 0xfu) == 0xfu) {
+                    m |= 1u << (16u + c);
                 }
             }
         }
@@ -303,18 +315,14 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     let nx = axis_normal(vec3<f32>(xx, xy, xz), 0u);
     let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
     let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
-    let w = encode_voxel(rho, mask, nx, ny, nz);
     let o = (wp.voxel_lo + v) * wp.stride;
-    payload[o] = w.x;
-    payload[o + 1u] = w.y;
-    payload[o + 2u] = w.z;
-    payload[o + 3u] = w.w;
+    store_voxel(encode_voxel(rho, mask, nx, ny, nz), o);
     if (wp.has_albedo != 0u) {
         let area = f32(atomicLoad(&sums[s]));
         var alb = vec3<f32>(0.8);
         if (area > 0.0) {
             alb = vec3<f32>(f32(atomicLoad(&sums[s + 1u])), f32(atomicLoad(&sums[s + 2u])), f32(atomicLoad(&sums[s + 3u]))) / area;
         }
-        payload[o + 4u] = pack_rgba8(alb);
+        payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb);
     }
 }

@@ -3,10 +3,11 @@
 // occupancy: OR of the children. Directional density along axis a: the parent's cross-section is
 // four quadrants, each covered by two children stacked along a; stacked children combine as a
 // union, not an average, so a wall one voxel thick stays opaque head-on at every level. The union
-// uses the coverage masks to estimate how much the two children overlap: per mask cell the
-// children are taken as uniformly covered at their mean fill, so identical masks (aligned plates)
-// overlap fully and scattered specks combine independently. Masks: OR, downsampled 2×2 into
-// the quadrant. Normals and albedo: coverage-weighted merge.
+// uses the coverage masks to estimate how much the two children overlap: per mask cell a full
+// cell covers it and a touched one is taken as uniformly filled by what ρ leaves after the full
+// cells, combining independently, so identical full masks (aligned plates) overlap fully and
+// scattered specks combine independently. Masks: downsampled 2×2 into the quadrant (touched: OR;
+// full: every sub-cell full in either child). Normals and albedo: coverage-weighted merge.
 
 struct ReduceParams {
     // xyz: child-level brick dims; w: child slots
@@ -30,7 +31,7 @@ struct ReduceParams {
 @group(0) @binding(8) var<storage, read_write> parent_masks: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read> parent_slot_brick: array<u32>;
 @group(0) @binding(10) var<storage, read> parent_offsets: array<u32>;
-@group(0) @binding(11) var<storage, read_write> parent_payload: array<u32>;
+@group(0) @binding(11) var<storage, read_write> payload_out: array<u32>;
 
 fn brick_coords(b: u32, bd: vec3<u32>) -> vec3<u32> {
     return vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
@@ -78,7 +79,9 @@ fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// Union coverage of two stacked children (see the header).
+// Union coverage of two stacked children (see the header): per cell of their masks, full cells
+// cover it, touched cells share what ρ leaves after the full ones, and the two combine
+// independently within a cell.
 fn union_coverage(r0: f32, m0: u32, r1: f32, m1: u32) -> f32 {
     if (r0 <= 0.0 || m0 == 0u) {
         return r1;
@@ -86,19 +89,53 @@ fn union_coverage(r0: f32, m0: u32, r1: f32, m1: u32) -> f32 {
     if (r1 <= 0.0 || m1 == 0u) {
         return r0;
     }
-    let c0 = min(1.0, r0 * 16.0 / f32(countOneBits(m0)));
-    let c1 = min(1.0, r1 * 16.0 / f32(countOneBits(m1)));
-    let overlap = f32(countOneBits(m0 & m1)) / 16.0 * c0 * c1;
-    return clamp(r0 + r1 - overlap, max(r0, r1), min(1.0, r0 + r1));
+    let p0 = partial_fill(r0, m0);
+    let p1 = partial_fill(r1, m1);
+    let edges = (m0 >> 16u) != 0u || (m1 >> 16u) != 0u;
+    var sum = 0.0;
+    for (var c = 0u; c < 16u; c++) {
+        sum += cell_union(cell_fill(m0, p0, c), cell_fill(m1, p1, c), edges);
+    }
+    return clamp(sum / 16.0, max(r0, r1), min(1.0, r0 + r1));
 }
 
-// A child's 4×4 mask OR-downsampled into its quadrant (qu, qv) of the parent's 4×4 mask.
-fn mask_to_quadrant(m: u32, qu: u32, qv: u32) -> u32 {
+// Mirror: src/cpu/reduce.rs REDUCE_CLOSE.
+const REDUCE_CLOSE: f32 = 0.97;
+
+// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
+// cells are the two sides of a surface crossing between the children and add up; else the fills
+// combine independently.
+fn cell_union(f0: f32, f1: f32, edges: bool) -> f32 {
+    if (edges && f0 < 1.0 && f1 < 1.0) {
+        // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
+        return select(f0 + f1, 1.0, f0 + f1 >= REDUCE_CLOSE);
+    }
+    return 1.0 - (1.0 - f0) * (1.0 - f1);
+}
+
+// The masks of two stacked children, downsampled into quadrant (qu, qv) of the parent's mask: a
+// parent cell is touched if any of its 2×2 child cells is, full if each is covered by the union.
+fn mask_to_quadrant(r0: f32, m0: u32, r1: f32, m1: u32, qu: u32, qv: u32) -> u32 {
+    let touched = (m0 | m1) & 0xffffu;
+    let p0 = partial_fill(r0, m0);
+    let p1 = partial_fill(r1, m1);
+    let edges = (m0 >> 16u) != 0u || (m1 >> 16u) != 0u;
+    var full = 0u;
+    for (var c = 0u; c < 16u; c++) {
+        if (cell_union(cell_fill(m0, p0, c), cell_fill(m1, p1, c), edges) >= 1.0) {
+            full |= 1u << c;
+        }
+    }
     var out = 0u;
-    for (var cv = 0u; cv < 4u; cv++) {
-        for (var cu = 0u; cu < 4u; cu++) {
-            if ((m & (1u << (cu + 4u * cv))) != 0u) {
-                out |= 1u << ((2u * qu + cu / 2u) + 4u * (2u * qv + cv / 2u));
+    for (var pv = 0u; pv < 2u; pv++) {
+        for (var pu = 0u; pu < 2u; pu++) {
+            let sub = (0x33u << (2u * pu + 8u * pv));
+            let c = (2u * qu + pu) + 4u * (2u * qv + pv);
+            if ((touched & sub) != 0u) {
+                out |= 1u << c;
+            }
+            if ((full & sub) == sub) {
+                out |= 1u << (16u + c);
             }
         }
     }
@@ -129,9 +166,9 @@ fn axis_density(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> f
         + union_coverage(r0.z, m0.z, r1.z, m1.z) + union_coverage(r0.w, m0.w, r1.w, m1.w)) / 4.0;
 }
 
-fn axis_mask(m: vec4<u32>) -> u32 {
-    return mask_to_quadrant(m.x, 0u, 0u) | mask_to_quadrant(m.y, 1u, 0u)
-        | mask_to_quadrant(m.z, 0u, 1u) | mask_to_quadrant(m.w, 1u, 1u);
+fn axis_mask(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> u32 {
+    return mask_to_quadrant(r0.x, m0.x, r1.x, m1.x, 0u, 0u) | mask_to_quadrant(r0.y, m0.y, r1.y, m1.y, 1u, 0u)
+        | mask_to_quadrant(r0.z, m0.z, r1.z, m1.z, 0u, 1u) | mask_to_quadrant(r0.w, m0.w, r1.w, m1.w, 1u, 1u);
 }
 
 fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
@@ -194,7 +231,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
             continue;
         }
         let o = (child_offsets[cs] + child_rank(cs, cbit)) * stride;
-        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u]);
+        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u], child_payload[o + 4u], child_payload[o + 5u]);
         let qx = d.y + 2u * d.z;
         let qy = d.z + 2u * d.x;
         let qz = d.x + 2u * d.y;
@@ -224,19 +261,15 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         nz += v.rho.z * v.nz;
         if (rp.flags.x != 0u) {
             let wt = v.rho.x + v.rho.y + v.rho.z + 1.0e-3;
-            alb += wt * unpack_rgb8(child_payload[o + 4u]);
+            alb += wt * unpack_rgb8(child_payload[o + PAYLOAD_WORDS]);
             wsum += wt;
         }
     }
     let prho = vec3<f32>(axis_density(rx0, mx0, rx1, mx1), axis_density(ry0, my0, ry1, my1), axis_density(rz0, mz0, rz1, mz1));
-    let pmask = vec3<u32>(axis_mask(mx0 | mx1), axis_mask(my0 | my1), axis_mask(mz0 | mz1));
-    let w = encode_voxel(prho, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u));
+    let pmask = vec3<u32>(axis_mask(rx0, mx0, rx1, mx1), axis_mask(ry0, my0, ry1, my1), axis_mask(rz0, mz0, rz1, mz1));
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
-    parent_payload[o] = w.x;
-    parent_payload[o + 1u] = w.y;
-    parent_payload[o + 2u] = w.z;
-    parent_payload[o + 3u] = w.w;
+    store_voxel(encode_voxel(prho, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u)), o);
     if (rp.flags.x != 0u) {
-        parent_payload[o + 4u] = pack_rgba8(alb / wsum);
+        payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb / wsum);
     }
 }

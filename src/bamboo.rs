@@ -2,25 +2,9 @@
 //! branches at the upper nodes, many small leaves). Deterministic for a seed: the same bytes on
 //! every machine (own PRNG, fixed formatting), so `assets/bamboo.obj` can be checked against it.
 
+use crate::rng::SplitMix64;
 use glam::DVec3;
 use std::fmt::Write as _;
-
-/// SplitMix64: tiny, portable, and its output is fixed forever (unlike `rand`'s std generators).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
 
 #[derive(Default)]
 struct Builder {
@@ -102,7 +86,7 @@ impl Builder {
 
 /// Generates the clump; returns (OBJ text, MTL text). `mtl_name` is referenced by `mtllib`.
 pub fn generate(seed: u64, mtl_name: &str) -> (String, String) {
-    let mut rng = Rng(seed ^ 0x6261_6d62_6f6f);
+    let mut rng = SplitMix64(seed ^ 0x6261_6d62_6f6f);
     let mut b = Builder::default();
     let culms = 9;
     for _ in 0..culms {

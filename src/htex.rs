@@ -3,8 +3,8 @@
 //!
 //! Layout: magic "HITEX3D\0", version u32, flags u32 (bit 0 culled, bit 1 albedo channel),
 //! grid origin f64×3, voxel size f64, dims u32×3, level count u32, payload stride u32; per level
-//! the lengths (u64) of its index, mask and payload arrays; then those arrays (u32), level by
-//! level; then an FNV-1a 64 checksum of everything before it.
+//! the lengths (u64) of its index, mask, payload and kept-mask arrays (the last 0 unless culled);
+//! then those arrays (u32), level by level; then an FNV-1a 64 checksum of everything before it.
 
 use crate::brick_pool::{BrickPool, EMPTY};
 use crate::grid::{Grid, BRICK_WORDS};
@@ -40,13 +40,22 @@ pub fn encode(p: &Pyramid) -> Vec<u8> {
     out.extend_from_slice(&(p.levels.len() as u32).to_le_bytes());
     out.extend_from_slice(&p.levels[0].stride.to_le_bytes());
     for l in &p.levels {
-        for len in [l.pool.index.len(), l.pool.masks.len(), l.payload.len()] {
+        let kept = l.kept.as_ref().map_or(0, Vec::len);
+        for len in [
+            l.pool.index.len(),
+            l.pool.masks.len(),
+            l.payload.len(),
+            kept,
+        ] {
             out.extend_from_slice(&(len as u64).to_le_bytes());
         }
     }
     for l in &p.levels {
         for arr in [&l.pool.index, &l.pool.masks, &l.payload] {
             out.extend_from_slice(bytemuck::cast_slice(arr));
+        }
+        if let Some(k) = &l.kept {
+            out.extend_from_slice(bytemuck::cast_slice(k));
         }
     }
     let sum = fnv1a(&out);
@@ -122,15 +131,20 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
         if stride != crate::cpu::format::stride(flags & 2 != 0) {
             bail!("payload stride {stride} does not match its flags");
         }
-        let lens: Vec<[u64; 3]> = (0..n)
-            .map(|_| Ok([r.u64()?, r.u64()?, r.u64()?]))
+        let lens: Vec<[u64; 4]> = (0..n)
+            .map(|_| Ok([r.u64()?, r.u64()?, r.u64()?, r.u64()?]))
             .collect::<Result<_>>()?;
+        let culled = flags & 1 != 0;
         let mut levels = Vec::new();
         for (k, len) in lens.iter().enumerate() {
             let g = grid.level(k as u32);
             let index = r.u32s(len[0])?;
             let masks = r.u32s(len[1])?;
             let payload = r.u32s(len[2])?;
+            let kept = if culled { Some(r.u32s(len[3])?) } else { None };
+            if !culled && len[3] != 0 {
+                bail!("level {k} has culling masks but the file is not culled");
+            }
             if index.len() as u64 != g.brick_count() || masks.len() % BRICK_WORDS as usize != 0 {
                 bail!("level {k} sizes do not match its grid");
             }
@@ -142,7 +156,17 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
                 }
                 next += 1;
             }
-            let voxels: u64 = masks.iter().map(|w| w.count_ones() as u64).sum();
+            if let Some(km) = &kept {
+                if km.len() != masks.len() || km.iter().zip(&masks).any(|(a, m)| a & !m != 0) {
+                    bail!("level {k} culling masks do not match its occupancy");
+                }
+            }
+            let voxels: u64 = kept
+                .as_ref()
+                .unwrap_or(&masks)
+                .iter()
+                .map(|w| w.count_ones() as u64)
+                .sum();
             if next as usize != slots || voxels * stride as u64 != payload.len() as u64 {
                 bail!("level {k} payload does not match its occupancy");
             }
@@ -154,15 +178,13 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
                 },
                 stride,
                 payload,
+                kept,
             });
         }
         if r.at != body.len() {
             bail!("trailing bytes");
         }
-        Ok(Pyramid {
-            levels,
-            culled: flags & 1 != 0,
-        })
+        Ok(Pyramid { levels, culled })
     })();
     parsed.map_err(|e| bad(&e.to_string()))
 }

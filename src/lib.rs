@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bamboo;
+pub mod beams;
 pub mod brick_pool;
 pub mod cpu;
 pub mod gpu;
@@ -17,6 +18,7 @@ pub mod payload;
 pub mod pool;
 pub mod pyramid;
 pub mod reduce;
+pub mod rng;
 pub mod scan;
 pub mod shaders;
 pub mod stats;

@@ -3,7 +3,7 @@
 
 use crate::brick_pool::BrickPool;
 use crate::gpu::{GpuContext, Profiler};
-use crate::grid::{Grid, GridMesh};
+use crate::grid::{Grid, GridMesh, BRICK};
 use crate::pool::GpuLevel;
 use crate::voxelize::Pipelines;
 use anyhow::Result;
@@ -13,17 +13,66 @@ use std::time::Instant;
 /// in slot order, then bit order within the brick).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Level {
+    /// Occupancy: what empty-space skipping sees (culling leaves it as built).
     pub pool: BrickPool,
     pub stride: u32,
     pub payload: Vec<u32>,
+    /// After culling: per slot, the voxels that kept their payload (a subset of the occupancy);
+    /// None when nothing was culled (the occupancy then says which voxels have payload).
+    pub kept: Option<Vec<u32>>,
 }
 
 impl Level {
+    pub fn new(pool: BrickPool, stride: u32, payload: Vec<u32>) -> Self {
+        Self {
+            pool,
+            stride,
+            payload,
+            kept: None,
+        }
+    }
     pub fn grid(&self) -> Grid {
         self.pool.grid
     }
     pub fn voxels(&self) -> usize {
         self.payload.len() / self.stride.max(1) as usize
+    }
+    /// The masks whose set bits have payload, per slot.
+    pub fn payload_masks(&self) -> &[u32] {
+        self.kept.as_deref().unwrap_or(&self.pool.masks)
+    }
+    /// Grid coordinates of the payload entries, in payload order.
+    pub fn payload_coords(&self) -> Vec<[i64; 3]> {
+        match &self.kept {
+            None => crate::cpu::payload::payload_order(&self.pool),
+            Some(k) => crate::cpu::payload::payload_order(&BrickPool {
+                grid: self.pool.grid,
+                index: self.pool.index.clone(),
+                masks: k.clone(),
+            }),
+        }
+    }
+    /// Whether empty-space skipping must treat voxel `x` as non-empty.
+    pub fn occupied(&self, x: [i64; 3]) -> bool {
+        self.locate(x, &self.pool.masks).is_some()
+    }
+    /// (slot, bit) of voxel `x` if `masks` has it set.
+    pub fn locate(&self, x: [i64; 3], masks: &[u32]) -> Option<(usize, usize)> {
+        let g = self.grid();
+        if (0..3).any(|a| x[a] < 0 || x[a] >= g.dims[a] as i64) {
+            return None;
+        }
+        let bd = g.brick_dims();
+        let b = BRICK as i64;
+        let bi = (x[0] / b) as usize
+            + bd[0] as usize * ((x[1] / b) as usize + bd[1] as usize * (x[2] / b) as usize);
+        let slot = self.pool.index[bi];
+        if slot == crate::brick_pool::EMPTY {
+            return None;
+        }
+        let bit = ((x[0] % b) + b * ((x[1] % b) + b * (x[2] % b))) as usize;
+        let w = masks[slot as usize * crate::grid::BRICK_WORDS as usize + bit / 32];
+        (w & (1 << (bit % 32)) != 0).then_some((slot as usize, bit))
     }
 }
 
@@ -114,15 +163,15 @@ impl GpuLevel {
             self.bricks as u64 * crate::grid::BRICK_WORDS as u64,
         )?;
         let payload = ctx.read_u32s(&self.payload, 0, self.voxels as u64 * self.stride as u64)?;
-        Ok(Level {
-            pool: BrickPool {
+        Ok(Level::new(
+            BrickPool {
                 grid: self.grid,
                 index,
                 masks,
             },
-            stride: self.stride,
+            self.stride,
             payload,
-        })
+        ))
     }
 }
 
@@ -155,7 +204,7 @@ impl Level {
         for s in 0..slots {
             offsets.push(run);
             let w = crate::grid::BRICK_WORDS as usize;
-            run += self.pool.masks[s * w..(s + 1) * w]
+            run += self.payload_masks()[s * w..(s + 1) * w]
                 .iter()
                 .map(|m| m.count_ones())
                 .sum::<u32>();
@@ -198,5 +247,34 @@ impl Pyramid {
             gpu_ms: Vec::new(),
             wall_ms: Vec::new(),
         })
+    }
+}
+
+/// Random access to a level's payload: the per-slot offsets computed once.
+pub struct LevelIndex<'a> {
+    pub level: &'a Level,
+    offsets: Vec<u32>,
+}
+
+impl<'a> LevelIndex<'a> {
+    pub fn new(level: &'a Level) -> Self {
+        Self {
+            level,
+            offsets: level.tables().1,
+        }
+    }
+
+    /// The decoded payload of voxel `x`, if it has one.
+    pub fn voxel(&self, x: [i64; 3]) -> Option<crate::cpu::format::Voxel> {
+        let l = self.level;
+        let masks = l.payload_masks();
+        let (slot, bit) = l.locate(x, masks)?;
+        let w = crate::grid::BRICK_WORDS as usize;
+        let m = &masks[slot * w..(slot + 1) * w];
+        let below: u32 = m[..bit / 32].iter().map(|x| x.count_ones()).sum::<u32>()
+            + (m[bit / 32] & ((1u32 << (bit % 32)) - 1)).count_ones();
+        let s = l.stride as usize;
+        let i = (self.offsets[slot] + below) as usize * s;
+        Some(crate::cpu::format::decode(&l.payload[i..i + s]))
     }
 }

@@ -1,6 +1,6 @@
 //! The voxel payload format (mirror of `shaders/format.wgsl`; see there for the word layout).
 
-pub const PAYLOAD_WORDS: u32 = 4;
+pub const PAYLOAD_WORDS: u32 = 6;
 
 /// Payload words per voxel: the albedo word only when the scene's albedo varies.
 pub fn stride(has_albedo: bool) -> u32 {
@@ -54,6 +54,7 @@ pub fn normalize(n: [f64; 3]) -> [f64; 3] {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
     pub rho: [f64; 3],
+    /// Per axis: low 16 bits the 4×4 cells touched, high 16 bits the cells fully covered.
     pub mask: [u32; 3],
     /// Visible normal facing +a, per axis a.
     pub normal: [[f64; 3]; 3],
@@ -67,13 +68,13 @@ pub fn decode(w: &[u32]) -> Voxel {
             dequantize_unit(w[0] >> 8),
             dequantize_unit(w[0] >> 16),
         ],
-        mask: [w[1] & 0xffff, w[1] >> 16, w[2] & 0xffff],
+        mask: [w[1], w[2], w[3]],
         normal: [
-            oct_decode(w[2] >> 16),
-            oct_decode(w[3] & 0xffff),
-            oct_decode(w[3] >> 16),
+            oct_decode(w[4] & 0xffff),
+            oct_decode(w[4] >> 16),
+            oct_decode(w[5] & 0xffff),
         ],
-        albedo: w.get(4).map(|&c| unpack_rgb8(c)),
+        albedo: w.get(PAYLOAD_WORDS as usize).map(|&c| unpack_rgb8(c)),
     }
 }
 
@@ -86,9 +87,11 @@ pub fn encode(
 ) -> Vec<u32> {
     let mut w = vec![
         quantize_unit(rho[0]) | (quantize_unit(rho[1]) << 8) | (quantize_unit(rho[2]) << 16),
-        (mask[0] & 0xffff) | (mask[1] << 16),
-        (mask[2] & 0xffff) | (oct_encode(normal[0]) << 16),
-        oct_encode(normal[1]) | (oct_encode(normal[2]) << 16),
+        mask[0],
+        mask[1],
+        mask[2],
+        oct_encode(normal[0]) | (oct_encode(normal[1]) << 16),
+        oct_encode(normal[2]),
     ];
     if let Some(a) = albedo {
         w.push(pack_rgba8(a));
@@ -114,4 +117,25 @@ pub fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
         .clamp(-1.0, 1.0)
         .acos()
         .to_degrees()
+}
+
+/// Estimated fill of a mask's touched-but-not-full cells: what ρ leaves after the full cells.
+pub fn partial_fill(rho: f64, m: u32) -> f64 {
+    let full = (m >> 16).count_ones() as f64;
+    let part = ((m & 0xffff) & !(m >> 16)).count_ones();
+    if part == 0 {
+        return 0.0;
+    }
+    ((rho * 16.0 - full) / part as f64).clamp(0.0, 1.0)
+}
+
+/// Estimated fill of cell `c`: 1 if full, the partial fill `p` if touched, else 0.
+pub fn cell_fill(m: u32, p: f64, c: u32) -> f64 {
+    if (m >> (16 + c)) & 1 != 0 {
+        1.0
+    } else if (m >> c) & 1 != 0 {
+        p
+    } else {
+        0.0
+    }
 }

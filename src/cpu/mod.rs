@@ -1,5 +1,6 @@
 //! CPU mirrors of the GPU stages: plain loops in f64, the executable spec the GPU is tested against.
 
+pub mod composite;
 pub mod format;
 pub mod payload;
 pub mod rays;

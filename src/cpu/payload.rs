@@ -160,12 +160,20 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
     let mut mask = [0u32; 3];
     for a in 0..3 {
         let mut count = 0;
+        let mut all_rows = 0;
         for (i, &w) in acc.coverage[a].iter().enumerate() {
             count += w.count_ones();
+            // a cell is touched if any of its 16 samples is covered, full if all are
             let rows = (w & 0xffff) | (w >> 16);
+            let both = (w & 0xffff) & (w >> 16);
+            all_rows = if i % 2 == 0 { both } else { all_rows & both };
             for cu in 0..4 {
+                let c = cu + 4 * (i / 2);
                 if (rows >> (4 * cu)) & 0xf != 0 {
-                    mask[a] |= 1 << (cu + 4 * (i / 2));
+                    mask[a] |= 1 << c;
+                }
+                if i % 2 == 1 && (all_rows >> (4 * cu)) & 0xf == 0xf {
+                    mask[a] |= 1 << (16 + c);
                 }
             }
         }
@@ -248,11 +256,7 @@ pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
             finalize(&acc, has_albedo)
         })
         .collect();
-    Level {
-        pool: pool.clone(),
-        stride: format::stride(has_albedo),
-        payload,
-    }
+    Level::new(pool.clone(), format::stride(has_albedo), payload)
 }
 
 /// Every (voxel, triangle) pair that overlaps (exact SAT in f64), sorted by linear voxel index.

@@ -6,9 +6,10 @@ use crate::grid::Grid;
 use crate::pyramid::Level;
 use std::collections::HashMap;
 
-/// Union coverage of two children stacked along the axis, from their densities and 4×4 masks:
-/// per mask cell each child is taken as uniformly covered at its mean fill, so identical masks
-/// overlap fully (aligned plates) and scattered specks combine independently.
+/// Union coverage of two children stacked along the axis, from their densities and masks: per
+/// cell a full cell covers it, a touched one is filled uniformly by what ρ leaves after the full
+/// cells, and the two combine independently within a cell — so identical full masks (aligned
+/// plates) overlap fully and scattered specks combine independently.
 pub fn union_coverage(r0: f64, m0: u32, r1: f64, m1: u32) -> f64 {
     if r0 <= 0.0 || m0 == 0 {
         return r1;
@@ -16,19 +17,71 @@ pub fn union_coverage(r0: f64, m0: u32, r1: f64, m1: u32) -> f64 {
     if r1 <= 0.0 || m1 == 0 {
         return r0;
     }
-    let c0 = (r0 * 16.0 / m0.count_ones() as f64).min(1.0);
-    let c1 = (r1 * 16.0 / m1.count_ones() as f64).min(1.0);
-    let overlap = (m0 & m1).count_ones() as f64 / 16.0 * c0 * c1;
-    (r0 + r1 - overlap).clamp(r0.max(r1), (r0 + r1).min(1.0))
+    let (p0, p1) = (format::partial_fill(r0, m0), format::partial_fill(r1, m1));
+    let edges = m0 >> 16 != 0 || m1 >> 16 != 0;
+    let sum: f64 = (0..16)
+        .map(|c| {
+            cell_union(
+                format::cell_fill(m0, p0, c),
+                format::cell_fill(m1, p1, c),
+                edges,
+            )
+        })
+        .sum();
+    (sum / 16.0).clamp(r0.max(r1), (r0 + r1).min(1.0))
 }
 
-/// A child's 4×4 mask OR-downsampled into quadrant (qu, qv) of the parent's mask.
-pub fn mask_to_quadrant(m: u32, qu: u32, qv: u32) -> u32 {
+/// Edge fills summing to at least this close their cell (see `cell_union`).
+pub const EDGE_CLOSE: f64 = 0.97;
+/// Edge fills summing past this overlap too much to be the sides of one surface (the fills are
+/// per-voxel means, so sides that meet can sum past 1): the beam then combines them
+/// independently.
+pub const EDGE_OVERLAP: f64 = 1.9;
+/// The reduction closes a cell whose two children's edge fills sum to this: it is the data every
+/// coarser level inherits, so it errs toward closing a wall.
+pub const REDUCE_CLOSE: f64 = 0.97;
+
+/// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
+/// cells are the two sides of a surface crossing between the children and add up; else the fills
+/// combine independently.
+pub fn cell_union(f0: f64, f1: f64, edges: bool) -> f64 {
+    if edges && f0 < 1.0 && f1 < 1.0 {
+        // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
+        if f0 + f1 >= REDUCE_CLOSE {
+            1.0
+        } else {
+            f0 + f1
+        }
+    } else {
+        1.0 - (1.0 - f0) * (1.0 - f1)
+    }
+}
+
+/// The masks of two stacked children downsampled into quadrant (qu, qv) of the parent's mask: a
+/// parent cell is touched if any of its 2×2 child cells is, full if each is covered by the union.
+pub fn mask_to_quadrant(r0: f64, m0: u32, r1: f64, m1: u32, qu: u32, qv: u32) -> u32 {
+    let touched = (m0 | m1) & 0xffff;
+    let (p0, p1) = (format::partial_fill(r0, m0), format::partial_fill(r1, m1));
+    let edges = m0 >> 16 != 0 || m1 >> 16 != 0;
+    let full = (0..16u32)
+        .filter(|&c| {
+            cell_union(
+                format::cell_fill(m0, p0, c),
+                format::cell_fill(m1, p1, c),
+                edges,
+            ) >= 1.0
+        })
+        .fold(0u32, |f, c| f | 1 << c);
     let mut out = 0;
-    for cv in 0..4 {
-        for cu in 0..4 {
-            if m & (1 << (cu + 4 * cv)) != 0 {
-                out |= 1 << ((2 * qu + cu / 2) + 4 * (2 * qv + cv / 2));
+    for pv in 0..2 {
+        for pu in 0..2 {
+            let sub = 0x33 << (2 * pu + 8 * pv);
+            let c = (2 * qu + pu) + 4 * (2 * qv + pv);
+            if touched & sub != 0 {
+                out |= 1 << c;
+            }
+            if full & sub == sub {
+                out |= 1 << (16 + c);
             }
         }
     }
@@ -37,7 +90,7 @@ pub fn mask_to_quadrant(m: u32, qu: u32, qv: u32) -> u32 {
 
 /// Decoded voxels of a level by grid coordinates.
 pub fn voxel_map(level: &Level) -> HashMap<[i64; 3], format::Voxel> {
-    let order = super::payload::payload_order(&level.pool);
+    let order = level.payload_coords();
     let s = level.stride as usize;
     order
         .into_iter()
@@ -84,7 +137,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
                 let (r0, m0) = present[j0].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
                 let (r1, m1) = present[j1].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
                 sum += union_coverage(r0, m0, r1, m1);
-                mask[a] |= mask_to_quadrant(m0 | m1, qu, qv);
+                mask[a] |= mask_to_quadrant(r0, m0, r1, m1, qu, qv);
             }
             rho[a] = sum / 4.0;
             let mut n = [0.0; 3];
@@ -112,11 +165,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
         });
         payload.extend(format::encode(rho, mask, normal, albedo));
     }
-    Level {
-        pool,
-        stride: child.stride,
-        payload,
-    }
+    Level::new(pool, child.stride, payload)
 }
 
 /// Every level from level 0 (the mirror of the whole reduction).

@@ -1,6 +1,7 @@
 //! Every GPU test, in one binary sharing one device and one set of compiled pipelines
 //! (lavapipe compiles shaders slowly; each test binary would compile them again).
 
+mod beams;
 mod pyramid;
 mod voxelize;
 

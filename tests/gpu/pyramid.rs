@@ -3,7 +3,7 @@
 
 use crate::{gpu, shared_mesh};
 use hitex::cpu::format::{angle_deg, decode, Voxel};
-use hitex::cpu::payload::{overlaps, payload_order};
+use hitex::cpu::payload::overlaps;
 use hitex::cpu::voxelize::{compare_with_ties, voxelize as mirror_voxelize, TIE_EPS};
 use hitex::grid::{Grid, GridMesh};
 use hitex::mesh::Mesh;
@@ -17,7 +17,7 @@ pub fn gpu_pyramid(m: &GridMesh) -> Pyramid {
 
 fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
     let s = l.stride as usize;
-    payload_order(&l.pool)
+    l.payload_coords()
         .into_iter()
         .enumerate()
         .map(|(i, x)| (x, decode(&l.payload[i * s..(i + 1) * s])))
