@@ -9,6 +9,7 @@ pub mod bamboo;
 pub mod beams;
 pub mod brick_pool;
 pub mod cpu;
+pub mod cull;
 pub mod gpu;
 pub mod grid;
 pub mod htex;

@@ -30,6 +30,9 @@ enum Cmd {
         /// Voxels along the longest side of the bounding box.
         #[arg(long, default_value_t = 256)]
         resolution: u32,
+        /// Also measure beam transmittance (both compositing models vs rays at the triangles).
+        #[arg(long)]
+        beams: bool,
         /// Print one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -39,6 +42,9 @@ enum Cmd {
         mesh: PathBuf,
         #[arg(long, default_value_t = 256)]
         resolution: u32,
+        /// Drop the payload of voxels no ray from outside the grid can reach.
+        #[arg(long, value_enum, default_value_t = OnOff::Off)]
+        cull_hidden: OnOff,
         #[arg(short = 'o', long)]
         out: PathBuf,
     },
@@ -47,6 +53,12 @@ enum Cmd {
         #[command(subcommand)]
         what: GenCmd,
     },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OnOff {
+    On,
+    Off,
 }
 
 #[derive(Subcommand)]
@@ -91,13 +103,15 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Stats {
             scene,
             resolution,
+            beams,
             json,
-        } => stats(scene, resolution, json),
+        } => stats(scene, resolution, beams, json),
         Cmd::Build {
             mesh,
             resolution,
+            cull_hidden,
             out,
-        } => build(&mesh, resolution, &out),
+        } => build(&mesh, resolution, cull_hidden == OnOff::On, &out),
         Cmd::Gen {
             what: GenCmd::Bamboo { seed, out },
         } => gen_bamboo(seed, &out),
@@ -149,7 +163,7 @@ fn gpu() -> Result<(GpuContext, hitex::voxelize::Pipelines)> {
     Ok((ctx, pipes))
 }
 
-fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
+fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Result<()> {
     hitex::grid::check_resolution(resolution)?;
     let t = Instant::now();
     let (scene, name) = load_scene(scene)?;
@@ -158,13 +172,31 @@ fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
             let gm = grid_mesh(&mesh, &name, resolution)?;
             let load_ms = t.elapsed().as_secs_f64() * 1e3;
             let (ctx, pipes) = gpu()?;
-            hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?.1
+            let (gp, mut report) = hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
+            if beams {
+                let p = gp.download(&ctx)?;
+                report["beams"] = hitex::stats::beam_report(&p, &gm)?;
+            }
+            report
         }
         Scene::Pyramid(p) => {
+            if beams {
+                bail!("{name}: --beams needs the mesh (the truth is measured on its triangles)");
+            }
             let load_ms = t.elapsed().as_secs_f64() * 1e3;
             let (ctx, _) = gpu()?;
             let gp = p.upload(&ctx)?;
-            hitex::stats::report(&ctx, &gp, None, &name, load_ms, None)
+            let mut report = hitex::stats::report(&ctx, &gp, None, &name, load_ms, None);
+            report["culled"] = serde_json::json!(p.culled);
+            for (l, c) in report["levels"]
+                .as_array_mut()
+                .unwrap()
+                .iter_mut()
+                .zip(hitex::cull::culled_per_level(&p))
+            {
+                l["culled"] = serde_json::json!(c);
+            }
+            report
         }
     };
     if json {
@@ -175,7 +207,7 @@ fn stats(scene: Option<PathBuf>, resolution: u32, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn build(mesh: &Path, resolution: u32, out: &Path) -> Result<()> {
+fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
     hitex::grid::check_resolution(resolution)?;
     let (scene, name) = load_scene(Some(mesh.to_path_buf()))?;
     let Scene::Mesh(mesh) = scene else {
@@ -184,7 +216,12 @@ fn build(mesh: &Path, resolution: u32, out: &Path) -> Result<()> {
     let gm = grid_mesh(&mesh, &name, resolution)?;
     let (ctx, pipes) = gpu()?;
     let t = Instant::now();
-    let p = hitex::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)?;
+    let mut p = hitex::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)?;
+    if cull {
+        let culled = hitex::cull::cull(&mut p)?;
+        let total: u64 = culled.iter().sum();
+        eprintln!("hitex: culled {total} hidden voxels (per level: {culled:?})");
+    }
     hitex::htex::save(out, &p)?;
     let voxels: usize = p.levels.iter().map(|l| l.voxels()).sum();
     eprintln!(

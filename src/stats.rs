@@ -12,6 +12,10 @@ fn round3(x: f64) -> f64 {
     (x * 1e3).round() / 1e3
 }
 
+fn round6(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
 /// Builds the pyramid of `mesh` and reports it. `load_ms`: time spent loading and converting.
 pub fn build_report(
     ctx: &GpuContext,
@@ -63,6 +67,7 @@ pub fn report(
             "bytes_per_voxel": if l.voxels > 0 { round3(total as f64 / l.voxels as f64) } else { 0.0 },
             "gpu_ms": gpu,
             "gpu_total_ms": round3(level_ms),
+            "culled": 0,
         }));
     }
     let mut gpu_ms = serde_json::Map::new();
@@ -86,6 +91,7 @@ pub fn report(
         "degenerate_triangles": mesh.map(|m| m.degenerate),
         "albedo_channel": pyr.levels.first().is_some_and(|l| l.stride > crate::cpu::format::PAYLOAD_WORDS),
         "pairs": pyr.pairs,
+        "culled": false,
         "levels": levels,
         "voxels": all_voxels,
         "bytes": all_bytes,
@@ -119,15 +125,19 @@ pub fn format_text(j: &Value) -> String {
             j["triangles"], j["degenerate_triangles"], j["albedo_channel"]
         );
     }
-    s += "level  resolution        grid voxels   non-empty   bricks   bytes        B/voxel  GPU ms\n";
+    if j["culled"].as_bool() == Some(true) {
+        s += "culled     hidden voxels dropped (non-empty counts voxels with payload)\n";
+    }
+    s += "level  resolution        grid voxels   non-empty   culled     bricks   bytes        B/voxel  GPU ms\n";
     for l in j["levels"].as_array().into_iter().flatten() {
         let d = &l["dims"];
         s += &format!(
-            "{:<6} {:<17} {:<13} {:<11} {:<8} {:<12} {:<8.2} {:.2}\n",
+            "{:<6} {:<17} {:<13} {:<11} {:<10} {:<8} {:<12} {:<8.2} {:.2}\n",
             l["level"].to_string(),
             format!("{}x{}x{}", d[0], d[1], d[2]),
             l["grid_voxels"].to_string(),
             l["voxels"].to_string(),
+            l["culled"].to_string(),
             l["bricks"].to_string(),
             l["bytes"]["total"].to_string(),
             l["bytes_per_voxel"].as_f64().unwrap_or(0.0),
@@ -145,5 +155,39 @@ pub fn format_text(j: &Value) -> String {
         "\ntotal      gpu {} ms, build wall {} ms ({}), load {} ms\n",
         j["gpu_total_ms"], j["build_wall_ms"], j["stage_wall_ms"], j["load_ms"]
     );
+    if let Some(beams) = j["beams"].as_array() {
+        s += "beams      level  L    beams  mean |err| exponential  correlated   (signed: exp, corr)\n";
+        for b in beams {
+            s += &format!(
+                "           {:<6} {:<4} {:<6} {:<22} {:<12} ({}, {})\n",
+                b["level"].to_string(),
+                b["length"].to_string(),
+                b["beams"].to_string(),
+                b["exponential_mean_abs_error"].to_string(),
+                b["correlated_mean_abs_error"].to_string(),
+                b["exponential_mean_signed_error"],
+                b["correlated_mean_signed_error"],
+            );
+        }
+    }
     s
+}
+
+/// `stats --beams`: the DESIGN default sample (seeded, 1,000 beams per level and axis, L ∈ {1, 4,
+/// 16}, R = 16), summarized per level and length.
+pub fn beam_report(p: &crate::pyramid::Pyramid, mesh: &GridMesh) -> Result<Value> {
+    let beams = crate::beams::default_sample(p, 1000, &[1, 4, 16], 1);
+    let ms = crate::beams::measure(p, mesh, &beams, 16)?;
+    Ok(crate::beams::summarize(&ms)
+        .into_iter()
+        .map(|((level, length), s)| {
+            json!({
+                "level": level, "length": length, "beams": s[0] as u64,
+                "exponential_mean_abs_error": round6(s[1]),
+                "correlated_mean_abs_error": round6(s[2]),
+                "exponential_mean_signed_error": round6(s[3]),
+                "correlated_mean_signed_error": round6(s[4]),
+            })
+        })
+        .collect())
 }

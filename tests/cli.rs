@@ -81,6 +81,32 @@ fn bad_input_is_one_line_and_exit_2() {
         "--resolution 0",
     );
     assert!(!d.join("x.htex").exists());
+    let htex = d.join("ok.htex");
+    let (code, _, err) = hitex(&[
+        "build",
+        &ok,
+        "--resolution",
+        "16",
+        "--cull-hidden",
+        "on",
+        "-o",
+        htex.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("culled"), "{err}");
+    expect_error(
+        &["stats", htex.to_str().unwrap(), "--beams"],
+        "--beams needs the mesh",
+    );
+    let (code, out, _) = hitex(&["stats", htex.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0);
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["culled"], true);
+    assert!(j["levels"][0]["culled"].is_u64());
+    expect_error(
+        &["build", &ok, "--cull-hidden", "maybe", "-o", "x.htex"],
+        "invalid value",
+    );
     let txt = write(&d, "mesh.txt", b"hello");
     expect_error(&["stats", &txt], "unknown scene type");
 }

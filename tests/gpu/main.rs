@@ -2,6 +2,7 @@
 //! (lavapipe compiles shaders slowly; each test binary would compile them again).
 
 mod beams;
+mod cull;
 mod pyramid;
 mod voxelize;
 
