@@ -79,28 +79,8 @@ fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// Union coverage of two stacked children (see the header): per cell of their masks, full cells
-// cover it, touched cells share what ρ leaves after the full ones, and the two combine
-// independently within a cell.
-fn union_coverage(r0: f32, m0: u32, r1: f32, m1: u32) -> f32 {
-    if (r0 <= 0.0 || m0 == 0u) {
-        return r1;
-    }
-    if (r1 <= 0.0 || m1 == 0u) {
-        return r0;
-    }
-    let p0 = partial_fill(r0, m0);
-    let p1 = partial_fill(r1, m1);
-    let edges = (m0 >> 16u) != 0u || (m1 >> 16u) != 0u;
-    var sum = 0.0;
-    for (var c = 0u; c < 16u; c++) {
-        sum += cell_union(cell_fill(m0, p0, c), cell_fill(m1, p1, c), edges);
-    }
-    return clamp(sum / 16.0, max(r0, r1), min(1.0, r0 + r1));
-}
-
-// Mirror: src/cpu/reduce.rs REDUCE_CLOSE.
-const REDUCE_CLOSE: f32 = 0.97;
+// Mirror: src/cpu/reduce.rs EDGE_CLOSE.
+const EDGE_CLOSE: f32 = 0.97;
 
 // Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
 // cells are the two sides of a surface crossing between the children and add up; else the fills
@@ -108,24 +88,54 @@ const REDUCE_CLOSE: f32 = 0.97;
 fn cell_union(f0: f32, f1: f32, edges: bool) -> f32 {
     if (edges && f0 < 1.0 && f1 < 1.0) {
         // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
-        return select(f0 + f1, 1.0, f0 + f1 >= REDUCE_CLOSE);
+        return select(f0 + f1, 1.0, f0 + f1 >= EDGE_CLOSE);
     }
     return 1.0 - (1.0 - f0) * (1.0 - f1);
 }
 
-// The masks of two stacked children, downsampled into quadrant (qu, qv) of the parent's mask: a
-// parent cell is touched if any of its 2×2 child cells is, full if each is covered by the union.
-fn mask_to_quadrant(r0: f32, m0: u32, r1: f32, m1: u32, qu: u32, qv: u32) -> u32 {
-    let touched = (m0 | m1) & 0xffffu;
+struct Union {
+    // coverage of the quadrant, a fraction
+    cover: f32,
+    // the quadrant's cells (child resolution) the union covers fully
+    full: u32,
+}
+
+// Union of two stacked children (see the header), cell by cell of their masks. Cells fall into
+// four classes — full in a child, touched by both, by one only, by neither — so the sum over the
+// 16 cells is a few popcounts.
+fn union_cells(r0: f32, m0: u32, r1: f32, m1: u32) -> Union {
+    let f0 = m0 >> 16u;
+    let f1 = m1 >> 16u;
+    let full = f0 | f1;
+    let a = (m0 & 0xffffu) & ~full;
+    let b = (m1 & 0xffffu) & ~full;
+    let both = a & b;
+    let only0 = a & ~b;
+    let only1 = b & ~a;
     let p0 = partial_fill(r0, m0);
     let p1 = partial_fill(r1, m1);
-    let edges = (m0 >> 16u) != 0u || (m1 >> 16u) != 0u;
-    var full = 0u;
-    for (var c = 0u; c < 16u; c++) {
-        if (cell_union(cell_fill(m0, p0, c), cell_fill(m1, p1, c), edges) >= 1.0) {
-            full |= 1u << c;
-        }
+    let edges = f0 != 0u || f1 != 0u;
+    let ub = cell_union(p0, p1, edges);
+    let u0 = cell_union(p0, 0.0, edges);
+    let u1 = cell_union(0.0, p1, edges);
+    let sum = f32(countOneBits(full)) + f32(countOneBits(only0)) * u0
+        + f32(countOneBits(only1)) * u1 + f32(countOneBits(both)) * ub;
+    var out: Union;
+    out.full = full | select(0u, both, ub >= 1.0) | select(0u, only0, u0 >= 1.0)
+        | select(0u, only1, u1 >= 1.0);
+    if (r0 <= 0.0 || m0 == 0u) {
+        out.cover = r1;
+    } else if (r1 <= 0.0 || m1 == 0u) {
+        out.cover = r0;
+    } else {
+        out.cover = clamp(sum / 16.0, max(r0, r1), min(1.0, r0 + r1));
     }
+    return out;
+}
+
+// The union of two stacked children, downsampled into quadrant (qu, qv) of the parent's mask: a
+// parent cell is touched if any of its 2×2 child cells is, full if the union covers all four.
+fn mask_to_quadrant(touched: u32, full: u32, qu: u32, qv: u32) -> u32 {
     var out = 0u;
     for (var pv = 0u; pv < 2u; pv++) {
         for (var pu = 0u; pu < 2u; pu++) {
@@ -140,6 +150,25 @@ fn mask_to_quadrant(r0: f32, m0: u32, r1: f32, m1: u32, qu: u32, qv: u32) -> u32
         }
     }
     return out;
+}
+
+// Density and mask of the parent along one axis from its four quadrant columns.
+struct AxisUnion {
+    rho: f32,
+    mask: u32,
+}
+
+fn quadrant(r0: f32, m0: u32, r1: f32, m1: u32, q: u32) -> AxisUnion {
+    let u = union_cells(r0, m0, r1, m1);
+    return AxisUnion(u.cover, mask_to_quadrant((m0 | m1) & 0xffffu, u.full, q & 1u, q >> 1u));
+}
+
+fn axis_union(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> AxisUnion {
+    let a = quadrant(r0.x, m0.x, r1.x, m1.x, 0u);
+    let b = quadrant(r0.y, m0.y, r1.y, m1.y, 1u);
+    let c = quadrant(r0.z, m0.z, r1.z, m1.z, 2u);
+    let d = quadrant(r0.w, m0.w, r1.w, m1.w, 3u);
+    return AxisUnion((a.rho + b.rho + c.rho + d.rho) / 4.0, a.mask | b.mask | c.mask | d.mask);
 }
 
 fn child_rank(cs: u32, bit: u32) -> u32 {
@@ -158,17 +187,6 @@ fn parent_rank(ps: u32, bit: u32) -> u32 {
         r += countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + i]));
     }
     return r + countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + words]) & ((1u << (bit & 31u)) - 1u));
-}
-
-// Density of the parent along one axis from its four quadrant columns (two children each).
-fn axis_density(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> f32 {
-    return (union_coverage(r0.x, m0.x, r1.x, m1.x) + union_coverage(r0.y, m0.y, r1.y, m1.y)
-        + union_coverage(r0.z, m0.z, r1.z, m1.z) + union_coverage(r0.w, m0.w, r1.w, m1.w)) / 4.0;
-}
-
-fn axis_mask(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> u32 {
-    return mask_to_quadrant(r0.x, m0.x, r1.x, m1.x, 0u, 0u) | mask_to_quadrant(r0.y, m0.y, r1.y, m1.y, 1u, 0u)
-        | mask_to_quadrant(r0.z, m0.z, r1.z, m1.z, 0u, 1u) | mask_to_quadrant(r0.w, m0.w, r1.w, m1.w, 1u, 1u);
 }
 
 fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
@@ -265,8 +283,11 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
             wsum += wt;
         }
     }
-    let prho = vec3<f32>(axis_density(rx0, mx0, rx1, mx1), axis_density(ry0, my0, ry1, my1), axis_density(rz0, mz0, rz1, mz1));
-    let pmask = vec3<u32>(axis_mask(rx0, mx0, rx1, mx1), axis_mask(ry0, my0, ry1, my1), axis_mask(rz0, mz0, rz1, mz1));
+    let ux = axis_union(rx0, mx0, rx1, mx1);
+    let uy = axis_union(ry0, my0, ry1, my1);
+    let uz = axis_union(rz0, mz0, rz1, mz1);
+    let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
+    let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
     store_voxel(encode_voxel(prho, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u)), o);
     if (rp.flags.x != 0u) {

@@ -6,40 +6,13 @@ use crate::grid::Grid;
 use crate::pyramid::Level;
 use std::collections::HashMap;
 
-/// Union coverage of two children stacked along the axis, from their densities and masks: per
-/// cell a full cell covers it, a touched one is filled uniformly by what ρ leaves after the full
-/// cells, and the two combine independently within a cell — so identical full masks (aligned
-/// plates) overlap fully and scattered specks combine independently.
-pub fn union_coverage(r0: f64, m0: u32, r1: f64, m1: u32) -> f64 {
-    if r0 <= 0.0 || m0 == 0 {
-        return r1;
-    }
-    if r1 <= 0.0 || m1 == 0 {
-        return r0;
-    }
-    let (p0, p1) = (format::partial_fill(r0, m0), format::partial_fill(r1, m1));
-    let edges = m0 >> 16 != 0 || m1 >> 16 != 0;
-    let sum: f64 = (0..16)
-        .map(|c| {
-            cell_union(
-                format::cell_fill(m0, p0, c),
-                format::cell_fill(m1, p1, c),
-                edges,
-            )
-        })
-        .sum();
-    (sum / 16.0).clamp(r0.max(r1), (r0 + r1).min(1.0))
-}
-
-/// Edge fills summing to at least this close their cell (see `cell_union`).
+/// Edge fills summing to at least this close their cell, in the reduction and along a beam: the
+/// fills are per-voxel means of ρ quantized in 1/255 steps, so sides that meet fall a little short.
+/// Mirror: `EDGE_CLOSE` in shaders/reduce.wgsl.
 pub const EDGE_CLOSE: f64 = 0.97;
-/// Edge fills summing past this overlap too much to be the sides of one surface (the fills are
-/// per-voxel means, so sides that meet can sum past 1): the beam then combines them
-/// independently.
+/// Edge fills summing past this along a beam overlap too much to be the sides of one surface (the
+/// fills are per-voxel means, so sides that meet can sum past 1): they then combine independently.
 pub const EDGE_OVERLAP: f64 = 1.9;
-/// The reduction closes a cell whose two children's edge fills sum to this: it is the data every
-/// coarser level inherits, so it errs toward closing a wall.
-pub const REDUCE_CLOSE: f64 = 0.97;
 
 /// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
 /// cells are the two sides of a surface crossing between the children and add up; else the fills
@@ -47,7 +20,7 @@ pub const REDUCE_CLOSE: f64 = 0.97;
 pub fn cell_union(f0: f64, f1: f64, edges: bool) -> f64 {
     if edges && f0 < 1.0 && f1 < 1.0 {
         // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
-        if f0 + f1 >= REDUCE_CLOSE {
+        if f0 + f1 >= EDGE_CLOSE {
             1.0
         } else {
             f0 + f1
@@ -57,21 +30,43 @@ pub fn cell_union(f0: f64, f1: f64, edges: bool) -> f64 {
     }
 }
 
-/// The masks of two stacked children downsampled into quadrant (qu, qv) of the parent's mask: a
-/// parent cell is touched if any of its 2×2 child cells is, full if each is covered by the union.
-pub fn mask_to_quadrant(r0: f64, m0: u32, r1: f64, m1: u32, qu: u32, qv: u32) -> u32 {
-    let touched = (m0 | m1) & 0xffff;
+/// Union of two children stacked along the axis, cell by cell of their masks: (coverage of the
+/// quadrant, the cells it covers fully). A full cell covers; a touched one is filled uniformly
+/// by what ρ leaves after the full cells; two fills combine by `cell_union` — so identical full
+/// masks (aligned plates) overlap fully and scattered specks combine independently.
+pub fn union_cells(r0: f64, m0: u32, r1: f64, m1: u32) -> (f64, u32) {
+    let (f0, f1) = (m0 >> 16, m1 >> 16);
+    let full = f0 | f1;
+    let (a, b) = ((m0 & 0xffff) & !full, (m1 & 0xffff) & !full);
+    let (both, only0, only1) = (a & b, a & !b, b & !a);
     let (p0, p1) = (format::partial_fill(r0, m0), format::partial_fill(r1, m1));
-    let edges = m0 >> 16 != 0 || m1 >> 16 != 0;
-    let full = (0..16u32)
-        .filter(|&c| {
-            cell_union(
-                format::cell_fill(m0, p0, c),
-                format::cell_fill(m1, p1, c),
-                edges,
-            ) >= 1.0
-        })
-        .fold(0u32, |f, c| f | 1 << c);
+    let edges = f0 != 0 || f1 != 0;
+    let (ub, u0, u1) = (
+        cell_union(p0, p1, edges),
+        cell_union(p0, 0.0, edges),
+        cell_union(0.0, p1, edges),
+    );
+    let n = |m: u32| m.count_ones() as f64;
+    let sum = n(full) + n(only0) * u0 + n(only1) * u1 + n(both) * ub;
+    let mut fullm = full;
+    for (cells, u) in [(both, ub), (only0, u0), (only1, u1)] {
+        if u >= 1.0 {
+            fullm |= cells;
+        }
+    }
+    let cover = if r0 <= 0.0 || m0 == 0 {
+        r1
+    } else if r1 <= 0.0 || m1 == 0 {
+        r0
+    } else {
+        (sum / 16.0).clamp(r0.max(r1), (r0 + r1).min(1.0))
+    };
+    (cover, fullm)
+}
+
+/// Touched and full child cells downsampled into quadrant (qu, qv) of the parent's mask: a parent
+/// cell is touched if any of its 2×2 child cells is, full if the union covers all four.
+pub fn mask_to_quadrant(touched: u32, full: u32, qu: u32, qv: u32) -> u32 {
     let mut out = 0;
     for pv in 0..2 {
         for pu in 0..2 {
@@ -136,8 +131,9 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
                 let j1 = j0 | (1 << a);
                 let (r0, m0) = present[j0].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
                 let (r1, m1) = present[j1].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
-                sum += union_coverage(r0, m0, r1, m1);
-                mask[a] |= mask_to_quadrant(r0, m0, r1, m1, qu, qv);
+                let (cover, full) = union_cells(r0, m0, r1, m1);
+                sum += cover;
+                mask[a] |= mask_to_quadrant((m0 | m1) & 0xffff, full, qu, qv);
             }
             rho[a] = sum / 4.0;
             let mut n = [0.0; 3];
