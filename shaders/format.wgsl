@@ -2,7 +2,10 @@
 // Rust mirror: src/cpu/format.rs (a test checks encode/decode agree).
 //
 // Per stored voxel, PAYLOAD_WORDS u32 (+1 RGBA8 albedo word when the scene's albedo varies):
-//   w0: ρx | ρy << 8 | ρz << 16       directional density along each axis, u8 fraction of 255
+//   w0: ρx | ρy << 8 | ρz << 16       directional density along each axis, u8 fraction of 255,
+//       | iso << 24                   and the isotropic averaged density of voxel cone tracers
+//                                     (max ρ at level 0, the mean of the 8 children above), for
+//                                     the --density isotropic ablation
 //   w1, w2, w3: the coverage mask along x, y, z: 4×4 cells of the cross-section, bit cu + 4·cv,
 //       (u, v) = axes (a+1, a+2); low 16 bits: cells touched, high 16 bits: cells fully covered
 //   w4: oct(n_x) | oct(n_y) << 16      per-axis visible normal: the surface normal flipped toward
@@ -44,6 +47,7 @@ fn oct_decode(e: u32) -> vec3<f32> {
 
 struct Voxel {
     rho: vec3<f32>,
+    iso: f32,
     mask: vec3<u32>,
     // normal facing +x, +y, +z respectively
     nx: vec3<f32>,
@@ -54,6 +58,7 @@ struct Voxel {
 fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32) -> Voxel {
     var v: Voxel;
     v.rho = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+    v.iso = dequantize_unit(w0 >> 24u);
     v.mask = vec3<u32>(w1, w2, w3);
     v.nx = oct_decode(w4 & 0xffffu);
     v.ny = oct_decode(w4 >> 16u);
@@ -66,8 +71,9 @@ struct Words {
     b: vec3<u32>,
 }
 
-fn encode_voxel(rho: vec3<f32>, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>) -> Words {
-    let w0 = quantize_unit(rho.x) | (quantize_unit(rho.y) << 8u) | (quantize_unit(rho.z) << 16u);
+fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>) -> Words {
+    let w0 = quantize_unit(rho.x) | (quantize_unit(rho.y) << 8u) | (quantize_unit(rho.z) << 16u)
+        | (quantize_unit(iso) << 24u);
     let w4 = oct_encode(nx) | (oct_encode(ny) << 16u);
     return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz)));
 }

@@ -316,7 +316,7 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
     let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
     let o = (wp.voxel_lo + v) * wp.stride;
-    store_voxel(encode_voxel(rho, mask, nx, ny, nz), o);
+    store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz), o);
     if (wp.has_albedo != 0u) {
         let area = f32(atomicLoad(&sums[s]));
         var alb = vec3<f32>(0.8);

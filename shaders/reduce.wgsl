@@ -233,6 +233,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     var nz = vec3<f32>(0.0);
     var alb = vec3<f32>(0.0);
     var wsum = 0.0;
+    var iso = 0.0;
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
         let c = pv * 2u + d;
@@ -274,6 +275,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
             rz1[qz] = v.rho.z;
             mz1[qz] = v.mask.z;
         }
+        iso += v.iso / 8.0;
         nx += v.rho.x * v.nx;
         ny += v.rho.y * v.ny;
         nz += v.rho.z * v.nz;
@@ -289,7 +291,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
-    store_voxel(encode_voxel(prho, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u)), o);
+    store_voxel(encode_voxel(prho, iso, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u)), o);
     if (rp.flags.x != 0u) {
         payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb / wsum);
     }

@@ -1,7 +1,8 @@
 //! Saved pyramids (`.htex`): a versioned little-endian file, checked end to end, so a scene is
 //! built once and `render`, `view`, `stats` and `bench` can start from it.
 //!
-//! Layout: magic "HITEX3D\0", version u32, flags u32 (bit 0 culled, bit 1 albedo channel),
+//! Layout: magic "HITEX3D\0", version u32, flags u32 (bit 0 culled, bit 1 albedo channel), the
+//! scene albedo f32×3 (used where the payload has no albedo channel),
 //! grid origin f64×3, voxel size f64, dims u32×3, level count u32, payload stride u32; per level
 //! the lengths (u64) of its index, mask, payload and kept-mask arrays (the last 0 unless culled);
 //! then those arrays (u32), level by level; then an FNV-1a 64 checksum of everything before it.
@@ -30,6 +31,9 @@ pub fn encode(p: &Pyramid) -> Vec<u8> {
     out.extend_from_slice(&VERSION.to_le_bytes());
     let flags = p.culled as u32 | (p.has_albedo() as u32) << 1;
     out.extend_from_slice(&flags.to_le_bytes());
+    for c in p.albedo {
+        out.extend_from_slice(&c.to_le_bytes());
+    }
     for o in g.origin {
         out.extend_from_slice(&o.to_le_bytes());
     }
@@ -119,6 +123,10 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
     let mut r = Reader { b: body, at: 12 };
     let parsed = (|| -> Result<Pyramid> {
         let flags = r.u32()?;
+        let albedo = [r.u32()?, r.u32()?, r.u32()?].map(f32::from_bits);
+        if albedo.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            bail!("scene albedo {albedo:?} out of range");
+        }
         let origin = [r.f64()?, r.f64()?, r.f64()?];
         let h = r.f64()?;
         let dims = [r.u32()?, r.u32()?, r.u32()?];
@@ -184,7 +192,11 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
         if r.at != body.len() {
             bail!("trailing bytes");
         }
-        Ok(Pyramid { levels, culled })
+        Ok(Pyramid {
+            levels,
+            albedo,
+            culled,
+        })
     })();
     parsed.map_err(|e| bad(&e.to_string()))
 }

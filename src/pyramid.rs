@@ -79,6 +79,8 @@ impl Level {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pyramid {
     pub levels: Vec<Level>,
+    /// The scene's albedo where the payload carries none (it was uniform).
+    pub albedo: [f32; 3],
     /// Hidden voxels were culled (a camera inside the grid is then refused).
     pub culled: bool,
 }
@@ -94,6 +96,8 @@ impl Pyramid {
 /// The pyramid resident on the GPU, with what building it cost.
 pub struct GpuPyramid {
     pub levels: Vec<GpuLevel>,
+    /// The scene's albedo where the payload carries none.
+    pub albedo: [f32; 3],
     pub pairs: u64,
     /// GPU ms per pass, summed over levels.
     pub gpu_ms: Vec<(String, f64)>,
@@ -146,8 +150,14 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     ctx.wait()?;
     wall.push(("reduce".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let gpu_ms = prof.finish(ctx)?;
+    let albedo = mesh
+        .face_albedo
+        .first()
+        .copied()
+        .unwrap_or(crate::mesh::DEFAULT_ALBEDO);
     Ok(GpuPyramid {
         levels,
+        albedo,
         pairs,
         gpu_ms,
         wall_ms: wall,
@@ -184,6 +194,7 @@ impl GpuPyramid {
             .collect::<Result<_>>()?;
         Ok(Pyramid {
             levels,
+            albedo: self.albedo,
             culled: false,
         })
     }
@@ -243,6 +254,7 @@ impl Pyramid {
             .collect::<Result<_>>()?;
         Ok(GpuPyramid {
             levels,
+            albedo: self.albedo,
             pairs: 0,
             gpu_ms: Vec::new(),
             wall_ms: Vec::new(),

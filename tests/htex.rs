@@ -10,6 +10,7 @@ fn mirror_pyramid() -> Pyramid {
     let l0 = hitex::cpu::payload::level0(&m, &hitex::cpu::voxelize::voxelize(&m));
     Pyramid {
         levels: hitex::cpu::reduce::pyramid_levels(l0),
+        albedo: [0.8; 3],
         culled: false,
     }
 }

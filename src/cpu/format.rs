@@ -54,6 +54,8 @@ pub fn normalize(n: [f64; 3]) -> [f64; 3] {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
     pub rho: [f64; 3],
+    /// Isotropic averaged density (the voxel-cone-tracing ablation).
+    pub iso: f64,
     /// Per axis: low 16 bits the 4×4 cells touched, high 16 bits the cells fully covered.
     pub mask: [u32; 3],
     /// Visible normal facing +a, per axis a.
@@ -68,6 +70,7 @@ pub fn decode(w: &[u32]) -> Voxel {
             dequantize_unit(w[0] >> 8),
             dequantize_unit(w[0] >> 16),
         ],
+        iso: dequantize_unit(w[0] >> 24),
         mask: [w[1], w[2], w[3]],
         normal: [
             oct_decode(w[4] & 0xffff),
@@ -81,12 +84,16 @@ pub fn decode(w: &[u32]) -> Voxel {
 /// Encodes rho, masks and normals (and albedo when given) into `stride(albedo.is_some())` words.
 pub fn encode(
     rho: [f64; 3],
+    iso: f64,
     mask: [u32; 3],
     normal: [[f64; 3]; 3],
     albedo: Option<[f64; 3]>,
 ) -> Vec<u32> {
     let mut w = vec![
-        quantize_unit(rho[0]) | (quantize_unit(rho[1]) << 8) | (quantize_unit(rho[2]) << 16),
+        quantize_unit(rho[0])
+            | (quantize_unit(rho[1]) << 8)
+            | (quantize_unit(rho[2]) << 16)
+            | (quantize_unit(iso) << 24),
         mask[0],
         mask[1],
         mask[2],

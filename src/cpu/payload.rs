@@ -201,7 +201,7 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
             [0.8; 3]
         }
     });
-    format::encode(rho, mask, normals, albedo)
+    format::encode(rho, rho[0].max(rho[1]).max(rho[2]), mask, normals, albedo)
 }
 
 /// Voxels of the pool in payload order (slot, then bit), as grid coordinates.

@@ -159,7 +159,8 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
             }
             c.map(|x| x / wsum)
         });
-        payload.extend(format::encode(rho, mask, normal, albedo));
+        let iso = present.iter().flatten().map(|c| c.iso / 8.0).sum();
+        payload.extend(format::encode(rho, iso, mask, normal, albedo));
     }
     Level::new(pool, child.stride, payload)
 }

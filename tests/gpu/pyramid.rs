@@ -24,7 +24,7 @@ fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
         .collect()
 }
 
-/// Agreement of two levels with the same occupancy, as (max |Δρ| in 1/255 steps, share of voxels
+/// Agreement of two levels with the same occupancy, as (max |Δρ| or |Δiso| in 1/255 steps, share of voxels
 /// with any |Δρ| > 1 step, share with a mask difference, max normal angle among voxels with
 /// |ρ| ≥ 0.1 on that axis, max albedo step).
 fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
@@ -34,6 +34,9 @@ fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
     let (mut max_d, mut big, mut masks, mut ang, mut alb) = (0u32, 0usize, 0usize, 0f64, 0u32);
     for ((_, x), (_, y)) in va.iter().zip(&vb) {
         let mut over = false;
+        let di =
+            ((x.iso * 255.0).round() as i64 - (y.iso * 255.0).round() as i64).unsigned_abs() as u32;
+        max_d = max_d.max(di);
         for k in 0..3 {
             let d = ((x.rho[k] * 255.0).round() as i64 - (y.rho[k] * 255.0).round() as i64)
                 .unsigned_abs() as u32;
