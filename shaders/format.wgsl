@@ -78,14 +78,6 @@ fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: ve
     return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz)));
 }
 
-fn store_voxel(w: Words, o: u32) {
-    payload_out[o] = w.a.x;
-    payload_out[o + 1u] = w.a.y;
-    payload_out[o + 2u] = w.a.z;
-    payload_out[o + 3u] = w.b.x;
-    payload_out[o + 4u] = w.b.y;
-    payload_out[o + 5u] = w.b.z;
-}
 
 // Estimated fill of the touched-but-not-full cells of a mask: what ρ leaves after the full cells.
 fn partial_fill(rho: f32, m: u32) -> f32 {

@@ -8,11 +8,14 @@
 pub mod bamboo;
 pub mod beams;
 pub mod brick_pool;
+pub mod camera;
+pub mod cone_march;
 pub mod cpu;
 pub mod cull;
 pub mod gpu;
 pub mod grid;
 pub mod htex;
+pub mod image_out;
 pub mod mesh;
 pub mod output;
 pub mod payload;

@@ -37,6 +37,8 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Render an image of a mesh or saved pyramid.
+    Render(Box<RenderArgs>),
     /// Build the pyramid of a mesh once and save it (.htex) for stats, render, view and bench.
     Build {
         mesh: PathBuf,
@@ -53,6 +55,96 @@ enum Cmd {
         #[command(subcommand)]
         what: GenCmd,
     },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
+    scene: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Method::Cone)]
+    method: Method,
+    /// Voxels along the longest bbox side, or auto (one voxel ≈ the pixel footprint at the
+    /// nearest point of the mesh).
+    #[arg(long, default_value = "auto")]
+    resolution: String,
+    #[arg(long, default_value_t = 1024)]
+    max_resolution: u32,
+    /// auto (by the cone width) or a level index.
+    #[arg(long, default_value = "auto")]
+    level: String,
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    lod_bias: f64,
+    #[arg(long, value_enum, default_value_t = Density::Directional)]
+    density: Density,
+    #[arg(long, value_enum, default_value_t = Transmittance::Correlated)]
+    transmittance: Transmittance,
+    #[arg(long, value_enum, default_value_t = Cull::Auto)]
+    cull_hidden: Cull,
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    eye: Option<glam::DVec3>,
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    target: Option<glam::DVec3>,
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    up: Option<glam::DVec3>,
+    #[arg(long, value_enum, default_value_t = UpAxis::Y)]
+    up_axis: UpAxis,
+    #[arg(long, default_value_t = 40.0, allow_hyphen_values = true)]
+    fov_y: f64,
+    #[arg(long, value_parser = hitex::camera::parse_size, default_value = "512x512")]
+    size: (u32, u32),
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
+    sun: glam::DVec3,
+    #[arg(long, default_value_t = std::f64::consts::PI)]
+    sun_irradiance: f64,
+    #[arg(long, default_value_t = 0.1)]
+    ambient: f64,
+    #[arg(long)]
+    shadows: bool,
+    #[arg(long, value_enum, default_value_t = Normals::Face)]
+    normals: Normals,
+    /// Samples per pixel (raster, reference); the cone march takes one cone per pixel.
+    #[arg(long)]
+    samples: Option<u32>,
+    #[arg(long)]
+    json: bool,
+    #[arg(short = 'o', long)]
+    out: PathBuf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Method {
+    Cone,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Density {
+    Directional,
+    Isotropic,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Transmittance {
+    Correlated,
+    Exponential,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Cull {
+    Auto,
+    On,
+    Off,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum UpAxis {
+    Y,
+    Z,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Normals {
+    Face,
+    Smooth,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -100,6 +192,7 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
+        Cmd::Render(args) => render(*args),
         Cmd::Stats {
             scene,
             resolution,
@@ -244,4 +337,199 @@ fn gen_bamboo(seed: u64, out: &Path) -> Result<()> {
     hitex::output::write_atomic(out, obj.as_bytes())?;
     eprintln!("hitex: wrote {} and {}", out.display(), mtl_path.display());
     Ok(())
+}
+
+/// Grid bbox of a pyramid (world units), for the default camera of a `.htex`.
+fn pyramid_bbox(p: &hitex::pyramid::Pyramid) -> ([f64; 3], [f64; 3]) {
+    let g = p.levels[0].grid();
+    let lo = g.origin;
+    let hi = [0, 1, 2].map(|a| g.origin[a] + g.dims[a] as f64 * g.h);
+    (lo, hi)
+}
+
+fn render(a: RenderArgs) -> Result<()> {
+    use hitex::camera::Camera;
+    let t_all = Instant::now();
+    let (w, h) = a.size;
+    if a.normals == Normals::Smooth {
+        bail!("--normals smooth is not supported by the cone renderer (its normals come from the faces)");
+    }
+    hitex::image_out::kind(&a.out)?;
+    let forced_level = match a.level.as_str() {
+        "auto" => None,
+        k => Some(
+            k.parse::<u32>()
+                .map_err(|_| anyhow::anyhow!("--level {k}: expected auto or a level number"))?,
+        ),
+    };
+    for (name, v) in [
+        ("--lod-bias", a.lod_bias),
+        ("--sun-irradiance", a.sun_irradiance),
+        ("--ambient", a.ambient),
+    ] {
+        if !v.is_finite() {
+            bail!("{name} must be finite");
+        }
+    }
+    if a.sun.length() == 0.0 {
+        bail!("--sun must not be the zero vector");
+    }
+    hitex::grid::check_resolution(a.max_resolution).map_err(|e| {
+        anyhow::anyhow!(
+            "{}",
+            e.to_string().replace("--resolution", "--max-resolution")
+        )
+    })?;
+    let (scene, name) = load_scene(a.scene.clone())?;
+    let (lo, hi) = match &scene {
+        Scene::Mesh(m) => m
+            .bbox()
+            .ok_or_else(|| anyhow::anyhow!("{name}: the mesh has no triangles"))?,
+        Scene::Pyramid(p) => pyramid_bbox(p),
+    };
+    let mut camera = Camera::default_for(lo, hi, a.up_axis == UpAxis::Z, a.fov_y, w, h);
+    if let Some(e) = a.eye {
+        camera.eye = e;
+    }
+    if let Some(t) = a.target {
+        camera.target = t;
+    }
+    if let Some(u) = a.up {
+        camera.up = u;
+    }
+    camera.validate()?;
+    let mut json = serde_json::Map::new();
+    let t_build = Instant::now();
+    let (ctx, pipes) = gpu()?;
+    let mut p = match scene {
+        Scene::Mesh(mesh) => {
+            let res = match a.resolution.as_str() {
+                "auto" => {
+                    let (n, d) = auto_resolution(&mesh, &camera, a.max_resolution);
+                    eprintln!(
+                        "hitex: --resolution auto chose {n} (nearest point at {d:.4}, max {})",
+                        a.max_resolution
+                    );
+                    n
+                }
+                r => r
+                    .parse::<u32>()
+                    .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?,
+            };
+            hitex::grid::check_resolution(res)?;
+            json.insert("resolution".into(), serde_json::json!(res));
+            let gm = grid_mesh(&mesh, &name, res)?;
+            let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+            let wall: serde_json::Map<String, serde_json::Value> = gp
+                .wall_ms
+                .iter()
+                .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+                .collect();
+            json.insert("build_ms".into(), serde_json::Value::Object(wall));
+            gp.download(&ctx)?
+        }
+        Scene::Pyramid(p) => p,
+    };
+    if let Some(k) = forced_level {
+        if k as usize >= p.levels.len() {
+            bail!(
+                "--level {k}: the pyramid has levels 0..={}",
+                p.levels.len() - 1
+            );
+        }
+    }
+    let g = p.levels[0].grid();
+    let inside = (0..3).all(|i| {
+        camera.eye[i] >= g.origin[i] && camera.eye[i] <= g.origin[i] + g.dims[i] as f64 * g.h
+    });
+    let cull = match a.cull_hidden {
+        Cull::On => true,
+        Cull::Off => false,
+        Cull::Auto => !inside,
+    };
+    if p.culled && inside {
+        bail!("{name}: the pyramid is culled, so the camera must stay outside its grid (it is inside)");
+    }
+    if cull && !p.culled {
+        if inside {
+            bail!("--cull-hidden on: the camera is inside the grid, where culled voxels could be seen");
+        }
+        if g.voxel_count() <= hitex::cull::MAX_CULL_VOXELS {
+            let c = hitex::cull::cull(&mut p)?;
+            json.insert("culled".into(), serde_json::json!(c));
+        } else if a.cull_hidden == Cull::On {
+            hitex::cull::cull(&mut p)?;
+        }
+    }
+    json.insert(
+        "build_wall_ms".into(),
+        serde_json::json!(t_build.elapsed().as_secs_f64() * 1e3),
+    );
+    let settings = hitex::cone_march::Settings {
+        camera,
+        level: forced_level,
+        lod_bias: a.lod_bias,
+        model: if a.transmittance == Transmittance::Exponential {
+            hitex::cpu::composite::Model::Exponential
+        } else {
+            hitex::cpu::composite::Model::Correlated
+        },
+        isotropic: a.density == Density::Isotropic,
+        shadows: a.shadows,
+        sun: a.sun.normalize().into(),
+        irradiance: a.sun_irradiance,
+        ambient: a.ambient,
+    };
+    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let gs = r.upload(&ctx, &p)?;
+    let (img, times) = r.render(&ctx, &gs, &p, &settings, 2)?;
+    hitex::image_out::save(&a.out, &img, w, h)?;
+    let (k0, k1) = hitex::cone_march::levels_used(&p, &settings);
+    let gpu_ms = times.last().copied();
+    eprintln!(
+        "hitex: rendered {}x{} with levels {k0}..={k1}, GPU {} ms, wrote {}",
+        w,
+        h,
+        gpu_ms.map_or("n/a".to_string(), |t| format!("{t:.1}")),
+        a.out.display()
+    );
+    if a.json {
+        json.insert("scene".into(), serde_json::json!(name));
+        json.insert(
+            "grid".into(),
+            serde_json::json!({"origin": g.origin, "voxel_size": g.h, "dims": g.dims}),
+        );
+        json.insert("levels".into(), serde_json::json!(p.levels.iter().enumerate().map(|(k, l)| serde_json::json!({
+            "level": k, "voxels": l.voxels(), "bytes": (l.pool.index.len() + l.pool.masks.len() + l.payload.len()) * 4,
+        })).collect::<Vec<_>>()));
+        json.insert("levels_used".into(), serde_json::json!([k0, k1]));
+        json.insert("render_gpu_ms".into(), serde_json::json!(gpu_ms));
+        json.insert("scene_bytes".into(), serde_json::json!(gs.bytes));
+        json.insert(
+            "total_ms".into(),
+            serde_json::json!(t_all.elapsed().as_secs_f64() * 1e3),
+        );
+        println!("{}", serde_json::Value::Object(json));
+    }
+    Ok(())
+}
+
+/// `--resolution auto`: the voxel that matches the pixel footprint at the nearest point of the
+/// mesh, capped. Returns (resolution, distance to that point).
+fn auto_resolution(mesh: &Mesh, cam: &hitex::camera::Camera, max: u32) -> (u32, f64) {
+    let d = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .map(|&i| (glam::DVec3::from(mesh.positions[i as usize]) - cam.eye).length())
+        .fold(f64::INFINITY, f64::min);
+    let (lo, hi) = mesh.bbox().unwrap_or(([0.0; 3], [1.0; 3]));
+    let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
+    let footprint = d * cam.pixel_angle();
+    let n = if footprint > 0.0 {
+        (longest / footprint).ceil()
+    } else {
+        f64::INFINITY
+    };
+    (n.clamp(8.0, max as f64) as u32, d)
 }

@@ -4,9 +4,10 @@
 pub const COMMON: &str = include_str!("../shaders/common.wgsl");
 const PAIRS: &str = include_str!("../shaders/pairs.wgsl");
 const FORMAT: &str = include_str!("../shaders/format.wgsl");
+const STORE: &str = include_str!("../shaders/store.wgsl");
 
 /// Shared include files (not stages of their own).
-pub const INCLUDES: &[&str] = &["common", "pairs", "format"];
+pub const INCLUDES: &[&str] = &["common", "pairs", "format", "store"];
 
 /// (stage name, its includes after `common`, the stage's own file).
 pub const STAGES: &[(&str, &[&str], &str)] = &[
@@ -19,10 +20,19 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
     ),
     (
         "payload",
-        &[PAIRS, FORMAT],
+        &[PAIRS, FORMAT, STORE],
         include_str!("../shaders/payload.wgsl"),
     ),
-    ("reduce", &[FORMAT], include_str!("../shaders/reduce.wgsl")),
+    (
+        "reduce",
+        &[FORMAT, STORE],
+        include_str!("../shaders/reduce.wgsl"),
+    ),
+    (
+        "cone_march",
+        &[FORMAT],
+        include_str!("../shaders/cone_march.wgsl"),
+    ),
 ];
 
 /// The composed source of `stage`: common, its includes, then its own file.
