@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job on the bundled default scene (assets/bamboo.obj). Extra arguments go to hitex.
+# The main job on the bundled default scene: render assets/bamboo.obj with the cone march.
+# Extra arguments go to `hitex render` (e.g. --shadows, --size 1024x1024, -o other.png).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/vulkan.sh
 cargo build --release
-./target/release/hitex stats assets/bamboo.obj "$@"
+./target/release/hitex render assets/bamboo.obj -o bamboo.png "$@"

@@ -2,7 +2,8 @@
 // the eye, width t·(pixel angle) at distance t; a digitized line (3D DDA) through the pyramid,
 // each step at the level whose voxel matches the cone width (+ LOD bias) or a forced level; empty
 // bricks skipped whole; each step crosses one voxel face and composites the voxel entered with
-// its density along that axis, by the correlated model of src/cpu/composite.rs (or the
+// its density along that axis (the denser of entry and exit axis where the line turns), by the
+// correlated model of src/cpu/composite.rs (or the
 // exponential ablation); prefiltered Lambert shading from the voxel's visible normal; shadows by
 // a second march toward the sun from where the pixel's opacity passes ½. CPU mirror:
 // src/cpu/cone_march.rs. Everything is in level-0 grid space (voxels).
@@ -48,13 +49,13 @@ const T_MIN: f32 = 1.0e-3;
 const EDGE_CLOSE: f32 = 0.97;
 const EDGE_OVERLAP: f32 = 1.9;
 
-// ---- transmittance state (src/cpu/composite.rs, restarted when the axis or level changes) ----
+// ---- transmittance state (src/cpu/composite.rs): one 4×4 cell state per axis (the cells are
+// that axis's cross-section), all restarted when the level changes ----
 var<private> t_base: f32;
-var<private> cells: array<vec4<f32>, 4>;
-var<private> sums: array<vec4<f32>, 4>;
-var<private> closed: u32;
-var<private> edge: u32;
-var<private> cur_axis: u32;
+var<private> cells: array<vec4<f32>, 12>;
+var<private> sums: array<vec4<f32>, 12>;
+var<private> closed: vec3<u32>;
+var<private> edge: vec3<u32>;
 var<private> cur_level: u32;
 
 fn lanes(bits: u32, q: u32) -> vec4<bool> {
@@ -62,14 +63,14 @@ fn lanes(bits: u32, q: u32) -> vec4<bool> {
     return vec4<bool>((b & 1u) != 0u, (b & 2u) != 0u, (b & 4u) != 0u, (b & 8u) != 0u);
 }
 
-fn cells_mean() -> f32 {
+fn cells_mean(a: u32) -> f32 {
     var t = 0.0;
     for (var q = 0u; q < 4u; q++) {
-        let s = sums[q];
+        let s = sums[4u * a + q];
         let edge_t = select(vec4<f32>(1.0) - s, vec4<f32>(0.0), s >= vec4<f32>(EDGE_CLOSE));
-        let use_edge = lanes(edge, q) & (s <= vec4<f32>(EDGE_OVERLAP));
-        var c = select(cells[q], edge_t, use_edge);
-        c = select(c, vec4<f32>(0.0), lanes(closed, q));
+        let use_edge = lanes(edge[a], q) & (s <= vec4<f32>(EDGE_OVERLAP));
+        var c = select(cells[4u * a + q], edge_t, use_edge);
+        c = select(c, vec4<f32>(0.0), lanes(closed[a], q));
         t += c.x + c.y + c.z + c.w;
     }
     return t / 16.0;
@@ -79,16 +80,16 @@ fn transmittance() -> f32 {
     if (rp.flags.x == 1u) {
         return t_base;
     }
-    return t_base * cells_mean();
+    return t_base * cells_mean(0u) * cells_mean(1u) * cells_mean(2u);
 }
 
 fn reset_cells() {
-    for (var q = 0u; q < 4u; q++) {
+    for (var q = 0u; q < 12u; q++) {
         cells[q] = vec4<f32>(1.0);
         sums[q] = vec4<f32>(0.0);
     }
-    closed = 0u;
-    edge = 0u;
+    closed = vec3<u32>(0u);
+    edge = vec3<u32>(0u);
 }
 
 fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
@@ -96,12 +97,10 @@ fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
         t_base *= 1.0 - rho;
         return;
     }
-    // The cells are the 4×4 cross-section of one axis at one level: a change of either starts a
-    // new run with what got through so far.
-    if (axis != cur_axis || level != cur_level) {
-        t_base *= cells_mean();
+    // The cells are cross-sections at one level: a new level starts afresh with what got through.
+    if (level != cur_level) {
+        t_base = transmittance();
         reset_cells();
-        cur_axis = axis;
         cur_level = level;
     }
     if (rho <= 0.0) {
@@ -110,14 +109,15 @@ fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
     let full = mask >> 16u;
     let partial = (mask & 0xffffu) & ~full;
     let p = partial_fill(rho, mask);
-    closed |= full;
+    closed[axis] |= full;
     if (full != 0u) {
-        edge |= partial;
+        edge[axis] |= partial;
     }
     for (var q = 0u; q < 4u; q++) {
         let l = lanes(partial, q);
-        cells[q] = select(cells[q], cells[q] * (1.0 - p), l);
-        sums[q] = select(sums[q], sums[q] + vec4<f32>(p), l);
+        let i = 4u * axis + q;
+        cells[i] = select(cells[i], cells[i] * (1.0 - p), l);
+        sums[i] = select(sums[i], sums[i] + vec4<f32>(p), l);
     }
 }
 
@@ -180,6 +180,8 @@ struct March {
     t: f32,
     hit_t: f32,
     hit_level: u32,
+    // the visible normal where the opacity passed ½
+    hit_n: vec3<f32>,
 }
 
 // Marches from t0 to t1 along o + t·d, entering by `axis`; level `fixed` (or AUTO_LEVEL: by the
@@ -190,9 +192,9 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
     m.amb = vec3<f32>(0.0);
     m.hit_t = -1.0;
     m.hit_level = 0u;
+    m.hit_n = vec3<f32>(0.0);
     t_base = 1.0;
     reset_cells();
-    cur_axis = 3u;
     cur_level = 99u;
     var t = t0;
     var axis = axis0;
@@ -217,30 +219,37 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
             let b = vec3<f32>(v / i32(BRICK)) * (s * f32(BRICK));
             lo = b;
             hi = b + vec3<f32>(s * f32(BRICK));
-        } else {
+        }
+        let e = box_exit(o, d, lo, hi);
+        if (gslot != EMPTY) {
             let bit = bit_of(v);
             if (has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) {
                 let o5 = payload_base(gslot, bit);
                 let vx = decode_voxel(payload_all[o5], payload_all[o5 + 1u], payload_all[o5 + 2u], payload_all[o5 + 3u], payload_all[o5 + 4u], payload_all[o5 + 5u]);
-                var rho = vx.rho[axis];
-                var mask = vx.mask[axis];
+                // A step that turns (enters by one axis, leaves by another) crosses both faces:
+                // it takes the denser of the two axes, so a wall cannot be slipped through
+                // sideways (the rule hidden-voxel culling assumes).
+                let out_axis = u32(e.y);
+                let a = select(axis, out_axis, vx.rho[out_axis] > vx.rho[axis]);
+                var rho = vx.rho[a];
+                var mask = vx.mask[a];
                 if (rp.flags.y == 1u) {
                     rho = vx.iso;
                     mask = 0xffffu;
                 }
                 let before = transmittance();
-                composite(rho, mask, axis, k);
+                composite(rho, mask, a, k);
                 let after = transmittance();
                 if (shade) {
                     let alpha = before - after;
                     var n = vx.nz;
-                    if (axis == 0u) {
+                    if (a == 0u) {
                         n = vx.nx;
-                    } else if (axis == 1u) {
+                    } else if (a == 1u) {
                         n = vx.ny;
                     }
-                    // The stored normal faces +axis: flip it toward the viewer.
-                    if (d[axis] > 0.0) {
+                    // The stored normal faces +a: flip it toward the viewer.
+                    if (d[a] > 0.0) {
                         n = -n;
                     }
                     var alb = rp.albedo.xyz;
@@ -252,6 +261,7 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
                     if (m.hit_t < 0.0 && after <= 0.5) {
                         m.hit_t = t;
                         m.hit_level = k;
+                        m.hit_n = n;
                     }
                 }
                 if (after < T_MIN) {
@@ -260,7 +270,6 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
                 }
             }
         }
-        let e = box_exit(o, d, lo, hi);
         t = max(e.x, t + 1.0e-5 * s);
         axis = u32(e.y);
     }
@@ -320,8 +329,12 @@ fn render_pixel(px: f32, py: f32) -> vec4<f32> {
     }
     let m = march(o, d, span.x, span.y, u32(span.z), AUTO_LEVEL, true);
     var v = 1.0;
-    if (rp.flags.z == 1u && m.hit_t >= 0.0) {
-        // Shadow: a beam of the hit's level toward the sun, from one and a half voxels off.
+    if (rp.flags.z == 1u && m.hit_t >= 0.0 && dot(m.hit_n, rp.sun.xyz) <= 0.0) {
+        // The surface faces away from the sun: it shadows itself.
+        v = 0.0;
+    } else if (rp.flags.z == 1u && m.hit_t >= 0.0) {
+        // Shadow: a beam of the hit's level toward the sun, from one and a half voxels off the
+        // lit side of the surface (so it never starts behind the wall it leaves).
         let s = f32(1u << m.hit_level);
         let ph = o + d * m.hit_t;
         let l = rp.sun.xyz;

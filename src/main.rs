@@ -398,9 +398,12 @@ fn render(a: RenderArgs) -> Result<()> {
         camera.up = u;
     }
     camera.validate()?;
+    if let Scene::Pyramid(p) = &scene {
+        check_level(forced_level, p.levels.len())?;
+    }
     let mut json = serde_json::Map::new();
     let t_build = Instant::now();
-    let (ctx, pipes) = gpu()?;
+    let mut gpu_ctx = None;
     let mut p = match scene {
         Scene::Mesh(mesh) => {
             let res = match a.resolution.as_str() {
@@ -419,6 +422,8 @@ fn render(a: RenderArgs) -> Result<()> {
             hitex::grid::check_resolution(res)?;
             json.insert("resolution".into(), serde_json::json!(res));
             let gm = grid_mesh(&mesh, &name, res)?;
+            check_level(forced_level, hitex::pyramid::level_count(gm.grid) as usize)?;
+            let (ctx, pipes) = gpu()?;
             let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
             let wall: serde_json::Map<String, serde_json::Value> = gp
                 .wall_ms
@@ -426,18 +431,12 @@ fn render(a: RenderArgs) -> Result<()> {
                 .map(|(k, v)| (k.clone(), serde_json::json!(v)))
                 .collect();
             json.insert("build_ms".into(), serde_json::Value::Object(wall));
-            gp.download(&ctx)?
+            let p = gp.download(&ctx)?;
+            gpu_ctx = Some(ctx);
+            p
         }
         Scene::Pyramid(p) => p,
     };
-    if let Some(k) = forced_level {
-        if k as usize >= p.levels.len() {
-            bail!(
-                "--level {k}: the pyramid has levels 0..={}",
-                p.levels.len() - 1
-            );
-        }
-    }
     let g = p.levels[0].grid();
     let inside = (0..3).all(|i| {
         camera.eye[i] >= g.origin[i] && camera.eye[i] <= g.origin[i] + g.dims[i] as f64 * g.h
@@ -479,6 +478,10 @@ fn render(a: RenderArgs) -> Result<()> {
         sun: a.sun.normalize().into(),
         irradiance: a.sun_irradiance,
         ambient: a.ambient,
+    };
+    let ctx = match gpu_ctx {
+        Some(c) => c,
+        None => gpu()?.0,
     };
     let r = hitex::cone_march::Renderer::new(&ctx)?;
     let gs = r.upload(&ctx, &p)?;
@@ -532,4 +535,13 @@ fn auto_resolution(mesh: &Mesh, cam: &hitex::camera::Camera, max: u32) -> (u32, 
         f64::INFINITY
     };
     (n.clamp(8.0, max as f64) as u32, d)
+}
+
+fn check_level(level: Option<u32>, levels: usize) -> Result<()> {
+    match level {
+        Some(k) if k as usize >= levels => {
+            bail!("--level {k}: the pyramid has levels 0..={}", levels - 1)
+        }
+        _ => Ok(()),
+    }
 }

@@ -107,6 +107,38 @@ fn bad_input_is_one_line_and_exit_2() {
         &["build", &ok, "--cull-hidden", "maybe", "-o", "x.htex"],
         "invalid value",
     );
+    let png = d.join("r.png");
+    let out = png.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--size", "0x0"], "--size 0x0"),
+        (vec!["--fov-y", "0"], "--fov-y 0"),
+        (vec!["--fov-y", "180"], "--fov-y 180"),
+        (vec!["--level", "99", "--resolution", "16"], "--level 99"),
+        (vec!["--eye", "0,0,0", "--target", "0,0,0"], "coincide"),
+        (vec!["--resolution", "0"], "--resolution 0"),
+    ] {
+        let mut a = vec!["render", ok.as_str(), "-o", out];
+        a.extend(args);
+        expect_error(&a, needle);
+        assert!(!png.exists(), "{a:?} left an output file");
+    }
+    expect_error(
+        &["render", &ok, "-o", d.join("r.bmp").to_str().unwrap()],
+        ".png or .exr",
+    );
+    let (code, _, err) = hitex(&[
+        "render",
+        &ok,
+        "--resolution",
+        "16",
+        "--size",
+        "32x24",
+        "-o",
+        out,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (32, 24));
     let txt = write(&d, "mesh.txt", b"hello");
     expect_error(&["stats", &txt], "unknown scene type");
 }

@@ -14,11 +14,11 @@ const T_MIN: f32 = 1.0e-3;
 struct State {
     exponential: bool,
     t_base: f32,
-    cells: [f32; 16],
-    sums: [f32; 16],
-    closed: u32,
-    edge: u32,
-    cur_axis: u32,
+    /// Per axis: 16 cells of that axis's cross-section.
+    cells: [[f32; 16]; 3],
+    sums: [[f32; 16]; 3],
+    closed: [u32; 3],
+    edge: [u32; 3],
     cur_level: u32,
 }
 
@@ -27,31 +27,34 @@ impl State {
         Self {
             exponential,
             t_base: 1.0,
-            cells: [1.0; 16],
-            sums: [0.0; 16],
-            closed: 0,
-            edge: 0,
-            cur_axis: 3,
+            cells: [[1.0; 16]; 3],
+            sums: [[0.0; 16]; 3],
+            closed: [0; 3],
+            edge: [0; 3],
             cur_level: 99,
         }
     }
 
-    fn cells_mean(&self) -> f32 {
+    fn cells_mean(&self, a: usize) -> f32 {
         let mut t = 0.0f32;
-        for c in 0..16 {
-            let s = self.sums[c];
-            let v = if self.closed & (1 << c) != 0 {
-                0.0
-            } else if self.edge & (1 << c) != 0 && s <= EDGE_OVERLAP as f32 {
-                if s >= EDGE_CLOSE as f32 {
+        for q in 0..4 {
+            let mut lane = [0f32; 4];
+            for (j, l) in lane.iter_mut().enumerate() {
+                let c = 4 * q + j;
+                let s = self.sums[a][c];
+                *l = if self.closed[a] & (1 << c) != 0 {
                     0.0
+                } else if self.edge[a] & (1 << c) != 0 && s <= EDGE_OVERLAP as f32 {
+                    if s >= EDGE_CLOSE as f32 {
+                        0.0
+                    } else {
+                        1.0 - s
+                    }
                 } else {
-                    1.0 - s
-                }
-            } else {
-                self.cells[c]
-            };
-            t += v;
+                    self.cells[a][c]
+                };
+            }
+            t += lane[0] + lane[1] + lane[2] + lane[3];
         }
         t / 16.0
     }
@@ -60,7 +63,7 @@ impl State {
         if self.exponential {
             self.t_base
         } else {
-            self.t_base * self.cells_mean()
+            self.t_base * self.cells_mean(0) * self.cells_mean(1) * self.cells_mean(2)
         }
     }
 
@@ -69,11 +72,10 @@ impl State {
             self.t_base *= 1.0 - rho;
             return;
         }
-        if axis != self.cur_axis || level != self.cur_level {
-            self.t_base *= self.cells_mean();
+        if level != self.cur_level {
+            let t = self.transmittance();
             *self = Self {
-                t_base: self.t_base,
-                cur_axis: axis,
+                t_base: t,
                 cur_level: level,
                 ..Self::new(false)
             };
@@ -81,17 +83,18 @@ impl State {
         if rho <= 0.0 {
             return;
         }
+        let a = axis as usize;
         let full = mask >> 16;
         let partial = (mask & 0xffff) & !full;
         let p = partial_fill(rho as f64, mask) as f32;
-        self.closed |= full;
+        self.closed[a] |= full;
         if full != 0 {
-            self.edge |= partial;
+            self.edge[a] |= partial;
         }
         for c in 0..16 {
             if partial & (1 << c) != 0 {
-                self.cells[c] *= 1.0 - p;
-                self.sums[c] += p;
+                self.cells[a][c] *= 1.0 - p;
+                self.sums[a][c] += p;
             }
         }
     }
@@ -123,6 +126,7 @@ struct March {
     t: f32,
     hit_t: f32,
     hit_level: u32,
+    hit_n: Vec3,
 }
 
 struct Ctx<'a> {
@@ -141,6 +145,8 @@ impl Ctx<'_> {
         k.clamp(0.0, (self.rp.size[2] - 1) as f32) as u32
     }
 
+    // The shader's `march` signature, argument for argument.
+    #[allow(clippy::too_many_arguments)]
     fn march(
         &self,
         o: Vec3,
@@ -157,6 +163,7 @@ impl Ctx<'_> {
             t: 1.0,
             hit_t: -1.0,
             hit_level: 0,
+            hit_n: Vec3::ZERO,
         };
         let mut st = State::new(self.rp.flags[0] == 1);
         let (mut t, mut axis) = (t0, axis0);
@@ -178,25 +185,35 @@ impl Ctx<'_> {
             let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
             let (mut lo, mut hi) = (vv * s, vv * s + Vec3::splat(s));
             let x = v.map(|c| c as i64);
-            if !brick_allocated(lv, x) {
+            let allocated = brick_allocated(lv, x);
+            if !allocated {
                 let b =
                     Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * (s * 8.0);
                 lo = b;
                 hi = b + Vec3::splat(s * 8.0);
-            } else if let Some(vx) = self.idx[k as usize].voxel(x) {
-                let (mut rho, mut mask) = (vx.rho[axis as usize] as f32, vx.mask[axis as usize]);
+            }
+            let (te, ae) = box_exit(o, d, lo, hi);
+            if let Some(vx) = allocated.then(|| self.idx[k as usize].voxel(x)).flatten() {
+                // A turning step takes the denser of its entry and exit axes (see the shader).
+                let a = if vx.rho[ae as usize] > vx.rho[axis as usize] {
+                    ae
+                } else {
+                    axis
+                };
+                let (mut rho, mut mask) = (vx.rho[a as usize] as f32, vx.mask[a as usize]);
                 if self.rp.flags[1] == 1 {
                     rho = vx.iso as f32;
                     mask = 0xffff;
                 }
                 let before = st.transmittance();
-                st.composite(rho, mask, axis, k);
+                st.composite(rho, mask, a, k);
                 let after = st.transmittance();
                 if shade {
-                    self.shade(&mut m, &vx, axis, d, l, before - after);
+                    let n = self.shade(&mut m, &vx, a, d, l, before - after);
                     if m.hit_t < 0.0 && after <= 0.5 {
                         m.hit_t = t;
                         m.hit_level = k;
+                        m.hit_n = n;
                     }
                 }
                 if after < T_MIN {
@@ -204,7 +221,6 @@ impl Ctx<'_> {
                     return m;
                 }
             }
-            let (te, ae) = box_exit(o, d, lo, hi);
             t = te.max(t + 1.0e-5 * s);
             axis = ae;
         }
@@ -212,7 +228,8 @@ impl Ctx<'_> {
         m
     }
 
-    fn shade(&self, m: &mut March, vx: &Voxel, axis: u32, d: Vec3, l: Vec3, alpha: f32) {
+    /// Adds the voxel's light; returns its visible normal.
+    fn shade(&self, m: &mut March, vx: &Voxel, axis: u32, d: Vec3, l: Vec3, alpha: f32) -> Vec3 {
         let n = vx.normal[axis as usize];
         let mut n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
         if d[axis as usize] > 0.0 {
@@ -224,6 +241,7 @@ impl Ctx<'_> {
         };
         m.sun += alpha * alb * self.rp.sun[3] * n.dot(l).max(0.0);
         m.amb += alpha * alb * self.rp.albedo[3];
+        n
     }
 
     fn grid_span(&self, o: Vec3, d: Vec3) -> (f32, f32, u32) {
@@ -285,7 +303,10 @@ impl Ctx<'_> {
         }
         let m = self.march(o, d, t0, t1, axis, AUTO_LEVEL, true);
         let mut v = 1.0;
-        if self.rp.flags[2] == 1 && m.hit_t >= 0.0 {
+        let l0 = Vec3::new(self.rp.sun[0], self.rp.sun[1], self.rp.sun[2]);
+        if self.rp.flags[2] == 1 && m.hit_t >= 0.0 && m.hit_n.dot(l0) <= 0.0 {
+            v = 0.0;
+        } else if self.rp.flags[2] == 1 && m.hit_t >= 0.0 {
             let s = (1u32 << m.hit_level) as f32;
             let l = Vec3::new(self.rp.sun[0], self.rp.sun[1], self.rp.sun[2]);
             let start = o + d * m.hit_t + l * (1.5 * s);

@@ -8,7 +8,7 @@ use hitex::grid::{Grid, GridMesh};
 use hitex::mesh::Mesh;
 use hitex::pyramid::{LevelIndex, Pyramid};
 
-fn sphere(c: [f64; 3], r: f64, nu: u32, nv: u32) -> Mesh {
+pub fn sphere(c: [f64; 3], r: f64, nu: u32, nv: u32) -> Mesh {
     let mut p = vec![[c[0], c[1], c[2] + r], [c[0], c[1], c[2] - r]];
     for j in 1..nv {
         let th = std::f64::consts::PI * j as f64 / nv as f64;
@@ -34,7 +34,7 @@ fn sphere(c: [f64; 3], r: f64, nu: u32, nv: u32) -> Mesh {
     Mesh::from_triangles("sphere", p, t)
 }
 
-fn merge(parts: &[Mesh]) -> Mesh {
+pub fn merge(parts: &[Mesh]) -> Mesh {
     let mut m = Mesh::from_triangles("scene", Vec::new(), Vec::new());
     for part in parts {
         let base = m.positions.len() as u32;

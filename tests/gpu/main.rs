@@ -4,6 +4,7 @@
 mod beams;
 mod cull;
 mod pyramid;
+mod render;
 mod voxelize;
 
 use hitex::gpu::GpuContext;
