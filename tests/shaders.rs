@@ -93,3 +93,71 @@ fn shared_constants_match() {
         hitex::brick_pool::EMPTY
     )));
 }
+
+/// Size of struct `name` in `stage`, for the uniform blocks shared with Rust.
+fn wgsl_size(stage: &str, name: &str) -> usize {
+    wgsl_layout(stage, name).1 as usize
+}
+
+#[test]
+fn uniform_blocks_match_their_rust_twins() {
+    use std::mem::size_of;
+    assert_eq!(
+        wgsl_size("pool", "PoolParams"),
+        size_of::<hitex::pool::PoolParams>()
+    );
+    assert_eq!(
+        wgsl_size("payload", "PayloadParams"),
+        size_of::<hitex::payload::PayloadParams>()
+    );
+    assert_eq!(
+        wgsl_size("reduce", "ReduceParams"),
+        size_of::<hitex::reduce::ReduceParams>()
+    );
+    assert_eq!(
+        wgsl_size("cone_march", "LevelInfo"),
+        size_of::<hitex::cone_march::LevelInfo>()
+    );
+    assert_eq!(
+        wgsl_size("cone_march", "RenderParams"),
+        size_of::<hitex::cone_march::RenderParams>()
+    );
+    let (m, _) = wgsl_layout("cone_march", "RenderParams");
+    let names: Vec<&str> = m.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        ["eye", "right", "up", "fwd", "sun", "albedo", "size", "flags", "levels"]
+    );
+    assert_eq!(
+        m[8].1 as usize,
+        std::mem::offset_of!(hitex::cone_march::RenderParams, levels)
+    );
+    assert_eq!(
+        hitex::cone_march::MAX_LEVELS,
+        16,
+        "array<LevelInfo, 16> in cone_march.wgsl"
+    );
+}
+
+#[test]
+fn shader_constants_match_their_rust_twins() {
+    let cm = hitex::shaders::source("cone_march");
+    assert!(cm.contains(&format!(
+        "const EDGE_CLOSE: f32 = {};",
+        hitex::cpu::reduce::EDGE_CLOSE
+    )));
+    assert!(cm.contains(&format!(
+        "const EDGE_OVERLAP: f32 = {};",
+        hitex::cpu::reduce::EDGE_OVERLAP
+    )));
+    let r = hitex::shaders::source("reduce");
+    assert!(r.contains(&format!(
+        "const EDGE_CLOSE: f32 = {};",
+        hitex::cpu::reduce::EDGE_CLOSE
+    )));
+    let f = hitex::shaders::source("payload");
+    assert!(f.contains(&format!(
+        "const PAYLOAD_WORDS: u32 = {}u;",
+        hitex::cpu::format::PAYLOAD_WORDS
+    )));
+}
