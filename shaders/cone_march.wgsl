@@ -215,10 +215,22 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
         var lo = vec3<f32>(v) * s;
         var hi = lo + vec3<f32>(s);
         if (gslot == EMPTY) {
-            // An empty brick: skip it whole.
-            let b = vec3<f32>(v / i32(BRICK)) * (s * f32(BRICK));
+            // An empty brick: skip it whole — or the empty brick three levels up (64 voxels a
+            // side), where that one is empty too.
+            var bs = s * f32(BRICK);
+            var b = vec3<f32>(v / i32(BRICK)) * bs;
+            let k2 = k + 3u;
+            if (k2 < rp.size.z) {
+                let s2 = f32(1u << k2);
+                let d2 = vec3<i32>(rp.levels[k2].dims.xyz);
+                let v2 = clamp(vec3<i32>(floor(p / s2)), vec3<i32>(0), d2 - vec3<i32>(1));
+                if (slot_of(k2, v2) == EMPTY) {
+                    bs = s2 * f32(BRICK);
+                    b = vec3<f32>(v2 / i32(BRICK)) * bs;
+                }
+            }
             lo = b;
-            hi = b + vec3<f32>(s * f32(BRICK));
+            hi = b + vec3<f32>(bs);
         }
         let e = box_exit(o, d, lo, hi);
         if (gslot != EMPTY) {

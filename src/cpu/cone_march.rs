@@ -187,10 +187,22 @@ impl Ctx<'_> {
             let x = v.map(|c| c as i64);
             let allocated = brick_allocated(lv, x);
             if !allocated {
-                let b =
-                    Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * (s * 8.0);
+                let mut bs = s * 8.0;
+                let mut b = Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * bs;
+                let k2 = k + 3;
+                if k2 < self.rp.size[2] {
+                    let s2 = (1u32 << k2) as f32;
+                    let l2 = &self.p.levels[k2 as usize];
+                    let d2 = l2.grid().dims.map(|x| x as i32);
+                    let v2 = [0, 1, 2].map(|a| ((pt[a] / s2).floor() as i32).clamp(0, d2[a] - 1));
+                    if !brick_allocated(l2, v2.map(|c| c as i64)) {
+                        bs = s2 * 8.0;
+                        b = Vec3::new((v2[0] / 8) as f32, (v2[1] / 8) as f32, (v2[2] / 8) as f32)
+                            * bs;
+                    }
+                }
                 lo = b;
-                hi = b + Vec3::splat(s * 8.0);
+                hi = b + Vec3::splat(bs);
             }
             let (te, ae) = box_exit(o, d, lo, hi);
             if let Some(vx) = allocated.then(|| self.idx[k as usize].voxel(x)).flatten() {
