@@ -139,6 +139,29 @@ fn bad_input_is_one_line_and_exit_2() {
     assert_eq!(code, 0, "{err}");
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (32, 24));
+    // A culled pyramid refuses a camera inside its grid.
+    expect_error(
+        &[
+            "render",
+            htex.to_str().unwrap(),
+            "--eye",
+            "0.2,0.2,0",
+            "-o",
+            out,
+        ],
+        "culled",
+    );
+    // Only degenerate triangles: a valid, empty pyramid and a warning, not an error.
+    let deg = write(&d, "deg.obj", b"v 0 0 0\nv 1 1 1\nv 2 2 2\nf 1 2 3\n");
+    let (code, out_json, err) = hitex(&["stats", &deg, "--resolution", "16", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("degenerate"),
+        "{err}"
+    );
+    let j: serde_json::Value = serde_json::from_str(&out_json).unwrap();
+    assert_eq!(j["voxels"], 0);
+    assert_eq!(j["degenerate_triangles"], 1);
     let txt = write(&d, "mesh.txt", b"hello");
     expect_error(&["stats", &txt], "unknown scene type");
 }
