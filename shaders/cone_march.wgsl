@@ -209,7 +209,10 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
         }
         let s = f32(1u << k);
         let dims = vec3<i32>(rp.levels[k].dims.xyz);
-        let p = o + d * (t + 1.0e-4 * s);
+        // Probe just past t. The nudge grows with t: far from the eye a fixed 1e-4 voxel is below
+        // f32's step at t, and the march would stall on one face.
+        let nudge = max(1.0e-4 * s, t * 4.0e-6);
+        let p = o + d * (t + nudge);
         let v = clamp(vec3<i32>(floor(p / s)), vec3<i32>(0), dims - vec3<i32>(1));
         let gslot = slot_of(k, v);
         var lo = vec3<f32>(v) * s;
@@ -282,7 +285,7 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
                 }
             }
         }
-        t = max(e.x, t + 1.0e-5 * s);
+        t = max(e.x, t + 0.1 * nudge);
         axis = u32(e.y);
     }
     m.t = transmittance();

@@ -180,7 +180,8 @@ impl Ctx<'_> {
             let s = (1u32 << k) as f32;
             let lv = &self.p.levels[k as usize];
             let dims = lv.grid().dims.map(|x| x as i32);
-            let pt = o + d * (t + 1.0e-4 * s);
+            let nudge = (1.0e-4 * s).max(t * 4.0e-6);
+            let pt = o + d * (t + nudge);
             let v = [0, 1, 2].map(|a| ((pt[a] / s).floor() as i32).clamp(0, dims[a] - 1));
             let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
             let (mut lo, mut hi) = (vv * s, vv * s + Vec3::splat(s));
@@ -233,7 +234,7 @@ impl Ctx<'_> {
                     return m;
                 }
             }
-            t = te.max(t + 1.0e-5 * s);
+            t = te.max(t + 0.1 * nudge);
             axis = ae;
         }
         m.t = st.transmittance();

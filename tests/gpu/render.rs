@@ -108,9 +108,9 @@ fn renders_are_deterministic_and_finite() {
 }
 
 /// The renderer issue asks for the alpha sum within 1% (level 0) or 2^k % (forced level k) of
-/// the silhouette; we measure −1.5%, +3.4%, +6.7%, +13.2% (correlated) and −2.3%, +3.1%, +6.4%,
-/// +12.8% (exponential): the rim voxels are too transparent at level 0 and the coarse levels'
-/// union overestimates a curved surface's coverage. Until that is fixed this guards the measured
+/// the silhouette; we measure +1.7%, +3.4%, +6.7%, +13.2% (correlated) and +1.3%, +3.0%, +6.4%,
+/// +12.8% (exponential): the silhouette grows — the front and back pieces of a rim column are
+/// nested, not independent, and the coarse levels' union overestimates a curved surface. Until that is fixed this guards the measured
 /// state at 2.5 times the issue's tolerance (the issue stays open; see its note).
 #[test]
 fn sphere_coverage_within_the_measured_bound() {
