@@ -388,22 +388,47 @@ impl Stage {
         bg: &wgpu::BindGroup,
         n: u64,
     ) {
+        if n > 0 {
+            self.dispatch_groups(enc, prof, name, name, bg, n.div_ceil(64));
+        }
+    }
+
+    /// Records one pass of entry point `entry` over `groups` workgroups (wrapping into y),
+    /// timed under `label`.
+    pub fn dispatch_groups(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        entry: &str,
+        label: &str,
+        bg: &wgpu::BindGroup,
+        groups: u64,
+    ) {
         let pipe = &self
             .pipelines
             .iter()
-            .find(|(n, _)| *n == name)
-            .unwrap_or_else(|| panic!("no entry point {name}"))
+            .find(|(n, _)| *n == entry)
+            .unwrap_or_else(|| panic!("no entry point {entry}"))
             .1;
-        if n == 0 {
-            return;
-        }
-        let (gx, gy) = crate::scan::dispatch_dims(n.div_ceil(64));
+        let (gx, gy) = dispatch_dims(groups);
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(name),
-            timestamp_writes: prof.pass(name),
+            label: Some(label),
+            timestamp_writes: prof.pass(label),
         });
         pass.set_pipeline(pipe);
         pass.set_bind_group(0, bg, &[]);
         pass.dispatch_workgroups(gx, gy, 1);
+    }
+}
+
+/// Workgroups per dispatch row (`ROW_GROUPS` in common.wgsl): wider dispatches wrap into y.
+pub const ROW_GROUPS: u32 = 32768;
+
+/// Workgroup counts for `groups` groups, wrapping into y past ROW_GROUPS.
+pub fn dispatch_dims(groups: u64) -> (u32, u32) {
+    if groups <= ROW_GROUPS as u64 {
+        (groups.max(1) as u32, 1)
+    } else {
+        (ROW_GROUPS, groups.div_ceil(ROW_GROUPS as u64) as u32)
     }
 }

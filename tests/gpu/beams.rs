@@ -95,29 +95,35 @@ fn walls_one_voxel_thick_are_opaque() {
     );
 }
 
+/// Eight thin plates perpendicular to z, one per level-k voxel at (i + ½)·2^k + ¼, each covering
+/// x < x_c + 10⁻³ of the level-k beam (column (1, 1) of a 3×3 cross-section).
+pub fn plates(k: u32) -> GridMesh {
+    let s = (1u64 << k) as f64;
+    let (x0, xc, y0, y1) = (s, 1.5 * s, s, 2.0 * s);
+    let mut p = Vec::new();
+    let mut t = Vec::new();
+    for i in 0..8 {
+        let z = (i as f64 + 0.5) * s + 0.25;
+        let b = p.len() as u32;
+        let x1 = xc + 1e-3;
+        p.extend([
+            [x0 - 0.3, y0 - 0.3, z],
+            [x1, y0 - 0.3, z],
+            [x1, y1 + 0.3, z],
+            [x0 - 0.3, y1 + 0.3, z],
+        ]);
+        t.extend([[b, b + 1, b + 2], [b, b + 2, b + 3]]);
+    }
+    let mesh = Mesh::from_triangles("plates", p, t);
+    let dims = [3 * (1u32 << k), 3 * (1u32 << k), 8 * (1u32 << k)];
+    GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, dims).unwrap()).unwrap()
+}
+
 #[test]
 fn aligned_plates_transmit_half() {
     for k in 0..=4u32 {
         let s = (1u64 << k) as f64;
-        // The level-k beam is column (1, 1) of a 3×3 cross-section, along z.
-        let (x0, xc, y0, y1) = (s, 1.5 * s, s, 2.0 * s);
-        let mut p = Vec::new();
-        let mut t = Vec::new();
-        for i in 0..8 {
-            let z = (i as f64 + 0.5) * s + 0.25;
-            let b = p.len() as u32;
-            let x1 = xc + 1e-3;
-            p.extend([
-                [x0 - 0.3, y0 - 0.3, z],
-                [x1, y0 - 0.3, z],
-                [x1, y1 + 0.3, z],
-                [x0 - 0.3, y1 + 0.3, z],
-            ]);
-            t.extend([[b, b + 1, b + 2], [b, b + 2, b + 3]]);
-        }
-        let mesh = Mesh::from_triangles("plates", p, t);
-        let dims = [3 * (1u32 << k), 3 * (1u32 << k), 8 * (1u32 << k)];
-        let m = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, dims).unwrap()).unwrap();
+        let m = plates(k);
         let pyr = gpu_pyramid(&m);
         let idx = LevelIndex::new(&pyr.levels[k as usize]);
         let exact = 0.5 - 1e-3 / s;

@@ -46,6 +46,16 @@ pub fn merge(parts: &[Mesh]) -> Mesh {
     m
 }
 
+/// A sphere inside a closed double-walled box, on a 64³ unit grid.
+pub fn boxed_sphere() -> GridMesh {
+    let scene = merge(&[
+        box_mesh([4.3, 4.3, 4.3], [59.7, 59.7, 59.7]),
+        box_mesh([8.3, 8.3, 8.3], [55.7, 55.7, 55.7]),
+        sphere([32.0, 32.0, 32.0], 20.0, 64, 32),
+    ]);
+    GridMesh::new(&scene, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap()
+}
+
 /// Transmittance of every full-length axis beam entering from outside, both ways, every level.
 fn outside_beams(p: &Pyramid) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
@@ -82,13 +92,7 @@ fn outside_beams(p: &Pyramid) -> Vec<(f64, f64)> {
 
 #[test]
 fn culling_a_boxed_sphere_changes_no_beam_from_outside() {
-    let scene = merge(&[
-        box_mesh([4.3, 4.3, 4.3], [59.7, 59.7, 59.7]),
-        box_mesh([8.3, 8.3, 8.3], [55.7, 55.7, 55.7]),
-        sphere([32.0, 32.0, 32.0], 20.0, 64, 32),
-    ]);
-    let m = GridMesh::new(&scene, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap();
-    let full = gpu_pyramid(&m);
+    let full = gpu_pyramid(&boxed_sphere());
     let mut culled = full.clone();
     let per_level = hitex::cull::cull(&mut culled).unwrap();
     assert_eq!(per_level, hitex::cull::culled_per_level(&culled));

@@ -1,7 +1,7 @@
 //! The cone-march renderer: shader vs CPU mirror, coverage of a sphere, the wall and the plates
 //! seen head-on, culling, determinism.
 
-use crate::cull::{merge, sphere};
+use crate::cull::sphere;
 use crate::pyramid::{box_mesh, gpu_pyramid};
 use crate::{gpu, shared_mesh};
 use glam::DVec3;
@@ -9,7 +9,6 @@ use hitex::camera::Camera;
 use hitex::cone_march::{Renderer, Settings};
 use hitex::cpu::composite::Model;
 use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
 use hitex::pyramid::Pyramid;
 use std::sync::OnceLock;
 
@@ -204,24 +203,7 @@ fn one_voxel_wall_is_opaque_head_on_at_every_level() {
 fn aligned_plates_transmit_half_on_screen() {
     for k in 0..=3u32 {
         let s = (1u64 << k) as f64;
-        let (x0, xc, y0, y1) = (s, 1.5 * s, s, 2.0 * s);
-        let mut pts = Vec::new();
-        let mut t = Vec::new();
-        for i in 0..8 {
-            let z = (i as f64 + 0.5) * s + 0.25;
-            let b = pts.len() as u32;
-            let x1 = xc + 1e-3;
-            pts.extend([
-                [x0 - 0.3, y0 - 0.3, z],
-                [x1, y0 - 0.3, z],
-                [x1, y1 + 0.3, z],
-                [x0 - 0.3, y1 + 0.3, z],
-            ]);
-            t.extend([[b, b + 1, b + 2], [b, b + 2, b + 3]]);
-        }
-        let mesh = Mesh::from_triangles("plates", pts, t);
-        let dims = [3 * (1u32 << k), 3 * (1u32 << k), 8 * (1u32 << k)];
-        let m = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, dims).unwrap()).unwrap();
+        let m = crate::beams::plates(k);
         let p = gpu_pyramid(&m);
         // Camera on the stack's axis at 400·2^k·h; the beam's cross-section spans 64 of 128 pixels.
         let dist = 400.0 * s;
@@ -266,13 +248,7 @@ fn aligned_plates_transmit_half_on_screen() {
 
 #[test]
 fn culling_changes_no_image_from_outside() {
-    let scene = merge(&[
-        box_mesh([4.3, 4.3, 4.3], [59.7, 59.7, 59.7]),
-        box_mesh([8.3, 8.3, 8.3], [55.7, 55.7, 55.7]),
-        sphere([32.0, 32.0, 32.0], 20.0, 64, 32),
-    ]);
-    let m = GridMesh::new(&scene, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap();
-    let full = gpu_pyramid(&m);
+    let full = gpu_pyramid(&crate::cull::boxed_sphere());
     let mut culled = full.clone();
     hitex::cull::cull(&mut culled).unwrap();
     let cam = Camera::default_for([4.3; 3], [59.7; 3], false, 40.0, 64, 64);

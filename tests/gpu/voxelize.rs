@@ -161,25 +161,9 @@ fn zero_area_and_collinear_triangles_are_dropped() {
     );
 }
 
-/// 12 triangles of an axis-aligned box.
+/// An axis-aligned cube s voxels wide with its corner at `lo`.
 fn cube(lo: [f64; 3], s: f64) -> Mesh {
-    let mut p = Vec::new();
-    for i in 0..8 {
-        p.push([0, 1, 2].map(|a| lo[a] + if i >> a & 1 == 1 { s } else { 0.0 }));
-    }
-    let quads = [
-        [0, 1, 3, 2],
-        [4, 6, 7, 5],
-        [0, 4, 5, 1],
-        [2, 3, 7, 6],
-        [0, 2, 6, 4],
-        [1, 5, 7, 3],
-    ];
-    let t = quads
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect();
-    tri_mesh("cube", p, t)
+    crate::pyramid::box_mesh(lo, lo.map(|c| c + s))
 }
 
 #[test]
