@@ -309,7 +309,9 @@ fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
     let gm = grid_mesh(&mesh, &name, resolution)?;
     let (ctx, pipes) = gpu()?;
     let t = Instant::now();
-    let mut p = hitex::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)?;
+    let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+    report_build(&gp);
+    let mut p = gp.download(&ctx)?;
     if cull {
         let culled = hitex::cull::cull(&mut p)?;
         let total: u64 = culled.iter().sum();
@@ -425,6 +427,7 @@ fn render(a: RenderArgs) -> Result<()> {
             check_level(forced_level, hitex::pyramid::level_count(gm.grid) as usize)?;
             let (ctx, pipes) = gpu()?;
             let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+            report_build(&gp);
             let wall: serde_json::Map<String, serde_json::Value> = gp
                 .wall_ms
                 .iter()
@@ -543,5 +546,21 @@ fn check_level(level: Option<u32>, levels: usize) -> Result<()> {
             bail!("--level {k}: the pyramid has levels 0..={}", levels - 1)
         }
         _ => Ok(()),
+    }
+}
+
+/// Per-stage build times on stderr when the build took long enough for a user to wonder.
+fn report_build(gp: &hitex::pyramid::GpuPyramid) {
+    let total: f64 = gp.wall_ms.iter().map(|(_, ms)| ms).sum();
+    if total > 1000.0 {
+        let stages: Vec<String> = gp
+            .wall_ms
+            .iter()
+            .map(|(k, ms)| format!("{k} {ms:.0} ms"))
+            .collect();
+        eprintln!(
+            "hitex: built the pyramid in {total:.0} ms ({})",
+            stages.join(", ")
+        );
     }
 }
