@@ -276,3 +276,36 @@ fn culling_changes_no_image_from_outside() {
         }
     }
 }
+
+#[test]
+fn hard_views_give_finite_images() {
+    let Some(mesh) = shared_mesh("bunny_npm_lowres.obj") else { return };
+    let m = GridMesh::fit(&mesh, 48).unwrap();
+    let p = gpu_pyramid(&m);
+    let (lo, hi) = mesh.bbox().unwrap();
+    let c = DVec3::from(lo).lerp(DVec3::from(hi), 0.5);
+    let h = m.grid.h;
+    let base = Camera::default_for(lo, hi, false, 40.0, 48, 48);
+    let mut cams = vec![
+        // Inside the grid, and inside one voxel (at a voxel centre).
+        Camera { eye: c, target: c + DVec3::X, ..base },
+        Camera { eye: DVec3::from(m.grid.origin) + DVec3::splat(10.5 * h), target: c, ..base },
+        // Grazing: along the bottom plane of the bbox.
+        Camera { eye: DVec3::new(c.x, lo[1] + 1e-9, hi[2] + 10.0), target: DVec3::new(c.x, lo[1], c.z), ..base },
+    ];
+    // Exactly along each axis (rays parallel to voxel faces), from both sides.
+    for (a, up) in [(DVec3::X, DVec3::Y), (DVec3::Y, DVec3::Z), (DVec3::Z, DVec3::Y)] {
+        for s in [1.0, -1.0] {
+            cams.push(Camera { eye: c + a * s * 30.0, target: c, up, ..base });
+        }
+    }
+    for (i, cam) in cams.into_iter().enumerate() {
+        for shadows in [false, true] {
+            let img = gpu_render(&p, &Settings { shadows, ..settings(cam) });
+            finite(&img);
+            let cpu = hitex::cpu::cone_march::render(&p, &Settings { shadows, ..settings(cam) });
+            finite(&cpu);
+            eprintln!("hard view {i} shadows {shadows}: coverage {:.1} px", img.iter().map(|p| p[3]).sum::<f32>());
+        }
+    }
+}
