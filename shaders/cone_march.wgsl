@@ -39,7 +39,8 @@ struct RenderParams {
 @group(0) @binding(1) var<storage, read> index_all: array<u32>;
 @group(0) @binding(2) var<storage, read> masks_all: array<u32>;
 @group(0) @binding(3) var<storage, read> kept_all: array<u32>;
-@group(0) @binding(4) var<storage, read> offsets_all: array<u32>;
+// Per slot and mask word: the payload index of the word's first set bit (offset + rank so far).
+@group(0) @binding(4) var<storage, read> ranks_all: array<u32>;
 @group(0) @binding(5) var<storage, read> payload_all: array<u32>;
 
 const AUTO_LEVEL: u32 = 0xffffffffu;
@@ -142,13 +143,9 @@ fn has_bit(arr_word: u32, bit: u32) -> bool {
 }
 
 fn payload_base(gslot: u32, bit: u32) -> u32 {
-    var r = 0u;
-    let words = bit >> 5u;
-    for (var i = 0u; i < words; i++) {
-        r += countOneBits(kept_all[gslot * BRICK_WORDS + i]);
-    }
-    r += countOneBits(kept_all[gslot * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
-    return (offsets_all[gslot] + r) * rp.flags.w;
+    let w = gslot * BRICK_WORDS + (bit >> 5u);
+    let r = ranks_all[w] + countOneBits(kept_all[w] & ((1u << (bit & 31u)) - 1u));
+    return r * rp.flags.w;
 }
 
 // Exit of the ray from the box [lo, hi]: (t, axis).

@@ -56,7 +56,8 @@ pub struct SceneArrays {
     pub index: Vec<u32>,
     pub masks: Vec<u32>,
     pub kept: Vec<u32>,
-    pub offsets: Vec<u32>,
+    /// Per slot and mask word: payload index of the word's first kept voxel.
+    pub ranks: Vec<u32>,
     pub payload: Vec<u32>,
     pub stride: u32,
 }
@@ -73,7 +74,7 @@ pub fn scene_arrays(p: &Pyramid) -> Result<SceneArrays> {
         index: Vec::new(),
         masks: Vec::new(),
         kept: Vec::new(),
-        offsets: Vec::new(),
+        ranks: Vec::new(),
         payload: Vec::new(),
         stride: p.levels[0].stride,
     };
@@ -89,8 +90,11 @@ pub fn scene_arrays(p: &Pyramid) -> Result<SceneArrays> {
         s.index.extend_from_slice(&l.pool.index);
         s.masks.extend_from_slice(&l.pool.masks);
         s.kept.extend_from_slice(l.payload_masks());
-        s.offsets
-            .extend(l.tables().1.into_iter().map(|o| o + voxel_base));
+        let mut run = voxel_base;
+        for w in l.payload_masks() {
+            s.ranks.push(run);
+            run += w.count_ones();
+        }
         s.payload.extend_from_slice(&l.payload);
     }
     Ok(s)
@@ -236,7 +240,7 @@ impl Renderer {
             ("brick index", &a.index),
             ("occupancy masks", &a.masks),
             ("payload masks", &a.kept),
-            ("voxel offsets", &a.offsets),
+            ("payload ranks", &a.ranks),
             ("payload", &a.payload),
         ];
         let mut bytes = 0;

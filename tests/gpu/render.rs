@@ -279,7 +279,9 @@ fn culling_changes_no_image_from_outside() {
 
 #[test]
 fn hard_views_give_finite_images() {
-    let Some(mesh) = shared_mesh("bunny_npm_lowres.obj") else { return };
+    let Some(mesh) = shared_mesh("bunny_npm_lowres.obj") else {
+        return;
+    };
     let m = GridMesh::fit(&mesh, 48).unwrap();
     let p = gpu_pyramid(&m);
     let (lo, hi) = mesh.bbox().unwrap();
@@ -288,24 +290,60 @@ fn hard_views_give_finite_images() {
     let base = Camera::default_for(lo, hi, false, 40.0, 48, 48);
     let mut cams = vec![
         // Inside the grid, and inside one voxel (at a voxel centre).
-        Camera { eye: c, target: c + DVec3::X, ..base },
-        Camera { eye: DVec3::from(m.grid.origin) + DVec3::splat(10.5 * h), target: c, ..base },
+        Camera {
+            eye: c,
+            target: c + DVec3::X,
+            ..base
+        },
+        Camera {
+            eye: DVec3::from(m.grid.origin) + DVec3::splat(10.5 * h),
+            target: c,
+            ..base
+        },
         // Grazing: along the bottom plane of the bbox.
-        Camera { eye: DVec3::new(c.x, lo[1] + 1e-9, hi[2] + 10.0), target: DVec3::new(c.x, lo[1], c.z), ..base },
+        Camera {
+            eye: DVec3::new(c.x, lo[1] + 1e-9, hi[2] + 10.0),
+            target: DVec3::new(c.x, lo[1], c.z),
+            ..base
+        },
     ];
     // Exactly along each axis (rays parallel to voxel faces), from both sides.
-    for (a, up) in [(DVec3::X, DVec3::Y), (DVec3::Y, DVec3::Z), (DVec3::Z, DVec3::Y)] {
+    for (a, up) in [
+        (DVec3::X, DVec3::Y),
+        (DVec3::Y, DVec3::Z),
+        (DVec3::Z, DVec3::Y),
+    ] {
         for s in [1.0, -1.0] {
-            cams.push(Camera { eye: c + a * s * 30.0, target: c, up, ..base });
+            cams.push(Camera {
+                eye: c + a * s * 30.0,
+                target: c,
+                up,
+                ..base
+            });
         }
     }
     for (i, cam) in cams.into_iter().enumerate() {
         for shadows in [false, true] {
-            let img = gpu_render(&p, &Settings { shadows, ..settings(cam) });
+            let img = gpu_render(
+                &p,
+                &Settings {
+                    shadows,
+                    ..settings(cam)
+                },
+            );
             finite(&img);
-            let cpu = hitex::cpu::cone_march::render(&p, &Settings { shadows, ..settings(cam) });
+            let cpu = hitex::cpu::cone_march::render(
+                &p,
+                &Settings {
+                    shadows,
+                    ..settings(cam)
+                },
+            );
             finite(&cpu);
-            eprintln!("hard view {i} shadows {shadows}: coverage {:.1} px", img.iter().map(|p| p[3]).sum::<f32>());
+            eprintln!(
+                "hard view {i} shadows {shadows}: coverage {:.1} px",
+                img.iter().map(|p| p[3]).sum::<f32>()
+            );
         }
     }
 }
