@@ -58,6 +58,8 @@ var<private> sums: array<vec4<f32>, 12>;
 var<private> closed: vec3<u32>;
 var<private> edge: vec3<u32>;
 var<private> cur_level: u32;
+// cells_mean of each axis, kept current (only the axis composited changes).
+var<private> means: vec3<f32>;
 
 fn lanes(bits: u32, q: u32) -> vec4<bool> {
     let b = bits >> (4u * q);
@@ -81,7 +83,7 @@ fn transmittance() -> f32 {
     if (rp.flags.x == 1u) {
         return t_base;
     }
-    return t_base * cells_mean(0u) * cells_mean(1u) * cells_mean(2u);
+    return t_base * means.x * means.y * means.z;
 }
 
 fn reset_cells() {
@@ -91,6 +93,7 @@ fn reset_cells() {
     }
     closed = vec3<u32>(0u);
     edge = vec3<u32>(0u);
+    means = vec3<f32>(1.0);
 }
 
 fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
@@ -120,6 +123,7 @@ fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
         cells[i] = select(cells[i], cells[i] * (1.0 - p), l);
         sums[i] = select(sums[i], sums[i] + vec4<f32>(p), l);
     }
+    means[axis] = cells_mean(axis);
 }
 
 // ---- the pyramid ----

@@ -20,6 +20,8 @@ struct State {
     closed: [u32; 3],
     edge: [u32; 3],
     cur_level: u32,
+    /// cells_mean of each axis, kept current (as the shader does).
+    means: [f32; 3],
 }
 
 impl State {
@@ -32,6 +34,7 @@ impl State {
             closed: [0; 3],
             edge: [0; 3],
             cur_level: 99,
+            means: [1.0; 3],
         }
     }
 
@@ -63,7 +66,7 @@ impl State {
         if self.exponential {
             self.t_base
         } else {
-            self.t_base * self.cells_mean(0) * self.cells_mean(1) * self.cells_mean(2)
+            self.t_base * self.means[0] * self.means[1] * self.means[2]
         }
     }
 
@@ -97,6 +100,7 @@ impl State {
                 self.sums[a][c] += p;
             }
         }
+        self.means[a] = self.cells_mean(a);
     }
 }
 
