@@ -241,16 +241,18 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
             let bit = bit_of(v);
             if (has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) {
                 let o5 = payload_base(gslot, bit);
-                let vx = decode_voxel(payload_all[o5], payload_all[o5 + 1u], payload_all[o5 + 2u], payload_all[o5 + 3u], payload_all[o5 + 4u], payload_all[o5 + 5u]);
+                // Only what this step uses is decoded (format.wgsl has the layout).
+                let w0 = payload_all[o5];
+                let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
                 // A step that turns (enters by one axis, leaves by another) crosses both faces:
                 // it takes the denser of the two axes, so a wall cannot be slipped through
                 // sideways (the rule hidden-voxel culling assumes).
                 let out_axis = u32(e.y);
-                let a = select(axis, out_axis, vx.rho[out_axis] > vx.rho[axis]);
-                var rho = vx.rho[a];
-                var mask = vx.mask[a];
+                let a = select(axis, out_axis, rhos[out_axis] > rhos[axis]);
+                var rho = rhos[a];
+                var mask = payload_all[o5 + 1u + a];
                 if (rp.flags.y == 1u) {
-                    rho = vx.iso;
+                    rho = dequantize_unit(w0 >> 24u);
                     mask = 0xffffu;
                 }
                 let before = transmittance();
@@ -258,12 +260,8 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
                 let after = transmittance();
                 if (shade) {
                     let alpha = before - after;
-                    var n = vx.nz;
-                    if (a == 0u) {
-                        n = vx.nx;
-                    } else if (a == 1u) {
-                        n = vx.ny;
-                    }
+                    let nw = payload_all[o5 + 4u + a / 2u];
+                    var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
                     // The stored normal faces +a: flip it toward the viewer.
                     if (d[a] > 0.0) {
                         n = -n;
