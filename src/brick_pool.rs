@@ -52,14 +52,6 @@ impl BrickPool {
         self.masks.iter().map(|w| w.count_ones() as u64).sum()
     }
 
-    pub fn index_bytes(&self) -> u64 {
-        self.index.len() as u64 * 4
-    }
-
-    pub fn mask_bytes(&self) -> u64 {
-        self.masks.len() as u64 * 4
-    }
-
     /// Occupied voxels as sorted linear indices (x fastest).
     pub fn voxels(&self) -> Vec<u64> {
         let [dx, dy, _] = self.grid.dims.map(|d| d as u64);
@@ -84,16 +76,5 @@ impl BrickPool {
         }
         out.sort_unstable();
         out
-    }
-
-    pub fn contains(&self, x: u32, y: u32, z: u32) -> bool {
-        let bd = self.grid.brick_dims();
-        let b = (x / BRICK) + bd[0] * ((y / BRICK) + bd[1] * (z / BRICK));
-        let slot = self.index[b as usize];
-        if slot == EMPTY {
-            return false;
-        }
-        let bit = (x % 8) + 8 * ((y % 8) + 8 * (z % 8));
-        self.masks[(slot * BRICK_WORDS + bit / 32) as usize] & (1 << (bit % 32)) != 0
     }
 }
