@@ -28,7 +28,8 @@ impl GpuContext {
 
     async fn new_async() -> Result<Self> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = wgpu::Backends::all();
+        // WGPU_BACKEND (e.g. "vulkan", "gl") narrows the search, as in wgpu's own tools.
+        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
         let instance = wgpu::Instance::new(desc);
         let adapter = instance
             .request_adapter(&wgpu::RequestAdapterOptions {

@@ -167,6 +167,27 @@ fn bad_input_is_one_line_and_exit_2() {
 }
 
 #[test]
+fn no_adapter_is_one_clear_line() {
+    let d = tmpdir("noadapter");
+    let ok = write(&d, "ok.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    let out = Command::new(env!("CARGO_BIN_EXE_hitex"))
+        .args(["stats", &ok, "--resolution", "8"])
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("no Vulkan adapter: install mesa-vulkan-drivers"),
+        "{err}"
+    );
+}
+
+#[test]
 fn gen_to_an_unwritable_place_leaves_nothing() {
     expect_error(
         &["gen", "bamboo", "-o", "/no/such/dir/b.obj"],
