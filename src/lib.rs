@@ -22,6 +22,7 @@ pub mod payload;
 pub mod pool;
 pub mod pyramid;
 pub mod reduce;
+pub mod reference;
 pub mod rng;
 pub mod scan;
 pub mod shaders;

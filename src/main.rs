@@ -114,6 +114,7 @@ struct RenderArgs {
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Method {
     Cone,
+    Reference,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -400,6 +401,9 @@ fn render(a: RenderArgs) -> Result<()> {
         camera.up = u;
     }
     camera.validate()?;
+    if a.method == Method::Reference {
+        return render_reference(&a, scene, &name, camera, t_all);
+    }
     if let Scene::Pyramid(p) = &scene {
         check_level(forced_level, p.levels.len())?;
     }
@@ -563,4 +567,50 @@ fn report_build(gp: &hitex::pyramid::GpuPyramid) {
             stages.join(", ")
         );
     }
+}
+
+/// `render --method reference`: the CPU ray tracer on the mesh's triangles.
+fn render_reference(
+    a: &RenderArgs,
+    scene: Scene,
+    name: &str,
+    camera: hitex::camera::Camera,
+    t_all: Instant,
+) -> Result<()> {
+    let Scene::Mesh(mesh) = scene else {
+        bail!(
+            "{name}: --method reference traces the mesh's triangles; give it the mesh, not a .htex"
+        );
+    };
+    let samples = a.samples.unwrap_or(4);
+    if samples == 0 || samples > 64 {
+        bail!("--samples {samples}: the reference takes 1..=64 (S×S per pixel)");
+    }
+    let sh = hitex::reference::Shading {
+        sun: a.sun.normalize(),
+        irradiance: a.sun_irradiance,
+        ambient: a.ambient,
+        shadows: a.shadows,
+        samples,
+    };
+    let t = Instant::now();
+    let img = hitex::reference::render(&mesh, &camera, &sh);
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
+    eprintln!(
+        "hitex: reference {}x{} at {samples}×{samples} samples in {ms:.0} ms, wrote {}",
+        camera.width,
+        camera.height,
+        a.out.display()
+    );
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scene": name, "method": "reference", "samples": samples,
+                "render_cpu_ms": ms, "total_ms": t_all.elapsed().as_secs_f64() * 1e3,
+            })
+        );
+    }
+    Ok(())
 }

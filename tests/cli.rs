@@ -139,6 +139,41 @@ fn bad_input_is_one_line_and_exit_2() {
     assert_eq!(code, 0, "{err}");
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (32, 24));
+    expect_error(
+        &[
+            "render",
+            htex.to_str().unwrap(),
+            "--method",
+            "reference",
+            "-o",
+            out,
+        ],
+        "give it the mesh",
+    );
+    expect_error(
+        &[
+            "render",
+            &ok,
+            "--method",
+            "reference",
+            "--samples",
+            "0",
+            "-o",
+            out,
+        ],
+        "--samples 0",
+    );
+    let (code, _, err) = hitex(&[
+        "render",
+        &ok,
+        "--method",
+        "reference",
+        "--size",
+        "16x16",
+        "-o",
+        out,
+    ]);
+    assert_eq!(code, 0, "{err}");
     // A culled pyramid refuses a camera inside its grid.
     expect_error(
         &[

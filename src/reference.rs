@@ -1,0 +1,235 @@
+//! The ground-truth renderer (`--method reference`): a CPU ray tracer on the original triangles,
+//! S×S stratified samples per pixel (cell centres of an S×S sub-grid), box filter, the DESIGN
+//! shading model exactly (two-sided face normals), exact shadow rays. A median-split BVH in f64
+//! keeps it usable on 10⁵ triangles; rayon spreads the rows over the cores.
+
+use crate::camera::Camera;
+use crate::mesh::Mesh;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Light and samples: the same shading inputs the other renderers take.
+#[derive(Clone, Copy, Debug)]
+pub struct Shading {
+    /// Unit vector toward the sun.
+    pub sun: DVec3,
+    pub irradiance: f64,
+    pub ambient: f64,
+    pub shadows: bool,
+    /// Samples per pixel edge (S×S per pixel).
+    pub samples: u32,
+}
+
+struct Node {
+    lo: DVec3,
+    hi: DVec3,
+    /// Leaf: first triangle and count in `order`; inner: children.
+    start: u32,
+    count: u32,
+    left: u32,
+    right: u32,
+}
+
+pub struct Bvh<'a> {
+    mesh: &'a Mesh,
+    tris: Vec<[DVec3; 3]>,
+    order: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+const LEAF: usize = 4;
+
+impl<'a> Bvh<'a> {
+    pub fn new(mesh: &'a Mesh) -> Self {
+        let tris: Vec<[DVec3; 3]> = mesh
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| DVec3::from(mesh.positions[i as usize])))
+            .collect();
+        let mut order: Vec<u32> = (0..tris.len() as u32).collect();
+        let mut b = Self {
+            mesh,
+            tris,
+            order: Vec::new(),
+            nodes: Vec::new(),
+        };
+        if !order.is_empty() {
+            let n = order.len();
+            b.build(&mut order, 0, n);
+        }
+        b.order = order;
+        b
+    }
+
+    fn bounds(&self, ids: &[u32]) -> (DVec3, DVec3) {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for &i in ids {
+            for v in self.tris[i as usize] {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        (lo, hi)
+    }
+
+    fn build(&mut self, order: &mut [u32], start: usize, end: usize) -> u32 {
+        let (lo, hi) = self.bounds(&order[start..end]);
+        let id = self.nodes.len() as u32;
+        self.nodes.push(Node {
+            lo,
+            hi,
+            start: start as u32,
+            count: (end - start) as u32,
+            left: 0,
+            right: 0,
+        });
+        if end - start <= LEAF {
+            return id;
+        }
+        let axis = (hi - lo).max_position();
+        let tris = &self.tris;
+        let centre = |i: &u32| {
+            let t = tris[*i as usize];
+            (t[0][axis] + t[1][axis] + t[2][axis]) / 3.0
+        };
+        let mid = (start + end) / 2;
+        order[start..end]
+            .select_nth_unstable_by(mid - start, |a, b| centre(a).total_cmp(&centre(b)));
+        let left = self.build(order, start, mid);
+        let right = self.build(order, mid, end);
+        let n = &mut self.nodes[id as usize];
+        n.count = 0;
+        n.left = left;
+        n.right = right;
+        id
+    }
+
+    /// Closest hit: (t, triangle) with t in (tmin, tmax).
+    pub fn hit(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        mut tmax: f64,
+        any: bool,
+    ) -> Option<(f64, u32)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let inv = d.recip();
+        let mut best = None;
+        let mut stack = vec![0u32];
+        while let Some(n) = stack.pop() {
+            let node = &self.nodes[n as usize];
+            let t0 = (node.lo - o) * inv;
+            let t1 = (node.hi - o) * inv;
+            let (tn, tf) = (t0.min(t1), t0.max(t1));
+            let near = tn.max_element().max(tmin);
+            let far = tf.min_element().min(tmax);
+            // NaN (0 · ∞ for rays in a slab's plane) keeps the node: never miss a hit.
+            if near > far {
+                continue;
+            }
+            if node.count > 0 {
+                for &i in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                    if let Some(t) = intersect(self.tris[i as usize], o, d) {
+                        if t > tmin && t < tmax {
+                            tmax = t;
+                            best = Some((t, i));
+                            if any {
+                                return best;
+                            }
+                        }
+                    }
+                }
+            } else {
+                stack.push(node.left);
+                stack.push(node.right);
+            }
+        }
+        best
+    }
+}
+
+/// Möller–Trumbore, closed triangle, both sides.
+fn intersect(t: [DVec3; 3], o: DVec3, d: DVec3) -> Option<f64> {
+    let e1 = t[1] - t[0];
+    let e2 = t[2] - t[0];
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - t[0];
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some(e2.dot(q) * inv)
+}
+
+/// Renders linear premultiplied RGBA (row 0 at the top).
+pub fn render(mesh: &Mesh, cam: &Camera, sh: &Shading) -> Vec<[f32; 4]> {
+    let bvh = Bvh::new(mesh);
+    let (w, h) = (cam.width, cam.height);
+    let s = sh.samples.max(1);
+    let scale = mesh.bbox().map_or(1.0, |(lo, hi)| {
+        (DVec3::from(hi) - DVec3::from(lo)).length().max(1e-300)
+    });
+    let eps = 1e-9 * scale;
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (px, py) = ((i % w) as f64, (i / w) as f64);
+            let mut acc = [0.0f64; 4];
+            for sy in 0..s {
+                for sx in 0..s {
+                    let d = cam.ray_dir(
+                        px + (sx as f64 + 0.5) / s as f64,
+                        py + (sy as f64 + 0.5) / s as f64,
+                    );
+                    let Some((t, tri)) = bvh.hit(cam.eye, d, 0.0, f64::INFINITY, false) else {
+                        continue;
+                    };
+                    let v = bvh.tris[tri as usize];
+                    let mut n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                    if n.dot(d) > 0.0 {
+                        n = -n;
+                    }
+                    let p = cam.eye + d * t;
+                    let lit = n.dot(sh.sun).max(0.0);
+                    let vis = if sh.shadows && lit > 0.0 {
+                        let o = p + n * eps;
+                        if bvh.hit(o, sh.sun, 0.0, f64::INFINITY, true).is_some() {
+                            0.0
+                        } else {
+                            1.0
+                        }
+                    } else {
+                        1.0
+                    };
+                    let alb = bvh.mesh.face_albedo[tri as usize];
+                    let k = sh.irradiance / std::f64::consts::PI * lit * vis + sh.ambient;
+                    for c in 0..3 {
+                        acc[c] += alb[c] as f64 * k;
+                    }
+                    acc[3] += 1.0;
+                }
+            }
+            let n = (s * s) as f64;
+            [
+                (acc[0] / n) as f32,
+                (acc[1] / n) as f32,
+                (acc[2] / n) as f32,
+                (acc[3] / n) as f32,
+            ]
+        })
+        .collect()
+}
