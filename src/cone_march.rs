@@ -52,7 +52,6 @@ pub struct RenderParams {
 
 /// The pyramid's levels concatenated, as the shader reads them.
 pub struct SceneArrays {
-    pub levels: Vec<LevelInfo>,
     pub index: Vec<u32>,
     pub masks: Vec<u32>,
     pub kept: Vec<u32>,
@@ -70,7 +69,6 @@ pub fn scene_arrays(p: &Pyramid) -> Result<SceneArrays> {
         );
     }
     let mut s = SceneArrays {
-        levels: Vec::new(),
         index: Vec::new(),
         masks: Vec::new(),
         kept: Vec::new(),
@@ -79,13 +77,6 @@ pub fn scene_arrays(p: &Pyramid) -> Result<SceneArrays> {
         stride: p.levels[0].stride,
     };
     for l in &p.levels {
-        let g = l.grid();
-        let bd = g.brick_dims();
-        let slot_base = (s.masks.len() / crate::grid::BRICK_WORDS as usize) as u32;
-        s.levels.push(LevelInfo {
-            dims: [g.dims[0], g.dims[1], g.dims[2], s.index.len() as u32],
-            bricks: [bd[0], bd[1], bd[2], slot_base],
-        });
         let voxel_base = (s.payload.len() / s.stride as usize) as u32;
         s.index.extend_from_slice(&l.pool.index);
         s.masks.extend_from_slice(&l.pool.masks);
@@ -100,6 +91,25 @@ pub fn scene_arrays(p: &Pyramid) -> Result<SceneArrays> {
     Ok(s)
 }
 
+/// Per level: dims and the level's first entry in the concatenated index, brick dims and its
+/// first slot in the concatenated per-slot arrays (the order `scene_arrays` lays them out in).
+pub fn level_table(p: &Pyramid) -> Vec<LevelInfo> {
+    let (mut index_base, mut slot_base) = (0u32, 0u32);
+    p.levels
+        .iter()
+        .map(|l| {
+            let (g, bd) = (l.grid(), l.grid().brick_dims());
+            let info = LevelInfo {
+                dims: [g.dims[0], g.dims[1], g.dims[2], index_base],
+                bricks: [bd[0], bd[1], bd[2], slot_base],
+            };
+            index_base += l.pool.index.len() as u32;
+            slot_base += l.pool.bricks() as u32;
+            info
+        })
+        .collect()
+}
+
 /// Grid-space camera frame and the rest of the uniform block.
 pub fn params(p: &Pyramid, s: &Settings) -> RenderParams {
     let g = p.levels[0].grid();
@@ -109,23 +119,8 @@ pub fn params(p: &Pyramid, s: &Settings) -> RenderParams {
     let aspect = cam.width as f64 / cam.height as f64;
     let v4 = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
     let mut levels = [LevelInfo::default(); MAX_LEVELS];
-    let arrays_levels: Vec<LevelInfo> = {
-        // Only the table is needed here; scene_arrays computes the same bases.
-        let mut out = Vec::new();
-        let (mut ib, mut sb) = (0u32, 0u32);
-        for l in &p.levels {
-            let gd = l.grid();
-            let bd = gd.brick_dims();
-            out.push(LevelInfo {
-                dims: [gd.dims[0], gd.dims[1], gd.dims[2], ib],
-                bricks: [bd[0], bd[1], bd[2], sb],
-            });
-            ib += l.pool.index.len() as u32;
-            sb += l.pool.bricks() as u32;
-        }
-        out
-    };
-    levels[..arrays_levels.len()].copy_from_slice(&arrays_levels);
+    let table = level_table(p);
+    levels[..table.len()].copy_from_slice(&table);
     let sun = glam::DVec3::from(s.sun).normalize();
     RenderParams {
         eye: [eye[0], eye[1], eye[2], cam.pixel_angle() as f32],

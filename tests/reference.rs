@@ -1,25 +1,11 @@
 //! The reference ray tracer on analytic cases (no device needed).
 
+mod common;
+
+use common::{merge, quad, sphere};
 use glam::DVec3;
 use hitex::camera::Camera;
-use hitex::mesh::Mesh;
 use hitex::reference::{render, Shading};
-
-fn quad(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> Mesh {
-    Mesh::from_triangles("quad", vec![a, b, c, d], vec![[0, 1, 2], [0, 2, 3]])
-}
-
-fn merge(parts: &[Mesh]) -> Mesh {
-    let mut m = Mesh::from_triangles("scene", Vec::new(), Vec::new());
-    for p in parts {
-        let base = m.positions.len() as u32;
-        m.positions.extend(&p.positions);
-        m.triangles
-            .extend(p.triangles.iter().map(|t| t.map(|i| i + base)));
-        m.face_albedo.extend(&p.face_albedo);
-    }
-    m
-}
 
 fn shading(sun: DVec3, shadows: bool, samples: u32) -> Shading {
     Shading {
@@ -68,26 +54,7 @@ fn a_quad_covering_half_or_a_quarter_of_a_pixel() {
 
 #[test]
 fn a_sphere_covers_its_silhouette() {
-    let (nu, nv) = (256u32, 128u32);
-    let mut p = vec![[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
-    for j in 1..nv {
-        let th = std::f64::consts::PI * j as f64 / nv as f64;
-        for i in 0..nu {
-            let ph = std::f64::consts::TAU * i as f64 / nu as f64;
-            p.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
-        }
-    }
-    let at = |j: u32, i: u32| 2 + (j - 1) * nu + i % nu;
-    let mut t = Vec::new();
-    for i in 0..nu {
-        t.push([0, at(1, i), at(1, i + 1)]);
-        t.push([1, at(nv - 1, i + 1), at(nv - 1, i)]);
-        for j in 1..nv - 1 {
-            t.push([at(j, i), at(j + 1, i), at(j + 1, i + 1)]);
-            t.push([at(j, i), at(j + 1, i + 1), at(j, i + 1)]);
-        }
-    }
-    let m = Mesh::from_triangles("sphere", p, t);
+    let m = sphere([0.0; 3], 1.0, 256, 128);
     let cam = Camera {
         eye: DVec3::new(0.0, 0.0, 3.0),
         target: DVec3::ZERO,

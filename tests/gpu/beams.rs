@@ -1,7 +1,8 @@
 //! Correlation: the compositing models on walls, aligned plates, fog and real meshes, against
 //! rays shot at the triangles.
 
-use crate::pyramid::{box_mesh, gpu_pyramid};
+use crate::common::box_mesh;
+use crate::pyramid::gpu_pyramid;
 use crate::shared_mesh;
 use hitex::beams::{default_sample, measure, predict, summarize, triangles_in_box, truth, Beam};
 use hitex::cpu::composite::Model;

@@ -1,50 +1,12 @@
 //! Hidden-voxel culling: a sphere inside a closed double-walled box loses most of its voxels, and
 //! no beam from outside the grid can tell.
 
-use crate::pyramid::{box_mesh, gpu_pyramid};
+use crate::common::{box_mesh, merge, sphere};
+use crate::pyramid::gpu_pyramid;
 use hitex::beams::{predict, Beam};
 use hitex::cpu::composite::Model;
 use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
 use hitex::pyramid::{LevelIndex, Pyramid};
-
-pub fn sphere(c: [f64; 3], r: f64, nu: u32, nv: u32) -> Mesh {
-    let mut p = vec![[c[0], c[1], c[2] + r], [c[0], c[1], c[2] - r]];
-    for j in 1..nv {
-        let th = std::f64::consts::PI * j as f64 / nv as f64;
-        for i in 0..nu {
-            let ph = std::f64::consts::TAU * i as f64 / nu as f64;
-            p.push([
-                c[0] + r * th.sin() * ph.cos(),
-                c[1] + r * th.sin() * ph.sin(),
-                c[2] + r * th.cos(),
-            ]);
-        }
-    }
-    let at = |j: u32, i: u32| 2 + (j - 1) * nu + i % nu;
-    let mut t = Vec::new();
-    for i in 0..nu {
-        t.push([0, at(1, i), at(1, i + 1)]);
-        t.push([1, at(nv - 1, i + 1), at(nv - 1, i)]);
-        for j in 1..nv - 1 {
-            t.push([at(j, i), at(j + 1, i), at(j + 1, i + 1)]);
-            t.push([at(j, i), at(j + 1, i + 1), at(j, i + 1)]);
-        }
-    }
-    Mesh::from_triangles("sphere", p, t)
-}
-
-pub fn merge(parts: &[Mesh]) -> Mesh {
-    let mut m = Mesh::from_triangles("scene", Vec::new(), Vec::new());
-    for part in parts {
-        let base = m.positions.len() as u32;
-        m.positions.extend(&part.positions);
-        m.triangles
-            .extend(part.triangles.iter().map(|t| t.map(|i| i + base)));
-        m.face_albedo.extend(&part.face_albedo);
-    }
-    m
-}
 
 /// A sphere inside a closed double-walled box, on a 64³ unit grid.
 pub fn boxed_sphere() -> GridMesh {

@@ -1,6 +1,9 @@
 //! Every GPU test, in one binary sharing one device and one set of compiled pipelines
 //! (lavapipe compiles shaders slowly; each test binary would compile them again).
 
+#[path = "../common/mod.rs"]
+mod common;
+
 mod beams;
 mod cull;
 mod pyramid;

@@ -210,35 +210,9 @@ fn reduced_occupancy_equals_coarser_voxelization() {
     }
 }
 
-/// A closed axis-aligned box mesh [lo, hi].
-pub fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
-    let p: Vec<[f64; 3]> = (0..8)
-        .map(|i| [0, 1, 2].map(|a| if i >> a & 1 == 1 { hi[a] } else { lo[a] }))
-        .collect();
-    let quads = [
-        [0, 1, 3, 2],
-        [4, 6, 7, 5],
-        [0, 4, 5, 1],
-        [2, 3, 7, 6],
-        [0, 2, 6, 4],
-        [1, 5, 7, 3],
-    ];
-    let t = quads
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect();
-    Mesh::from_triangles("box", p, t)
-}
-
 #[test]
 fn one_voxel_wall_stays_opaque_at_every_level() {
-    // Slab z ∈ [20.25, 21.25] (one level-0 voxel thick, off the grid planes), x, y ∈ [4.3, 59.7].
-    let (lo, hi) = ([4.3, 4.3, 20.25], [59.7, 59.7, 21.25]);
-    let m = GridMesh::new(
-        &box_mesh(lo, hi),
-        Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap(),
-    )
-    .unwrap();
+    let (m, lo, hi) = crate::common::wall_slab();
     let p = gpu_pyramid(&m);
     let l0 = &p.levels[0];
     for (k, l) in p.levels.iter().enumerate() {

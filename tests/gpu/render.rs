@@ -1,14 +1,14 @@
 //! The cone-march renderer: shader vs CPU mirror, coverage of a sphere, the wall and the plates
 //! seen head-on, culling, determinism.
 
-use crate::cull::sphere;
-use crate::pyramid::{box_mesh, gpu_pyramid};
+use crate::common::sphere;
+use crate::pyramid::gpu_pyramid;
 use crate::{gpu, shared_mesh};
 use glam::DVec3;
 use hitex::camera::Camera;
 use hitex::cone_march::{Renderer, Settings};
 use hitex::cpu::composite::Model;
-use hitex::grid::{Grid, GridMesh};
+use hitex::grid::GridMesh;
 use hitex::pyramid::Pyramid;
 use std::sync::OnceLock;
 
@@ -152,12 +152,7 @@ fn sphere_coverage_within_the_measured_bound() {
 
 #[test]
 fn one_voxel_wall_is_opaque_head_on_at_every_level() {
-    let (lo, hi) = ([4.3, 4.3, 20.25], [59.7, 59.7, 21.25]);
-    let m = GridMesh::new(
-        &box_mesh(lo, hi),
-        Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap(),
-    )
-    .unwrap();
+    let (m, lo, hi) = crate::common::wall_slab();
     let p = gpu_pyramid(&m);
     // Looking down −z at the slab's centre from far away, 64×64 pixels over 32×32 voxels.
     let dist = 400.0;

@@ -163,7 +163,7 @@ fn zero_area_and_collinear_triangles_are_dropped() {
 
 /// An axis-aligned cube s voxels wide with its corner at `lo`.
 fn cube(lo: [f64; 3], s: f64) -> Mesh {
-    crate::pyramid::box_mesh(lo, lo.map(|c| c + s))
+    crate::common::box_mesh(lo, lo.map(|c| c + s))
 }
 
 #[test]

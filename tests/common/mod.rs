@@ -1,0 +1,82 @@
+//! Meshes the tests build, shared by every test binary (each uses a subset).
+#![allow(dead_code)]
+
+use hitex::grid::{Grid, GridMesh};
+use hitex::mesh::Mesh;
+
+/// A closed axis-aligned box mesh [lo, hi].
+pub fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
+    let p: Vec<[f64; 3]> = (0..8)
+        .map(|i| [0, 1, 2].map(|a| if i >> a & 1 == 1 { hi[a] } else { lo[a] }))
+        .collect();
+    let quads = [
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+    ];
+    let t = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    Mesh::from_triangles("box", p, t)
+}
+
+/// Two triangles spanning the quadrilateral a b c d.
+pub fn quad(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> Mesh {
+    Mesh::from_triangles("quad", vec![a, b, c, d], vec![[0, 1, 2], [0, 2, 3]])
+}
+
+/// A latitude–longitude sphere: `nu` segments around, `nv` from pole to pole.
+pub fn sphere(c: [f64; 3], r: f64, nu: u32, nv: u32) -> Mesh {
+    let mut p = vec![[c[0], c[1], c[2] + r], [c[0], c[1], c[2] - r]];
+    for j in 1..nv {
+        let th = std::f64::consts::PI * j as f64 / nv as f64;
+        for i in 0..nu {
+            let ph = std::f64::consts::TAU * i as f64 / nu as f64;
+            p.push([
+                c[0] + r * th.sin() * ph.cos(),
+                c[1] + r * th.sin() * ph.sin(),
+                c[2] + r * th.cos(),
+            ]);
+        }
+    }
+    let at = |j: u32, i: u32| 2 + (j - 1) * nu + i % nu;
+    let mut t = Vec::new();
+    for i in 0..nu {
+        t.push([0, at(1, i), at(1, i + 1)]);
+        t.push([1, at(nv - 1, i + 1), at(nv - 1, i)]);
+        for j in 1..nv - 1 {
+            t.push([at(j, i), at(j + 1, i), at(j + 1, i + 1)]);
+            t.push([at(j, i), at(j + 1, i + 1), at(j, i + 1)]);
+        }
+    }
+    Mesh::from_triangles("sphere", p, t)
+}
+
+/// One mesh from several.
+pub fn merge(parts: &[Mesh]) -> Mesh {
+    let mut m = Mesh::from_triangles("scene", Vec::new(), Vec::new());
+    for part in parts {
+        let base = m.positions.len() as u32;
+        m.positions.extend(&part.positions);
+        m.triangles
+            .extend(part.triangles.iter().map(|t| t.map(|i| i + base)));
+        m.face_albedo.extend(&part.face_albedo);
+    }
+    m
+}
+
+/// The slab of the one-voxel-wall tests: z ∈ [20.25, 21.25] (one level-0 voxel thick, off the grid
+/// planes), x, y ∈ [4.3, 59.7], on a 64³ unit grid. Returns the mesh and the slab's bounds.
+pub fn wall_slab() -> (GridMesh, [f64; 3], [f64; 3]) {
+    let (lo, hi) = ([4.3, 4.3, 20.25], [59.7, 59.7, 21.25]);
+    let m = GridMesh::new(
+        &box_mesh(lo, hi),
+        Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap(),
+    )
+    .unwrap();
+    (m, lo, hi)
+}
