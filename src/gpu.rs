@@ -212,7 +212,8 @@ impl GpuContext {
     }
 }
 
-fn one_line(s: &str) -> String {
+/// Collapses a message (wgpu's span multi-line errors) onto one line: the CLI's error contract.
+pub fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 

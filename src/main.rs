@@ -182,11 +182,7 @@ fn main() {
         }
     };
     if let Err(e) = run(cli) {
-        let msg = format!("{e:#}");
-        eprintln!(
-            "hitex: error: {}",
-            msg.split_whitespace().collect::<Vec<_>>().join(" ")
-        );
+        eprintln!("hitex: error: {}", hitex::gpu::one_line(&format!("{e:#}")));
         std::process::exit(2);
     }
 }
