@@ -300,13 +300,7 @@ impl Renderer {
                 view_formats: &[],
             });
             let view = tex.create_view(&Default::default());
-            let query = ctx.timestamps.then(|| {
-                ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
-                    label: Some("render time"),
-                    ty: wgpu::QueryType::Timestamp,
-                    count: 2 * runs,
-                })
-            });
+            let mut prof = crate::gpu::Profiler::new(ctx, runs);
             for run in 0..runs {
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
                 {
@@ -322,11 +316,7 @@ impl Renderer {
                             },
                         })],
                         depth_stencil_attachment: None,
-                        timestamp_writes: query.as_ref().map(|q| wgpu::RenderPassTimestampWrites {
-                            query_set: q,
-                            beginning_of_pass_write_index: Some(2 * run),
-                            end_of_pass_write_index: Some(2 * run + 1),
-                        }),
+                        timestamp_writes: prof.render_pass(&format!("run {run}")),
                         occlusion_query_set: None,
                         multiview_mask: None,
                     });
@@ -337,54 +327,12 @@ impl Renderer {
                 ctx.queue.submit([enc.finish()]);
                 ctx.wait()?;
             }
-            let row = (w as u64 * 16).next_multiple_of(256);
-            let buf = ctx.storage("image readback", row * h as u64);
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            enc.copy_texture_to_buffer(
-                tex.as_image_copy(),
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &buf,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row as u32),
-                        rows_per_image: Some(h),
-                    },
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
-            );
-            let mut times = Vec::new();
-            let qbuf = query.as_ref().map(|_| {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("render timestamps"),
-                    size: 16 * runs as u64,
-                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                })
-            });
-            if let (Some(q), Some(qb)) = (&query, &qbuf) {
-                enc.resolve_query_set(q, 0..2 * runs, qb, 0);
-            }
-            ctx.queue.submit([enc.finish()]);
-            if let Some(qb) = &qbuf {
-                let raw: Vec<u64> =
-                    bytemuck::pod_collect_to_vec(&ctx.read_bytes(qb, 0, 16 * runs as u64)?);
-                let period = ctx.queue.get_timestamp_period() as f64;
-                for r in 0..runs as usize {
-                    times.push(raw[2 * r + 1].saturating_sub(raw[2 * r]) as f64 * period * 1e-6);
-                }
-            }
-            let bytes = ctx.read_bytes(&buf, 0, row * h as u64)?;
-            let mut img = Vec::with_capacity((w * h) as usize);
-            for y in 0..h as usize {
-                let r: &[f32] = bytemuck::cast_slice(
-                    &bytes[y * row as usize..y * row as usize + w as usize * 16],
-                );
-                img.extend(r.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]));
-            }
+            let times = prof.finish(ctx)?.into_iter().map(|(_, ms)| ms).collect();
+            let bytes = ctx.read_texture(&tex, w, h, 16)?;
+            let img = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect();
             Ok((img, times))
         })
     }

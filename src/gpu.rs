@@ -195,6 +195,37 @@ impl GpuContext {
         Ok(out)
     }
 
+    /// Copies a 2D texture of `w`×`h` texels of `bpp` bytes back to the CPU, rows packed.
+    pub fn read_texture(&self, tex: &wgpu::Texture, w: u32, h: u32, bpp: u32) -> Result<Vec<u8>> {
+        let row = (w as u64 * bpp as u64).next_multiple_of(256);
+        let buf = self.storage("image readback", row * h as u64);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            tex.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buf,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row as u32),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let bytes = self.read_bytes(&buf, 0, row * h as u64)?;
+        let packed = (w * bpp) as usize;
+        Ok(bytes
+            .chunks_exact(row as usize)
+            .flat_map(|r| &r[..packed])
+            .copied()
+            .collect())
+    }
+
     pub fn read_u32s(&self, src: &wgpu::Buffer, offset_words: u64, words: u64) -> Result<Vec<u32>> {
         let b = self.read_bytes(src, offset_words * 4, words * 4)?;
         Ok(bytemuck::pod_collect_to_vec(&b))
@@ -256,6 +287,16 @@ impl Profiler {
             query_set: set,
             beginning_of_pass_write_index: Some(2 * i),
             end_of_pass_write_index: Some(2 * i + 1),
+        })
+    }
+
+    /// The same for a render pass.
+    pub fn render_pass(&mut self, name: &str) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        let w = self.pass(name)?;
+        Some(wgpu::RenderPassTimestampWrites {
+            query_set: w.query_set,
+            beginning_of_pass_write_index: w.beginning_of_pass_write_index,
+            end_of_pass_write_index: w.end_of_pass_write_index,
         })
     }
 

@@ -50,6 +50,14 @@ enum Cmd {
         #[arg(short = 'o', long)]
         out: PathBuf,
     },
+    /// Image error of TEST against REF: RMSE (linear premultiplied RGB), mean and max |Δalpha|,
+    /// mean FLIP. Reads PNG and EXR.
+    Compare {
+        reference: PathBuf,
+        test: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Generate a procedural scene.
     Gen {
         #[command(subcommand)]
@@ -114,6 +122,7 @@ struct RenderArgs {
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Method {
     Cone,
+    Raster,
     Reference,
 }
 
@@ -202,10 +211,43 @@ fn run(cli: Cli) -> Result<()> {
             cull_hidden,
             out,
         } => build(&mesh, resolution, cull_hidden == OnOff::On, &out),
+        Cmd::Compare {
+            reference,
+            test,
+            json,
+        } => compare(&reference, &test, json),
         Cmd::Gen {
             what: GenCmd::Bamboo { seed, out },
         } => gen_bamboo(seed, &out),
     }
+}
+
+fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
+    let load = |p: &Path| {
+        if !p.exists() {
+            bail!("{}: no such file", p.display());
+        }
+        hitex::image_out::load(p)
+    };
+    let (a, aw, ah) = load(reference)?;
+    let (b, bw, bh) = load(test)?;
+    if (aw, ah) != (bw, bh) {
+        bail!(
+            "{} is {aw}x{ah} but {} is {bw}x{bh}: images of different sizes cannot be compared",
+            reference.display(),
+            test.display()
+        );
+    }
+    let e = hitex::metrics::compare(&a, &b, aw, ah)?;
+    if json {
+        println!("{}", serde_json::to_string(&e)?);
+    } else {
+        println!(
+            "rmse {:.6}  alpha_mae {:.6}  alpha_max {:.6}  flip {:.6}",
+            e.rmse, e.alpha_mae, e.alpha_max, e.flip
+        );
+    }
+    Ok(())
 }
 
 enum Scene {
@@ -400,6 +442,9 @@ fn render(a: RenderArgs) -> Result<()> {
     if a.method == Method::Reference {
         return render_reference(&a, scene, &name, camera, t_all);
     }
+    if a.method == Method::Raster {
+        return render_raster(&a, scene, &name, camera, t_all);
+    }
     if let Scene::Pyramid(p) = &scene {
         check_level(forced_level, p.levels.len())?;
     }
@@ -566,6 +611,52 @@ fn report_build(gp: &hitex::pyramid::GpuPyramid) {
 }
 
 /// `render --method reference`: the CPU ray tracer on the mesh's triangles.
+fn render_raster(
+    a: &RenderArgs,
+    scene: Scene,
+    name: &str,
+    camera: hitex::camera::Camera,
+    t_all: Instant,
+) -> Result<()> {
+    let Scene::Mesh(mesh) = scene else {
+        bail!("{name}: --method raster draws the mesh's triangles; give it the mesh, not a .htex");
+    };
+    let samples = a.samples.unwrap_or(4);
+    hitex::raster::supersampling(samples)?;
+    let sh = hitex::raster::Shading {
+        sun: a.sun.normalize(),
+        irradiance: a.sun_irradiance,
+        ambient: a.ambient,
+        shadows: a.shadows,
+        samples,
+    };
+    let ctx = GpuContext::new()?;
+    eprintln!("hitex: adapter {}", ctx.adapter_line());
+    let r = hitex::raster::Raster::new(&ctx)?;
+    let gm = r.upload(&ctx, &mesh, camera.eye)?;
+    let (img, times) = r.render(&ctx, &gm, &mesh, &camera, &sh, 2)?;
+    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
+    let ms = times.last().copied();
+    eprintln!(
+        "hitex: raster {}x{} at {samples} samples{}, wrote {}",
+        camera.width,
+        camera.height,
+        ms.map(|m| format!(" in {m:.1} GPU ms")).unwrap_or_default(),
+        a.out.display()
+    );
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scene": name, "method": "raster", "samples": samples,
+                "triangles": mesh.triangles.len(), "render_gpu_ms": ms,
+                "total_ms": t_all.elapsed().as_secs_f64() * 1e3,
+            })
+        );
+    }
+    Ok(())
+}
+
 fn render_reference(
     a: &RenderArgs,
     scene: Scene,

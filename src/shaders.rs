@@ -33,6 +33,7 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
         &[FORMAT],
         include_str!("../shaders/cone_march.wgsl"),
     ),
+    ("raster", &[], include_str!("../shaders/raster.wgsl")),
 ];
 
 /// The composed source of `stage`: common, its includes, then its own file.

@@ -202,6 +202,71 @@ fn bad_input_is_one_line_and_exit_2() {
 }
 
 #[test]
+fn raster_and_compare() {
+    let d = tmpdir("compare");
+    let ok = write(
+        &d,
+        "tri.obj",
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+    );
+    let (a, b, c) = (d.join("a.png"), d.join("b.exr"), d.join("c.png"));
+    let (a, b, c) = (
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        c.to_str().unwrap(),
+    );
+    for (args, out) in [
+        (
+            vec!["--method", "raster", "--samples", "16", "--size", "32x32"],
+            a,
+        ),
+        (
+            vec!["--method", "reference", "--samples", "4", "--size", "32x32"],
+            b,
+        ),
+        (vec!["--method", "raster", "--size", "16x16"], c),
+    ] {
+        let mut all = vec!["render", ok.as_str()];
+        all.extend(args);
+        all.extend(["-o", out]);
+        let (code, _, err) = hitex(&all);
+        assert_eq!(code, 0, "{all:?}: {err}");
+    }
+    let (code, out, err) = hitex(&["compare", b, a, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for (k, max) in [
+        ("rmse", 0.05),
+        ("alpha_mae", 0.01),
+        ("alpha_max", 0.5),
+        ("flip", 0.05),
+    ] {
+        let v = j[k].as_f64().unwrap();
+        assert!((0.0..max).contains(&v), "{k} = {v}");
+    }
+    expect_error(&["compare", a, c], "different sizes");
+    expect_error(&["compare", a, "/no/such.png"], "no such file");
+    let junk = write(&d, "junk.png", b"not a png");
+    expect_error(&["compare", a, &junk], "junk.png");
+    let bad = d.join("bad.png");
+    let bad = bad.to_str().unwrap();
+    expect_error(
+        &[
+            "render",
+            &ok,
+            "--method",
+            "raster",
+            "--samples",
+            "8",
+            "-o",
+            bad,
+        ],
+        "--samples 8",
+    );
+    assert!(!Path::new(bad).exists());
+}
+
+#[test]
 fn no_adapter_is_one_clear_line() {
     let d = tmpdir("noadapter");
     let ok = write(&d, "ok.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");

@@ -140,6 +140,27 @@ fn uniform_blocks_match_their_rust_twins() {
 }
 
 #[test]
+fn raster_params_match_the_shader() {
+    assert_eq!(
+        wgsl_size("raster", "RasterParams"),
+        size_of::<hitex::raster::RasterParams>()
+    );
+    let (m, _) = wgsl_layout("raster", "RasterParams");
+    let got: Vec<(&str, usize)> = m.iter().map(|(n, o)| (n.as_str(), *o as usize)).collect();
+    use hitex::raster::RasterParams as P;
+    use std::mem::offset_of;
+    assert_eq!(
+        got,
+        [
+            ("view_proj", offset_of!(P, view_proj)),
+            ("light_proj", offset_of!(P, light_proj)),
+            ("sun", offset_of!(P, sun)),
+            ("shade", offset_of!(P, shade)),
+        ]
+    );
+}
+
+#[test]
 fn shader_constants_match_their_rust_twins() {
     let cm = hitex::shaders::source("cone_march");
     assert!(cm.contains(&format!(

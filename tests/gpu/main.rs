@@ -7,6 +7,7 @@ mod common;
 mod beams;
 mod cull;
 mod pyramid;
+mod raster;
 mod render;
 mod voxelize;
 

@@ -1,0 +1,79 @@
+// The mesh raster baseline (DESIGN "Three renderers"): the triangles themselves, MSAA (and
+// supersampled by the host), shaded with the one model every renderer uses:
+//     L = albedo · (E/π · max(0, n·l) · V + A)
+// with the face normal flipped toward the viewer. V comes from a shadow map: a depth pass from
+// the sun (orthographic over the scene's bounding sphere), compared with a 2×2 filtered lookup.
+// Positions are relative to the eye (computed in f64 on the host), so far-off scenes keep their
+// precision.
+
+struct RasterParams {
+    // eye-relative world → clip
+    view_proj: mat4x4<f32>,
+    // eye-relative world → shadow map clip (orthographic from the sun)
+    light_proj: mat4x4<f32>,
+    // xyz: unit vector toward the sun; w: E/π
+    sun: vec4<f32>,
+    // x: ambient A; y: 1 = shadows; z: shadow-map depth bias; w: normal offset (world units)
+    shade: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> rp: RasterParams;
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
+
+struct VertexIn {
+    @location(0) pos: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) albedo: vec3<f32>,
+}
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) pos: vec3<f32>,
+    @location(1) @interpolate(flat) normal: vec3<f32>,
+    @location(2) @interpolate(flat) albedo: vec3<f32>,
+}
+
+@vertex
+fn vs_main(v: VertexIn) -> VertexOut {
+    var o: VertexOut;
+    o.clip = rp.view_proj * vec4<f32>(v.pos, 1.0);
+    o.pos = v.pos;
+    o.normal = v.normal;
+    o.albedo = v.albedo;
+    return o;
+}
+
+// The depth pass from the sun.
+@vertex
+fn vs_shadow(v: VertexIn) -> @builtin(position) vec4<f32> {
+    return rp.light_proj * vec4<f32>(v.pos, 1.0);
+}
+
+fn visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (rp.shade.y != 1.0) {
+        return 1.0;
+    }
+    let c = rp.light_proj * vec4<f32>(p + n * rp.shade.w, 1.0);
+    let uv = vec2<f32>(c.x * 0.5 + 0.5, 0.5 - c.y * 0.5);
+    if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
+        return 1.0;
+    }
+    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, c.z - rp.shade.z);
+}
+
+@fragment
+fn fs_main(f: VertexOut) -> @location(0) vec4<f32> {
+    var n = normalize(f.normal);
+    // Two-sided: the side facing the eye (at the origin).
+    if (dot(n, f.pos) > 0.0) {
+        n = -n;
+    }
+    let lit = max(0.0, dot(n, rp.sun.xyz));
+    var v = 1.0;
+    if (lit > 0.0) {
+        v = visibility(f.pos, n);
+    }
+    let c = f.albedo * (rp.sun.w * lit * v + rp.shade.x);
+    return vec4<f32>(c, 1.0);
+}

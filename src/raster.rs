@@ -1,0 +1,524 @@
+//! The mesh raster baseline (`--method raster`, `shaders/raster.wgsl`): what a user would
+//! otherwise pick. The triangles rasterized by wgpu on the same device with the same camera and
+//! shading as the other renderers. S samples per pixel: S = 1 plain, S = 4·n² as 4× MSAA on an
+//! n×n supersampled target, box-filtered down (16 = 4× MSAA × 2×2, 64 = 4× MSAA × 4×4). Shadows:
+//! a 2048² shadow map from the sun (orthographic over the scene's bounding sphere, 2×2 filtered
+//! compare, slope-scaled depth bias and a normal offset of about one shadow-map texel), so it
+//! misses contact shadows finer than a texel and self-shadows thin grazing parts by up to one.
+//!
+//! Vertices are expanded per triangle (flat face normal and albedo) and made relative to the eye
+//! in f64, so a scene far from the origin keeps its precision.
+
+use crate::camera::Camera;
+use crate::gpu::GpuContext;
+use crate::mesh::Mesh;
+use anyhow::{bail, Result};
+use glam::{DMat4, DVec3};
+use wgpu::util::DeviceExt;
+
+const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const SHADOW_SIZE: u32 = 2048;
+
+/// Uniform block of `raster.wgsl` (`RasterParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RasterParams {
+    pub view_proj: [[f32; 4]; 4],
+    pub light_proj: [[f32; 4]; 4],
+    pub sun: [f32; 4],
+    pub shade: [f32; 4],
+}
+
+/// Shading inputs, as the other renderers take them.
+#[derive(Clone, Copy, Debug)]
+pub struct Shading {
+    /// Unit vector toward the sun.
+    pub sun: DVec3,
+    pub irradiance: f64,
+    pub ambient: f64,
+    pub shadows: bool,
+    /// Samples per pixel: 1 or 4·n².
+    pub samples: u32,
+}
+
+/// The supersampling factor per axis for `samples` per pixel (MSAA 4 below it), or an error.
+pub fn supersampling(samples: u32) -> Result<(u32, u32)> {
+    if samples == 1 {
+        return Ok((1, 1));
+    }
+    let n = ((samples / 4) as f64).sqrt().round() as u32;
+    if n == 0 || 4 * n * n != samples || n > 8 {
+        bail!("--samples {samples} for raster: use 1, or 4·n² up to 256 (4, 16, 64, …): 4× MSAA on an n×n supersampled image");
+    }
+    Ok((4, n))
+}
+
+pub struct Raster {
+    layout: wgpu::BindGroupLayout,
+    shadow_layout: wgpu::BindGroupLayout,
+    module: wgpu::ShaderModule,
+    pl: wgpu::PipelineLayout,
+    shadow_pipeline: wgpu::RenderPipeline,
+}
+
+/// A mesh on the device, expanded per triangle around one eye.
+pub struct GpuMesh {
+    vertices: wgpu::Buffer,
+    count: u32,
+}
+
+fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
+    const ATTRS: [wgpu::VertexAttribute; 3] =
+        wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x3];
+    wgpu::VertexBufferLayout {
+        array_stride: 36,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &ATTRS,
+    }
+}
+
+impl Raster {
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        ctx.scoped("compiling the raster", || {
+            let module = ctx
+                .device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("raster"),
+                    source: wgpu::ShaderSource::Wgsl(crate::shaders::source("raster").into()),
+                });
+            let uniform = wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            };
+            let layout = ctx
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("raster"),
+                    entries: &[
+                        uniform,
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 1,
+                            visibility: wgpu::ShaderStages::FRAGMENT,
+                            ty: wgpu::BindingType::Texture {
+                                sample_type: wgpu::TextureSampleType::Depth,
+                                view_dimension: wgpu::TextureViewDimension::D2,
+                                multisampled: false,
+                            },
+                            count: None,
+                        },
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 2,
+                            visibility: wgpu::ShaderStages::FRAGMENT,
+                            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                            count: None,
+                        },
+                    ],
+                });
+            let shadow_layout =
+                ctx.device
+                    .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                        label: Some("raster shadow"),
+                        entries: &[uniform],
+                    });
+            let pl = ctx
+                .device
+                .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("raster"),
+                    bind_group_layouts: &[Some(&layout)],
+                    immediate_size: 0,
+                });
+            let spl = ctx
+                .device
+                .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("raster shadow"),
+                    bind_group_layouts: &[Some(&shadow_layout)],
+                    immediate_size: 0,
+                });
+            let shadow_pipeline =
+                ctx.device
+                    .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                        label: Some("raster shadow"),
+                        layout: Some(&spl),
+                        vertex: wgpu::VertexState {
+                            module: &module,
+                            entry_point: Some("vs_shadow"),
+                            compilation_options: Default::default(),
+                            buffers: &[Some(vertex_layout())],
+                        },
+                        fragment: None,
+                        primitive: Default::default(),
+                        depth_stencil: Some(wgpu::DepthStencilState {
+                            format: DEPTH,
+                            depth_write_enabled: Some(true),
+                            depth_compare: Some(wgpu::CompareFunction::Less),
+                            stencil: Default::default(),
+                            bias: wgpu::DepthBiasState {
+                                constant: 2,
+                                slope_scale: 2.0,
+                                clamp: 0.0,
+                            },
+                        }),
+                        multisample: Default::default(),
+                        multiview_mask: None,
+                        cache: None,
+                    });
+            Ok(Self {
+                layout,
+                shadow_layout,
+                module,
+                pl,
+                shadow_pipeline,
+            })
+        })
+    }
+
+    fn pipeline(&self, ctx: &GpuContext, msaa: u32) -> wgpu::RenderPipeline {
+        ctx.device
+            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("raster"),
+                layout: Some(&self.pl),
+                vertex: wgpu::VertexState {
+                    module: &self.module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(vertex_layout())],
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &self.module,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                primitive: Default::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: msaa,
+                    ..Default::default()
+                },
+                multiview_mask: None,
+                cache: None,
+            })
+    }
+
+    /// Uploads `mesh` relative to `eye`.
+    pub fn upload(&self, ctx: &GpuContext, mesh: &Mesh, eye: DVec3) -> Result<GpuMesh> {
+        let mut data: Vec<f32> = Vec::with_capacity(mesh.triangles.len() * 27);
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            let p = tri.map(|i| DVec3::from(mesh.positions[i as usize]));
+            let n = (p[1] - p[0]).cross(p[2] - p[0]);
+            if n.length_squared() == 0.0 || !n.is_finite() {
+                continue;
+            }
+            let n = n.normalize().as_vec3();
+            let a = mesh.face_albedo[t];
+            for v in p {
+                let r = (v - eye).as_vec3();
+                data.extend_from_slice(&[r.x, r.y, r.z, n.x, n.y, n.z, a[0], a[1], a[2]]);
+            }
+        }
+        let bytes = data.len() as u64 * 4;
+        let max = ctx.device.limits().max_buffer_size;
+        if bytes > max {
+            bail!(
+                "{}: {} triangles need {} MiB of vertices, over the device's {} MiB buffer limit",
+                mesh.name,
+                mesh.triangles.len(),
+                bytes >> 20,
+                max >> 20
+            );
+        }
+        let vertices = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("raster vertices"),
+                contents: bytemuck::cast_slice(&data),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+        Ok(GpuMesh {
+            vertices,
+            count: (data.len() / 9) as u32,
+        })
+    }
+
+    /// Renders `runs` times (timing each with timestamp queries: shadow pass + main pass) and
+    /// returns linear premultiplied RGBA (row 0 at the top) and the GPU ms per run.
+    pub fn render(
+        &self,
+        ctx: &GpuContext,
+        gm: &GpuMesh,
+        mesh: &Mesh,
+        cam: &Camera,
+        sh: &Shading,
+        runs: u32,
+    ) -> Result<(Vec<[f32; 4]>, Vec<f64>)> {
+        let (msaa, ss) = supersampling(sh.samples)?;
+        let (w, h) = (cam.width, cam.height);
+        let (bw, bh) = (w * ss, h * ss);
+        let max_dim = ctx.limits.max_texture_dimension_2d;
+        if bw > max_dim || bh > max_dim {
+            bail!("--size {w}x{h} at {} samples needs a {bw}x{bh} target, over the device's {max_dim}-pixel limit", sh.samples);
+        }
+        let params = params(mesh, cam, sh);
+        ctx.scoped("rasterizing", || {
+            let uni = ctx.uniform("raster params", &params);
+            let tex = |label, w, h, samples, format, usage| {
+                ctx.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage,
+                    view_formats: &[],
+                })
+            };
+            use wgpu::TextureUsages as U;
+            let shadow = tex(
+                "shadow map",
+                SHADOW_SIZE,
+                SHADOW_SIZE,
+                1,
+                DEPTH,
+                U::RENDER_ATTACHMENT | U::TEXTURE_BINDING,
+            );
+            let shadow_view = shadow.create_view(&Default::default());
+            let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("shadow compare"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                compare: Some(wgpu::CompareFunction::LessEqual),
+                ..Default::default()
+            });
+            let resolved = tex(
+                "raster image",
+                bw,
+                bh,
+                1,
+                COLOR,
+                U::RENDER_ATTACHMENT | U::COPY_SRC,
+            );
+            let resolved_view = resolved.create_view(&Default::default());
+            let msaa_tex =
+                (msaa > 1).then(|| tex("raster msaa", bw, bh, msaa, COLOR, U::RENDER_ATTACHMENT));
+            let msaa_view = msaa_tex
+                .as_ref()
+                .map(|t| t.create_view(&Default::default()));
+            let depth = tex("raster depth", bw, bh, msaa, DEPTH, U::RENDER_ATTACHMENT);
+            let depth_view = depth.create_view(&Default::default());
+            let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raster"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: uni.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&shadow_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::Sampler(&sampler),
+                    },
+                ],
+            });
+            let sbg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("raster shadow"),
+                layout: &self.shadow_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uni.as_entire_binding(),
+                }],
+            });
+            let pipeline = self.pipeline(ctx, msaa);
+            let mut prof = crate::gpu::Profiler::new(ctx, 2 * runs);
+            for run in 0..runs {
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                if sh.shadows {
+                    let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                        label: Some("shadow map"),
+                        color_attachments: &[],
+                        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                            view: &shadow_view,
+                            depth_ops: Some(wgpu::Operations {
+                                load: wgpu::LoadOp::Clear(1.0),
+                                store: wgpu::StoreOp::Store,
+                            }),
+                            stencil_ops: None,
+                        }),
+                        timestamp_writes: prof.render_pass(&format!("run {run}")),
+                        occlusion_query_set: None,
+                        multiview_mask: None,
+                    });
+                    pass.set_pipeline(&self.shadow_pipeline);
+                    pass.set_bind_group(0, &sbg, &[]);
+                    pass.set_vertex_buffer(0, gm.vertices.slice(..));
+                    pass.draw(0..gm.count, 0..1);
+                }
+                {
+                    let (view, resolve) = match &msaa_view {
+                        Some(v) => (v, Some(&resolved_view)),
+                        None => (&resolved_view, None),
+                    };
+                    let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                        label: Some("raster"),
+                        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                            view,
+                            depth_slice: None,
+                            resolve_target: resolve,
+                            ops: wgpu::Operations {
+                                load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                                store: wgpu::StoreOp::Store,
+                            },
+                        })],
+                        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                            view: &depth_view,
+                            depth_ops: Some(wgpu::Operations {
+                                load: wgpu::LoadOp::Clear(1.0),
+                                store: wgpu::StoreOp::Discard,
+                            }),
+                            stencil_ops: None,
+                        }),
+                        timestamp_writes: prof.render_pass(&format!("run {run}")),
+                        occlusion_query_set: None,
+                        multiview_mask: None,
+                    });
+                    pass.set_pipeline(&pipeline);
+                    pass.set_bind_group(0, &bg, &[]);
+                    pass.set_vertex_buffer(0, gm.vertices.slice(..));
+                    pass.draw(0..gm.count, 0..1);
+                }
+                ctx.queue.submit([enc.finish()]);
+                ctx.wait()?;
+            }
+            let times = prof.finish(ctx)?.into_iter().map(|(_, ms)| ms).collect();
+            let bytes = ctx.read_texture(&resolved, bw, bh, 8)?;
+            let half: Vec<u16> = bytemuck::pod_collect_to_vec(&bytes);
+            let texel = |x: u32, y: u32| {
+                let i = 4 * (y * bw + x) as usize;
+                [0, 1, 2, 3].map(|c| half_to_f32(half[i + c]))
+            };
+            let k = (ss * ss) as f32;
+            let mut img = Vec::with_capacity((w * h) as usize);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut acc = [0f32; 4];
+                    for sy in 0..ss {
+                        for sx in 0..ss {
+                            let t = texel(x * ss + sx, y * ss + sy);
+                            for c in 0..4 {
+                                acc[c] += t[c];
+                            }
+                        }
+                    }
+                    img.push(acc.map(|v| v / k));
+                }
+            }
+            Ok((img, times))
+        })
+    }
+}
+
+/// IEEE half to f32 (the resolved target is Rgba16Float: MSAA resolve is guaranteed for it).
+fn half_to_f32(h: u16) -> f32 {
+    let s = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let e = ((h >> 10) & 0x1f) as i32;
+    let m = (h & 0x3ff) as f32;
+    s * match e {
+        0 => m * 2f32.powi(-24),
+        31 => {
+            if m == 0.0 {
+                f32::INFINITY
+            } else {
+                f32::NAN
+            }
+        }
+        _ => (1.0 + m / 1024.0) * 2f32.powi(e - 15),
+    }
+}
+
+/// The uniform block: eye-relative view-projection (depth range from the mesh's bounding sphere)
+/// and the sun's orthographic projection over that sphere.
+pub fn params(mesh: &Mesh, cam: &Camera, sh: &Shading) -> RasterParams {
+    let (lo, hi) = mesh.bbox().unwrap_or(([0.0; 3], [0.0; 3]));
+    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+    let c = (lo + hi) * 0.5 - cam.eye;
+    let r = ((hi - lo).length() * 0.5).max(1e-30);
+    let f = cam.frame();
+    let dist = c.dot(f.fwd);
+    let far = (dist + r) * 1.01;
+    let near = (dist - r).max(far * 1e-5);
+    let aspect = cam.width as f64 / cam.height as f64;
+    let view = DMat4::look_to_rh(DVec3::ZERO, f.fwd, f.up);
+    let proj = DMat4::perspective_rh(cam.fov_y.to_radians(), aspect, near, far);
+    // The sun looks along −l at the sphere, from r beyond it.
+    let l = sh.sun.normalize();
+    let up = if l.y.abs() > 0.9 { DVec3::X } else { DVec3::Y };
+    let lview = DMat4::look_to_rh(c + l * (2.0 * r), -l, up);
+    let lproj = DMat4::orthographic_rh(-r, r, -r, r, 0.0, 4.0 * r);
+    let texel = 2.0 * r / SHADOW_SIZE as f64;
+    let m = |m: DMat4| m.as_mat4().to_cols_array_2d();
+    RasterParams {
+        view_proj: m(proj * view),
+        light_proj: m(lproj * lview),
+        sun: [
+            l.x as f32,
+            l.y as f32,
+            l.z as f32,
+            (sh.irradiance / std::f64::consts::PI) as f32,
+        ],
+        shade: [
+            sh.ambient as f32,
+            if sh.shadows { 1.0 } else { 0.0 },
+            1.0e-4,
+            (1.5 * texel) as f32,
+        ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_counts() {
+        assert_eq!(supersampling(1).unwrap(), (1, 1));
+        assert_eq!(supersampling(4).unwrap(), (4, 1));
+        assert_eq!(supersampling(16).unwrap(), (4, 2));
+        assert_eq!(supersampling(64).unwrap(), (4, 4));
+        for bad in [0, 2, 8, 12, 1024] {
+            assert!(supersampling(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn halves() {
+        assert_eq!(half_to_f32(0x3c00), 1.0);
+        assert_eq!(half_to_f32(0x3800), 0.5);
+        assert_eq!(half_to_f32(0), 0.0);
+        assert_eq!(half_to_f32(0xc000), -2.0);
+    }
+}
