@@ -7,6 +7,7 @@
 
 pub mod bamboo;
 pub mod beams;
+pub mod bench;
 pub mod brick_pool;
 pub mod camera;
 pub mod cone_march;
@@ -20,6 +21,7 @@ pub mod mesh;
 pub mod metrics;
 pub mod output;
 pub mod payload;
+pub mod plot;
 pub mod pool;
 pub mod pyramid;
 pub mod raster;

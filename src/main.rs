@@ -58,6 +58,21 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// The speed–error report: cone, raster and ablations against the reference, per scene and
+    /// camera (report.md, results.csv, speed_error.png, images).
+    Bench {
+        /// Two scenes, one camera, fewer methods, 256² (a smoke test).
+        #[arg(long)]
+        quick: bool,
+        /// Only these scenes (comma-separated: bunny, dragon, armadillo, bamboo).
+        #[arg(long, value_delimiter = ',')]
+        scenes: Option<Vec<String>>,
+        /// Folder of the shared test meshes.
+        #[arg(long, default_value = "../shared/meshes")]
+        meshes: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Generate a procedural scene.
     Gen {
         #[command(subcommand)]
@@ -211,6 +226,30 @@ fn run(cli: Cli) -> Result<()> {
             cull_hidden,
             out,
         } => build(&mesh, resolution, cull_hidden == OnOff::On, &out),
+        Cmd::Bench {
+            quick,
+            scenes,
+            meshes,
+            out,
+        } => {
+            let t = Instant::now();
+            let rows = hitex::bench::run(&hitex::bench::Options {
+                quick,
+                out: out.clone(),
+                scenes,
+                meshes,
+            })?;
+            for l in hitex::bench::headline(&rows) {
+                println!("{l}");
+            }
+            eprintln!(
+                "hitex: bench: {} results in {:.0} s, wrote {}",
+                rows.len(),
+                t.elapsed().as_secs_f64(),
+                out.join("report.md").display()
+            );
+            Ok(())
+        }
         Cmd::Compare {
             reference,
             test,

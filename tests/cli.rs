@@ -322,3 +322,56 @@ fn committed_bamboo_is_what_gen_makes() {
         "culms and leaves carry their own Kd"
     );
 }
+
+/// The quick speed–error report as a smoke test: its outputs exist and parse (no timing
+/// assertions). A damaged reference cache is recomputed, not trusted.
+#[test]
+fn quick_bench_writes_a_report() {
+    let d = tmpdir("bench");
+    let out = d.join("report");
+    let o = out.to_str().unwrap();
+    let (code, stdout, err) = hitex(&["bench", "--quick", "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("cone (bias 0"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "scene,camera,method,variant,gpu_ms,levels,flip,rmse,alpha_mae"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() >= 5, "{csv}");
+    for r in &rows {
+        assert_eq!(r.len(), 9, "{r:?}");
+        for v in &r[6..] {
+            let x: f64 = v.parse().unwrap();
+            assert!(x.is_finite() && x >= 0.0, "{r:?}");
+        }
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Headline") && md.contains("| scene |"),
+        "{md}"
+    );
+    let png = image::open(out.join("speed_error.png")).unwrap();
+    assert!(png.width() >= 500 && png.height() >= 300);
+    // Damage every cached reference: the next run recomputes them and says so.
+    for e in std::fs::read_dir(out.join("cache")).unwrap() {
+        let p = e.unwrap().path();
+        if p.file_name().unwrap().to_str().unwrap().starts_with("ref-") {
+            let b = std::fs::read(&p).unwrap();
+            std::fs::write(&p, &b[..b.len() / 2]).unwrap();
+        }
+    }
+    let (code, _, err) = hitex(&["bench", "--quick", "--scenes", "bamboo", "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("recomputing"), "{err}");
+    expect_error(
+        &["bench", "--quick", "--scenes", "teapot", "--out", o],
+        "unknown scene 'teapot'",
+    );
+    expect_error(
+        &["bench", "--quick", "--out", "/proc/hitex-bench"],
+        "--out /proc/hitex-bench",
+    );
+}

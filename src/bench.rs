@@ -1,0 +1,662 @@
+//! The speed–error report (`hitex bench`, DESIGN "Measurements"): per scene and camera, the cone
+//! march at several LOD biases and forced levels, the mesh raster at 1/4/16/64 samples and the
+//! cone's ablations, each timed on the GPU (timestamp queries, warm, median of 5) and compared
+//! with the reference ray tracer at 16×16 samples (cached on disk). Writes `report.md`,
+//! `results.csv`, `speed_error.png` and the images.
+
+use crate::camera::Camera;
+use crate::cone_march::{Renderer, Settings};
+use crate::cpu::composite::Model;
+use crate::gpu::GpuContext;
+use crate::grid::GridMesh;
+use crate::mesh::Mesh;
+use crate::metrics::ImageError;
+use anyhow::{bail, Context as _, Result};
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Reference cache files: magic, this version, then the key, size and linear RGBA f32.
+const REF_MAGIC: &[u8; 8] = b"HTXREF\0\0";
+const REF_VERSION: u32 = 1;
+const RUNS: u32 = 6;
+
+pub struct Options {
+    pub quick: bool,
+    pub out: PathBuf,
+    /// Scene names to run (all when None).
+    pub scenes: Option<Vec<String>>,
+    /// Where the shared meshes are.
+    pub meshes: PathBuf,
+}
+
+struct SceneDef {
+    name: &'static str,
+    /// Relative to the shared mesh folder, or to the working directory when `local`.
+    file: &'static str,
+    local: bool,
+}
+
+const SCENES: &[SceneDef] = &[
+    SceneDef {
+        name: "bunny",
+        file: "stanford_bunny.obj",
+        local: false,
+    },
+    SceneDef {
+        name: "dragon",
+        file: "stanford_dragon_100k.obj",
+        local: false,
+    },
+    SceneDef {
+        name: "armadillo",
+        file: "stanford_armadillo_86k.obj",
+        local: false,
+    },
+    SceneDef {
+        name: "bamboo",
+        file: "assets/bamboo.obj",
+        local: true,
+    },
+];
+
+/// Scenes the quick run takes.
+const QUICK_SCENES: &[&str] = &["bunny", "bamboo"];
+
+/// One row of the report.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub scene: String,
+    pub camera: String,
+    pub method: String,
+    pub variant: String,
+    pub gpu_ms: f64,
+    pub levels: String,
+    pub err: ImageError,
+}
+
+#[derive(Clone, Copy)]
+enum Method {
+    Cone {
+        bias: f64,
+        level: Option<u32>,
+        isotropic: bool,
+        exponential: bool,
+        shadows: bool,
+    },
+    Raster(u32),
+}
+
+impl Method {
+    fn cone(bias: f64) -> Self {
+        Method::Cone {
+            bias,
+            level: None,
+            isotropic: false,
+            exponential: false,
+            shadows: true,
+        }
+    }
+
+    fn names(&self) -> (String, String) {
+        match *self {
+            Method::Raster(s) => ("raster".into(), format!("{s} spp")),
+            Method::Cone {
+                bias,
+                level,
+                isotropic,
+                exponential,
+                shadows,
+            } => {
+                let mut ablations = Vec::new();
+                if isotropic {
+                    ablations.push("isotropic");
+                }
+                if exponential {
+                    ablations.push("exponential");
+                }
+                if !shadows {
+                    ablations.push("no shadows");
+                }
+                if !ablations.is_empty() {
+                    ("cone ablation".into(), ablations.join(" + "))
+                } else if let Some(k) = level {
+                    ("cone level".into(), format!("level {k}"))
+                } else {
+                    ("cone".into(), format!("bias {bias:+}"))
+                }
+            }
+        }
+    }
+}
+
+fn methods(quick: bool) -> Vec<Method> {
+    let mut m = Vec::new();
+    let biases: &[f64] = if quick {
+        &[0.0, 1.0]
+    } else {
+        &[-1.0, 0.0, 1.0, 2.0]
+    };
+    m.extend(biases.iter().map(|&b| Method::cone(b)));
+    if !quick {
+        m.extend((0..=4).map(|k| Method::Cone {
+            bias: 0.0,
+            level: Some(k),
+            isotropic: false,
+            exponential: false,
+            shadows: true,
+        }));
+    }
+    let samples: &[u32] = if quick { &[1, 16] } else { &[1, 4, 16, 64] };
+    m.extend(samples.iter().map(|&s| Method::Raster(s)));
+    let ab = |isotropic, exponential, shadows| Method::Cone {
+        bias: 0.0,
+        level: None,
+        isotropic,
+        exponential,
+        shadows,
+    };
+    if !quick {
+        m.push(ab(true, false, true));
+        m.push(ab(false, true, true));
+        m.push(ab(false, false, false));
+    }
+    m.push(ab(true, true, true));
+    m
+}
+
+/// Cameras on the default view's line, at distances where the centre of the scene sees a cone
+/// of about 2^k level-0 voxels: k = 0 (close), 2 (middle), 4 (far).
+fn cameras(mesh: &Mesh, h: f64, size: u32, quick: bool) -> Vec<(&'static str, Camera)> {
+    let (lo, hi) = mesh.bbox().unwrap();
+    let base = Camera::default_for(lo, hi, false, 40.0, size, size);
+    let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;
+    let dir = (base.eye - c).normalize();
+    let at = |k: f64| {
+        let d = 2f64.powf(k + 0.5) * h / base.pixel_angle();
+        Camera {
+            eye: c + dir * d,
+            target: c,
+            ..base
+        }
+    };
+    let all = [("close", 0.0), ("middle", 2.0), ("far", 4.0)];
+    all.iter()
+        .filter(|(n, _)| !quick || *n == "middle")
+        .map(|&(n, k)| (n, at(k)))
+        .collect()
+}
+
+fn fnv(bytes: &[u8], mut h: u64) -> u64 {
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100_0000_01b3);
+    }
+    h
+}
+
+const FNV0: u64 = 0xcbf2_9ce4_8422_2325;
+
+fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32) -> u64 {
+    let mut h = fnv(&mesh_hash.to_le_bytes(), FNV0);
+    for v in [cam.eye, cam.target, cam.up] {
+        for c in v.to_array() {
+            h = fnv(&c.to_le_bytes(), h);
+        }
+    }
+    for v in [
+        cam.fov_y,
+        cam.width as f64,
+        cam.height as f64,
+        samples as f64,
+    ] {
+        h = fnv(&v.to_le_bytes(), h);
+    }
+    // The shading the bench uses (fixed): sun, E, A, shadows.
+    fnv(b"sun 0.3,1,0.5 E pi A 0.1 shadows", h)
+}
+
+fn load_reference(path: &Path, key: u64, w: u32, h: u32) -> Option<Vec<[f32; 4]>> {
+    let b = std::fs::read(path).ok()?;
+    let n = w as usize * h as usize;
+    let head = 8 + 4 + 8 + 8;
+    if b.len() != head + n * 16 + 8 || &b[..8] != REF_MAGIC {
+        return None;
+    }
+    let u32_at = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
+    let u64_at = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().unwrap());
+    if u32_at(8) != REF_VERSION || u64_at(12) != key || u32_at(20) != w || u32_at(24) != h {
+        return None;
+    }
+    let body = &b[..head + n * 16];
+    if u64_at(head + n * 16) != fnv(body, FNV0) {
+        return None;
+    }
+    let f: Vec<f32> = bytemuck::pod_collect_to_vec(&b[head..head + n * 16]);
+    Some(
+        f.chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect(),
+    )
+}
+
+fn save_reference(path: &Path, key: u64, w: u32, h: u32, img: &[[f32; 4]]) -> Result<()> {
+    let mut b = Vec::with_capacity(36 + img.len() * 16);
+    b.extend_from_slice(REF_MAGIC);
+    b.extend_from_slice(&REF_VERSION.to_le_bytes());
+    b.extend_from_slice(&key.to_le_bytes());
+    b.extend_from_slice(&w.to_le_bytes());
+    b.extend_from_slice(&h.to_le_bytes());
+    b.extend_from_slice(bytemuck::cast_slice(img));
+    let sum = fnv(&b, FNV0);
+    b.extend_from_slice(&sum.to_le_bytes());
+    crate::output::write_atomic(path, &b)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs the report; returns its rows.
+pub fn run(opts: &Options) -> Result<Vec<Row>> {
+    let names: Vec<&str> = match &opts.scenes {
+        Some(s) => {
+            for n in s {
+                if !SCENES.iter().any(|d| d.name == n) {
+                    bail!(
+                        "unknown scene '{n}' (the bench has {})",
+                        SCENES.iter().map(|d| d.name).collect::<Vec<_>>().join(", ")
+                    );
+                }
+            }
+            s.iter().map(String::as_str).collect()
+        }
+        None if opts.quick => QUICK_SCENES.to_vec(),
+        None => SCENES.iter().map(|d| d.name).collect(),
+    };
+    let out = &opts.out;
+    for d in [out.clone(), out.join("images"), out.join("cache")] {
+        std::fs::create_dir_all(&d)
+            .with_context(|| format!("--out {}: cannot create {}", out.display(), d.display()))?;
+    }
+    let probe = out.join(".write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("--out {}: not writable", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    let (resolution, size, ref_samples) = if opts.quick {
+        (256, 256, 8)
+    } else {
+        (512, 512, 16)
+    };
+    let ctx = GpuContext::new()?;
+    eprintln!("hitex: bench on {}", ctx.adapter_line());
+    let pipes = crate::voxelize::Pipelines::new(&ctx)?;
+    let cone = Renderer::new(&ctx)?;
+    let raster = crate::raster::Raster::new(&ctx)?;
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    for name in names {
+        let def = SCENES.iter().find(|d| d.name == name).unwrap();
+        let path = if def.local {
+            PathBuf::from(def.file)
+        } else {
+            opts.meshes.join(def.file)
+        };
+        if !path.exists() {
+            eprintln!(
+                "hitex: bench: skipping {name}: {} not found",
+                path.display()
+            );
+            notes.push(format!("{name}: skipped, {} not found", path.display()));
+            continue;
+        }
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let mesh_hash = fnv(&bytes, FNV0);
+        let mesh = Mesh::load_obj(&path)?;
+        let gm = GridMesh::fit(&mesh, resolution)?;
+        // The pyramid, built once and cached as .htex (rebuilt when unreadable or stale).
+        let htex = out
+            .join("cache")
+            .join(format!("{name}-{resolution}-{mesh_hash:016x}.htex"));
+        let t = Instant::now();
+        let p = match crate::htex::load(&htex) {
+            Ok(p) => p,
+            Err(_) => {
+                let gp = crate::pyramid::build(&ctx, &pipes, &gm)?;
+                let p = gp.download(&ctx)?;
+                crate::htex::save(&htex, &p)?;
+                let ms: f64 = gp.wall_ms.iter().map(|(_, m)| m).sum();
+                notes.push(format!(
+                    "{name}: {} triangles, built at {resolution} in {ms:.0} ms ({} levels, {} voxels at level 0)",
+                    mesh.triangles.len(),
+                    p.levels.len(),
+                    p.levels[0].voxels()
+                ));
+                p
+            }
+        };
+        eprintln!(
+            "hitex: bench: {name} ({} triangles), pyramid ready in {:.1} s",
+            mesh.triangles.len(),
+            t.elapsed().as_secs_f64()
+        );
+        let scene = cone.upload(&ctx, &p)?;
+        for (cam_name, cam) in cameras(&mesh, gm.grid.h, size, opts.quick) {
+            let key = reference_key(mesh_hash, &cam, ref_samples);
+            let rpath = out.join("cache").join(format!("ref-{key:016x}.bin"));
+            let reference = match load_reference(&rpath, key, size, size) {
+                Some(r) => r,
+                None => {
+                    if rpath.exists() {
+                        eprintln!(
+                            "hitex: bench: {} is stale or damaged; recomputing",
+                            rpath.display()
+                        );
+                    }
+                    let t = Instant::now();
+                    let sh = crate::reference::Shading {
+                        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
+                        irradiance: std::f64::consts::PI,
+                        ambient: 0.1,
+                        shadows: true,
+                        samples: ref_samples,
+                    };
+                    let r = crate::reference::render(&mesh, &cam, &sh);
+                    eprintln!(
+                        "hitex: bench: reference {name}/{cam_name} at {ref_samples}×{ref_samples} in {:.1} s",
+                        t.elapsed().as_secs_f64()
+                    );
+                    save_reference(&rpath, key, size, size, &r)?;
+                    r
+                }
+            };
+            crate::image_out::save(
+                &out.join("images")
+                    .join(format!("{name}_{cam_name}_reference.png")),
+                &reference,
+                size,
+                size,
+            )?;
+            let gmesh = raster.upload(&ctx, &mesh, cam.eye)?;
+            for m in methods(opts.quick) {
+                let (method, variant) = m.names();
+                let (img, times, levels) = match m {
+                    Method::Raster(s) => {
+                        let sh = crate::raster::Shading {
+                            sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
+                            irradiance: std::f64::consts::PI,
+                            ambient: 0.1,
+                            shadows: true,
+                            samples: s,
+                        };
+                        let (img, t) = raster.render(&ctx, &gmesh, &mesh, &cam, &sh, RUNS)?;
+                        (img, t, String::new())
+                    }
+                    Method::Cone {
+                        bias,
+                        level,
+                        isotropic,
+                        exponential,
+                        shadows,
+                    } => {
+                        let s = Settings {
+                            camera: cam,
+                            level,
+                            lod_bias: bias,
+                            model: if exponential {
+                                Model::Exponential
+                            } else {
+                                Model::Correlated
+                            },
+                            isotropic,
+                            shadows,
+                            sun: DVec3::new(0.3, 1.0, 0.5).normalize().into(),
+                            irradiance: std::f64::consts::PI,
+                            ambient: 0.1,
+                        };
+                        let (img, t) = cone.render(&ctx, &scene, &p, &s, RUNS)?;
+                        let (k0, k1) = crate::cone_march::levels_used(&p, &s);
+                        (img, t, format!("{k0}-{k1}"))
+                    }
+                };
+                // Warm: the first run is left out.
+                let ms = median(times.into_iter().skip(1).collect());
+                let err = crate::metrics::compare(&reference, &img, size, size)?;
+                let file = format!("{name}_{cam_name}_{method}_{variant}.png")
+                    .replace([' ', '+'], "_")
+                    .replace("__", "_");
+                crate::image_out::save(&out.join("images").join(file), &img, size, size)?;
+                eprintln!(
+                    "hitex: bench: {name}/{cam_name} {method} {variant}: {ms:.1} ms, FLIP {:.4}",
+                    err.flip
+                );
+                rows.push(Row {
+                    scene: name.into(),
+                    camera: cam_name.into(),
+                    method,
+                    variant,
+                    gpu_ms: ms,
+                    levels,
+                    err,
+                });
+            }
+        }
+    }
+    if rows.is_empty() {
+        bail!("no scene could be run ({})", notes.join("; "));
+    }
+    write_csv(&out.join("results.csv"), &rows)?;
+    crate::output::write_atomic(
+        &out.join("report.md"),
+        report(
+            &rows,
+            &notes,
+            &ctx.adapter_line(),
+            opts.quick,
+            size,
+            ref_samples,
+        )
+        .as_bytes(),
+    )?;
+    crate::plot::speed_error(&out.join("speed_error.png"), &rows)?;
+    Ok(rows)
+}
+
+fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+    let mut s = String::from("scene,camera,method,variant,gpu_ms,levels,flip,rmse,alpha_mae\n");
+    for r in rows {
+        writeln!(
+            s,
+            "{},{},{},{},{:.3},{},{:.5},{:.5},{:.6}",
+            r.scene,
+            r.camera,
+            r.method,
+            r.variant,
+            r.gpu_ms,
+            r.levels,
+            r.err.flip,
+            r.err.rmse,
+            r.err.alpha_mae
+        )
+        .unwrap();
+    }
+    crate::output::write_atomic(path, s.as_bytes())
+}
+
+/// Per scene and camera: the cone at bias 0 (voxel ≈ pixel), the cheapest raster at equal or
+/// better FLIP, and the time ratio.
+pub fn headline(rows: &[Row]) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in rows {
+        let k = (r.scene.clone(), r.camera.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (scene, camera) in keys {
+        let of = |r: &&Row| r.scene == scene && r.camera == camera;
+        let Some(c) = rows
+            .iter()
+            .filter(of)
+            .find(|r| r.method == "cone" && r.variant == "bias +0")
+        else {
+            continue;
+        };
+        let raster: Vec<&Row> = rows
+            .iter()
+            .filter(of)
+            .filter(|r| r.method == "raster")
+            .collect();
+        let r16 = raster.iter().find(|r| r.variant == "16 spp");
+        let matching = raster
+            .iter()
+            .filter(|r| r.err.flip <= c.err.flip)
+            .min_by(|a, b| a.gpu_ms.total_cmp(&b.gpu_ms));
+        let mut line = format!(
+            "{scene}/{camera}: cone (bias 0, levels {}) FLIP {:.4}, RMSE {:.4}, {:.1} ms",
+            c.levels, c.err.flip, c.err.rmse, c.gpu_ms
+        );
+        if let Some(r) = r16 {
+            write!(
+                line,
+                "; raster 16 spp FLIP {:.4}, {:.1} ms ({:.2}× the cone's time)",
+                r.err.flip,
+                r.gpu_ms,
+                r.gpu_ms / c.gpu_ms
+            )
+            .unwrap();
+        }
+        match matching {
+            Some(m) => write!(
+                line,
+                "; cheapest raster at equal or better FLIP: {} ({:.1} ms, {:.2}×)",
+                m.variant,
+                m.gpu_ms,
+                m.gpu_ms / c.gpu_ms
+            )
+            .unwrap(),
+            None => write!(line, "; no raster setting is as accurate").unwrap(),
+        }
+        out.push(line);
+    }
+    out
+}
+
+fn report(
+    rows: &[Row],
+    notes: &[String],
+    adapter: &str,
+    quick: bool,
+    size: u32,
+    ref_samples: u32,
+) -> String {
+    let mut s = String::new();
+    writeln!(s, "# hitex speed against error\n").unwrap();
+    writeln!(
+        s,
+        "{} run on {adapter}; {size}×{size} images; error against the reference ray tracer at \
+         {ref_samples}×{ref_samples} samples per pixel (shadows on); GPU time from timestamp \
+         queries, median of {} warm runs. Regenerate: `hitex bench{} --out DIR`.\n",
+        if quick { "Quick" } else { "Full" },
+        RUNS - 1,
+        if quick { " --quick" } else { "" }
+    )
+    .unwrap();
+    for n in notes {
+        writeln!(s, "- {n}").unwrap();
+    }
+    writeln!(s, "\n## Headline\n").unwrap();
+    for l in headline(rows) {
+        writeln!(s, "- {l}").unwrap();
+    }
+    writeln!(s, "\n## All results\n").unwrap();
+    writeln!(
+        s,
+        "| scene | camera | method | variant | GPU ms | levels | FLIP | RMSE | mean |Δα| |\n|---|---|---|---|---:|---|---:|---:|---:|"
+    )
+    .unwrap();
+    for r in rows {
+        writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} | {} | {:.4} | {:.4} | {:.5} |",
+            r.scene,
+            r.camera,
+            r.method,
+            r.variant,
+            r.gpu_ms,
+            r.levels,
+            r.err.flip,
+            r.err.rmse,
+            r.err.alpha_mae
+        )
+        .unwrap();
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_cache_round_trips_and_refuses_damage() {
+        let d = std::env::temp_dir().join(format!("hitex-refcache-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("r.bin");
+        let img = vec![[0.25f32, 0.5, 0.75, 1.0]; 6];
+        save_reference(&p, 42, 3, 2, &img).unwrap();
+        assert_eq!(load_reference(&p, 42, 3, 2).unwrap(), img);
+        assert!(load_reference(&p, 43, 3, 2).is_none(), "other key");
+        assert!(load_reference(&p, 42, 2, 3).is_none(), "other size");
+        let mut b = std::fs::read(&p).unwrap();
+        b[40] ^= 1;
+        std::fs::write(&p, &b).unwrap();
+        assert!(load_reference(&p, 42, 3, 2).is_none(), "bit flip");
+        std::fs::write(&p, &b[..b.len() - 3]).unwrap();
+        assert!(load_reference(&p, 42, 3, 2).is_none(), "truncated");
+        let mut b = std::fs::read(&p).unwrap();
+        b.truncate(0);
+        std::fs::write(&p, &b).unwrap();
+        assert!(load_reference(&p, 42, 3, 2).is_none(), "empty");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn headline_finds_the_cheapest_raster_at_equal_error() {
+        let e = |flip| ImageError {
+            rmse: flip,
+            alpha_mae: 0.0,
+            alpha_max: 0.0,
+            flip,
+        };
+        let row = |method: &str, variant: &str, ms, flip| Row {
+            scene: "s".into(),
+            camera: "c".into(),
+            method: method.into(),
+            variant: variant.into(),
+            gpu_ms: ms,
+            levels: "0-1".into(),
+            err: e(flip),
+        };
+        let rows = vec![
+            row("cone", "bias +0", 10.0, 0.03),
+            row("raster", "1 spp", 5.0, 0.05),
+            row("raster", "4 spp", 20.0, 0.02),
+            row("raster", "16 spp", 40.0, 0.01),
+        ];
+        let h = headline(&rows);
+        assert_eq!(h.len(), 1);
+        assert!(
+            h[0].contains("cheapest raster at equal or better FLIP: 4 spp (20.0 ms, 2.00×)"),
+            "{}",
+            h[0]
+        );
+        assert!(h[0].contains("4.00× the cone's time"), "{}", h[0]);
+    }
+}
