@@ -122,7 +122,7 @@ impl Method {
                 if !ablations.is_empty() {
                     ("cone ablation".into(), ablations.join(" + "))
                 } else if let Some(k) = level {
-                    ("cone level".into(), format!("level {k}"))
+                    ("cone forced".into(), format!("level {k}"))
                 } else {
                     ("cone".into(), format!("bias {bias:+}"))
                 }

@@ -80,7 +80,7 @@ pub fn speed_error(path: &Path, rows: &[Row]) -> Result<()> {
                 .map_err(|x| e(&x))?;
             for (family, label, color) in [
                 ("cone", "cone, LOD bias -1..+2", RED),
-                ("cone level", "cone, forced level 0..4", MAGENTA),
+                ("cone forced", "cone, forced level 0..4", MAGENTA),
                 ("raster", "raster, 1..64 spp", BLUE),
             ] {
                 let mut pts: Vec<(f64, f64)> = sel

@@ -375,3 +375,82 @@ fn quick_bench_writes_a_report() {
         "--out /proc/hitex-bench",
     );
 }
+
+/// The same input gives byte-identical PNG, EXR and saved pyramids across three runs.
+#[test]
+fn three_runs_are_byte_identical() {
+    let d = tmpdir("determinism");
+    let mesh = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let mesh = mesh.to_str().unwrap();
+    let mut outs: Vec<Vec<Vec<u8>>> = vec![Vec::new(); 4];
+    for run in 0..3 {
+        let files = [
+            d.join(format!("c{run}.png")),
+            d.join(format!("c{run}.exr")),
+            d.join(format!("p{run}.htex")),
+            d.join(format!("r{run}.exr")),
+        ];
+        let f: Vec<&str> = files.iter().map(|p| p.to_str().unwrap()).collect();
+        for args in [
+            vec![
+                "render",
+                mesh,
+                "--resolution",
+                "96",
+                "--size",
+                "48x40",
+                "--shadows",
+                "-o",
+                f[0],
+            ],
+            vec![
+                "render",
+                mesh,
+                "--resolution",
+                "96",
+                "--size",
+                "48x40",
+                "--shadows",
+                "-o",
+                f[1],
+            ],
+            vec![
+                "build",
+                mesh,
+                "--resolution",
+                "96",
+                "--cull-hidden",
+                "on",
+                "-o",
+                f[2],
+            ],
+            vec![
+                "render",
+                mesh,
+                "--method",
+                "raster",
+                "--size",
+                "48x40",
+                "--shadows",
+                "-o",
+                f[3],
+            ],
+        ] {
+            let (code, _, err) = hitex(&args);
+            assert_eq!(code, 0, "{args:?}: {err}");
+        }
+        for (i, p) in files.iter().enumerate() {
+            outs[i].push(std::fs::read(p).unwrap());
+        }
+    }
+    for (name, runs) in ["cone PNG", "cone EXR", "pyramid", "raster EXR"]
+        .iter()
+        .zip(&outs)
+    {
+        assert!(!runs[0].is_empty());
+        assert!(
+            runs.iter().all(|r| r == &runs[0]),
+            "{name} differs between runs"
+        );
+    }
+}

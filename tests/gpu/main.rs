@@ -4,8 +4,10 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod accuracy;
 mod beams;
 mod cull;
+mod hard;
 mod pyramid;
 mod raster;
 mod render;

@@ -238,3 +238,48 @@ fn grid_over_device_limits_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// Offset and scale invariance (issue "Numerical stability"): Zürich as it comes (447 km from the
+/// origin), moved to the origin in f64, and scaled by 10⁻⁶ give the same occupancy at 1024³ and
+/// the same image (cone march, 64², camera framed on each bounding box).
+#[test]
+fn zurich_offset_and_scale_invariance() {
+    let Some(mesh) = shared_mesh("zurich_city_lod2.obj") else {
+        return;
+    };
+    let (lo, _) = mesh.bbox().unwrap();
+    let mut moved = mesh.clone();
+    for p in &mut moved.positions {
+        *p = [0, 1, 2].map(|a| p[a] - lo[a]);
+    }
+    let mut scaled = mesh.clone();
+    for p in &mut scaled.positions {
+        *p = p.map(|c| c * 1e-6);
+    }
+    let base = GridMesh::fit(&mesh, 1024).unwrap();
+    let pool = gpu_pool(&base);
+    let image = |m: &Mesh, gm: &GridMesh| {
+        let p = crate::pyramid::gpu_pyramid(gm);
+        let (l, h) = m.bbox().unwrap();
+        let cam = hitex::camera::Camera::default_for(l, h, false, 40.0, 64, 64);
+        crate::render::gpu_render(&p, &crate::render::settings(cam))
+    };
+    let img = image(&mesh, &base);
+    for (label, m) in [("moved to the origin", &moved), ("scaled by 1e-6", &scaled)] {
+        let gm = GridMesh::fit(m, 1024).unwrap();
+        let other = gpu_pool(&gm);
+        assert_eq!(other.grid.dims, pool.grid.dims, "{label}");
+        assert_eq!(other.voxels(), pool.voxels(), "{label}: occupancy differs");
+        let oi = image(m, &gm);
+        let max = img
+            .iter()
+            .zip(&oi)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "zurich {label}: {} voxels identical, image max |Δ| {max:.2e}",
+            other.voxel_count()
+        );
+        assert!(max <= 1e-3, "{label}: image differs by {max}");
+    }
+}

@@ -1,0 +1,97 @@
+//! The cone march against the reference ray tracer on a real scan (issue "Ground truth"): the
+//! Stanford bunny built at N = 256, seen from where one level-k voxel covers about one pixel
+//! (k = 0..3, 128² images, shadows on), auto level at LOD bias 0.
+
+use crate::pyramid::gpu_pyramid;
+use crate::render::{gpu_render, settings};
+use crate::shared_mesh;
+use glam::DVec3;
+use hitex::camera::Camera;
+use hitex::cpu::composite::Model;
+use hitex::grid::GridMesh;
+use hitex::metrics::{compare, ImageError};
+
+/// Measured errors (FLIP, RMSE) of the cone march at k = 0..3 (2026-12-12, lavapipe), and the
+/// thresholds: the measurement plus 25%. Loosen only with a note saying why.
+const MEASURED: [(f64, f64); 4] = [
+    (0.0603, 0.0718),
+    (0.0782, 0.0642),
+    (0.0327, 0.0452),
+    (0.0115, 0.0263),
+];
+const LIMIT: [(f64, f64); 4] = [
+    (0.0754, 0.0898),
+    (0.0978, 0.0803),
+    (0.0409, 0.0565),
+    (0.0144, 0.0329),
+];
+
+#[test]
+fn cone_march_error_against_the_reference_on_the_bunny() {
+    let Some(mesh) = shared_mesh("stanford_bunny.obj") else {
+        return;
+    };
+    let m = GridMesh::fit(&mesh, 256).unwrap();
+    let p = gpu_pyramid(&m);
+    let (lo, hi) = mesh.bbox().unwrap();
+    let base = Camera::default_for(lo, hi, false, 40.0, 128, 128);
+    let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;
+    let dir = (base.eye - c).normalize();
+    let sh = hitex::reference::Shading {
+        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
+        irradiance: std::f64::consts::PI,
+        ambient: 0.1,
+        shadows: true,
+        samples: 8,
+    };
+    for k in 0..4usize {
+        // The distance where a cone is 2^k voxels wide at the centre.
+        let d = (1u32 << k) as f64 * m.grid.h / base.pixel_angle();
+        let cam = Camera {
+            eye: c + dir * d,
+            target: c,
+            ..base
+        };
+        let truth = hitex::reference::render(&mesh, &cam, &sh);
+        let run = |model, isotropic| -> ImageError {
+            let s = hitex::cone_march::Settings {
+                model,
+                isotropic,
+                shadows: true,
+                ..settings(cam)
+            };
+            let img = gpu_render(&p, &s);
+            compare(&truth, &img, 128, 128).unwrap()
+        };
+        let e = run(Model::Correlated, false);
+        let ab = run(Model::Exponential, true);
+        eprintln!(
+            "bunny k={k}: cone FLIP {:.4} RMSE {:.4} |Δα| {:.4}; isotropic+exponential FLIP {:.4} RMSE {:.4}; measured {:?}",
+            e.flip, e.rmse, e.alpha_mae, ab.flip, ab.rmse, MEASURED[k]
+        );
+        assert!(
+            e.flip <= LIMIT[k].0,
+            "k={k}: FLIP {} over {}",
+            e.flip,
+            LIMIT[k].0
+        );
+        assert!(
+            e.rmse <= LIMIT[k].1,
+            "k={k}: RMSE {} over {}",
+            e.rmse,
+            LIMIT[k].1
+        );
+        if k >= 2 {
+            assert!(
+                e.rmse <= ab.rmse && e.flip <= ab.flip,
+                "k={k}: cone {e:?} worse than the isotropic + exponential ablation {ab:?}"
+            );
+            // The goal: at least 3× lower MSE than the ablation (measured 6.2× and 8.5×).
+            let ratio = (ab.rmse / e.rmse).powi(2);
+            assert!(
+                ratio >= 3.0,
+                "k={k}: MSE only {ratio:.2}× lower than the ablation"
+            );
+        }
+    }
+}

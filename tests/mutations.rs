@@ -1,0 +1,256 @@
+//! Deterministic fuzzing in CI (the cargo-fuzz targets in `fuzz/` run the same entry points for
+//! longer): the small shared meshes and a saved pyramid, mutated — truncations, byte flips,
+//! inserted junk, huge numbers, NaN/Inf tokens, out-of-range indices — and fed to the OBJ loader,
+//! validation and grid fit, and to the `.htex` reader. Every case must give a valid result or an
+//! error, never a panic; valid results must be usable (finite grid, indices in range).
+
+use hitex::grid::{Grid, GridMesh};
+use hitex::mesh::Mesh;
+use hitex::rng::SplitMix64;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+
+fn shared(name: &str) -> Option<Vec<u8>> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/meshes")
+        .join(name);
+    match std::fs::read(&p) {
+        Ok(b) => Some(b),
+        Err(_) => {
+            eprintln!("skipping {}: not found", p.display());
+            None
+        }
+    }
+}
+
+const TOKENS: &[&[u8]] = &[
+    b"nan",
+    b"-nan",
+    b"inf",
+    b"-inf",
+    b"1e308",
+    b"-1e308",
+    b"1e-320",
+    b"4294967295",
+    b"-4294967296",
+    b"99999999999999999999",
+    b"0",
+    b"-1",
+    b"f",
+    b"v",
+    b"vn",
+    b"vt",
+    b"/",
+    b"//",
+    b"\n",
+    b" ",
+    b"\0",
+    b"#",
+    b"mtllib x.mtl",
+    b"usemtl y",
+    b"f 1 2 3",
+    b"f -1 -2 -3",
+    b"f 1000000 1 2",
+    b"v 1e300 -1e300 0",
+];
+
+/// One mutation of `src`, chosen by `rng`.
+pub fn mutate(src: &[u8], rng: &mut SplitMix64) -> Vec<u8> {
+    let mut b = src.to_vec();
+    let n = 1 + rng.below(4) as usize;
+    for _ in 0..n {
+        let at = if b.is_empty() {
+            0
+        } else {
+            rng.below(b.len() as u64) as usize
+        };
+        match rng.below(6) {
+            0 => b.truncate(at),
+            1 => {
+                if !b.is_empty() {
+                    b[at] ^= 1 << rng.below(8);
+                }
+            }
+            2 => {
+                let t = TOKENS[rng.below(TOKENS.len() as u64) as usize];
+                b.splice(at..at, t.iter().copied());
+            }
+            3 => {
+                // Replace the number-like run at `at` with a token.
+                let end = (at..b.len())
+                    .find(|&i| {
+                        !(b[i].is_ascii_digit() || b[i] == b'.' || b[i] == b'-' || b[i] == b'e')
+                    })
+                    .unwrap_or(b.len());
+                let t = TOKENS[rng.below(9) as usize];
+                b.splice(at..end, t.iter().copied());
+            }
+            4 => {
+                let len = rng.below(16) as usize;
+                let end = (at + len).min(b.len());
+                b.drain(at..end);
+            }
+            _ => {
+                let junk: Vec<u8> = (0..1 + rng.below(8))
+                    .map(|_| rng.below(256) as u8)
+                    .collect();
+                b.splice(at..at, junk);
+            }
+        }
+    }
+    b
+}
+
+/// Loader + validation + grid fit: Ok(mesh that is usable) or Err; never a panic.
+fn check_obj(bytes: &[u8]) -> Result<(), String> {
+    let m = Mesh::parse_obj("case.obj", bytes, None).map_err(|e| e.to_string())?;
+    m.validate().map_err(|e| e.to_string())?;
+    for t in &m.triangles {
+        for &i in t {
+            assert!(
+                (i as usize) < m.positions.len(),
+                "index {i} out of range after validation"
+            );
+        }
+    }
+    assert_eq!(m.face_albedo.len(), m.triangles.len());
+    let gm = GridMesh::fit(&m, 32).map_err(|e| e.to_string())?;
+    assert!(gm.grid.h.is_finite() && gm.grid.h > 0.0);
+    assert!(gm.grid.origin.iter().all(|c| c.is_finite()));
+    Ok(())
+}
+
+fn run_cases(what: &str, seeds: &[&[u8]], cases: u64, check: impl Fn(&[u8]) -> Result<(), String>) {
+    let mut rng = SplitMix64(0x5eed_0000 + cases);
+    let (mut ok, mut err) = (0u64, 0u64);
+    for case in 0..cases {
+        let src = seeds[(case % seeds.len() as u64) as usize];
+        let bytes = mutate(src, &mut rng);
+        match catch_unwind(AssertUnwindSafe(|| check(&bytes))) {
+            Ok(Ok(())) => ok += 1,
+            Ok(Err(e)) => {
+                assert!(!e.trim().is_empty(), "{what} case {case}: empty error");
+                err += 1;
+            }
+            Err(_) => {
+                let path = std::env::temp_dir().join(format!("hitex-{what}-panic-{case}.bin"));
+                let _ = std::fs::write(&path, &bytes);
+                panic!(
+                    "{what} case {case} panicked; input saved to {}",
+                    path.display()
+                );
+            }
+        }
+    }
+    eprintln!("{what}: {cases} mutated cases, {ok} valid, {err} clear errors, no panic");
+}
+
+#[test]
+fn mutated_meshes_load_or_fail_cleanly() {
+    let mut seeds: Vec<Vec<u8>> = Vec::new();
+    for name in [
+        "teapot_newell_npm.obj",
+        "bunny_npm_lowres.obj",
+        "manifold_openscad_nonmanifold.obj",
+    ] {
+        let Some(b) = shared(name) else { return };
+        // Whole small files and a short head of each (fast cases that reach the face lines).
+        seeds.push(b[..b.len().min(6000)].to_vec());
+        seeds.push(b);
+    }
+    seeds.push(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".to_vec());
+    let refs: Vec<&[u8]> = seeds.iter().map(|s| s.as_slice()).collect();
+    run_cases("obj", &refs, 12_000, check_obj);
+}
+
+/// A small pyramid built by the CPU mirrors (no device needed), saved as `.htex` bytes.
+fn saved_pyramid() -> Vec<u8> {
+    let mesh = Mesh::parse_obj(
+        "tet.obj",
+        b"v 0.1 0.2 0.3\nv 9.7 0.4 1\nv 2 8.9 0.5\nv 3 2 9.1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+        None,
+    )
+    .unwrap();
+    let m = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 0.5, [24; 3]).unwrap()).unwrap();
+    let pool = hitex::cpu::voxelize::voxelize(&m);
+    let level0 = hitex::cpu::payload::level0(&m, &pool);
+    let p = hitex::pyramid::Pyramid {
+        levels: hitex::cpu::reduce::pyramid_levels(level0),
+        albedo: [0.8; 3],
+        culled: false,
+    };
+    hitex::htex::encode(&p)
+}
+
+fn fnv1a(b: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for &x in b {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x100_0000_01b3);
+    }
+    h
+}
+
+#[test]
+fn mutated_pyramids_load_or_fail_cleanly() {
+    let good = saved_pyramid();
+    assert!(hitex::htex::decode("good.htex", &good).is_ok());
+    let mut rng = SplitMix64(7);
+    let (mut ok, mut err) = (0u64, 0u64);
+    for case in 0..12_000u64 {
+        let mut b = good.clone();
+        let n = 1 + rng.below(3);
+        for _ in 0..n {
+            let at = rng.below(b.len() as u64) as usize;
+            match rng.below(4) {
+                0 => b.truncate(at),
+                1 => b[at] ^= 1 << rng.below(8),
+                2 => {
+                    // A huge or odd number where a size, dim or float may sit.
+                    let v: [u8; 4] = match rng.below(4) {
+                        0 => u32::MAX.to_le_bytes(),
+                        1 => 0x7fc0_0000u32.to_le_bytes(), // NaN
+                        2 => 0x7f80_0000u32.to_le_bytes(), // +inf
+                        _ => (rng.below(1 << 20) as u32).to_le_bytes(),
+                    };
+                    let end = (at + 4).min(b.len());
+                    b.splice(at..end, v);
+                }
+                _ => {
+                    let len = rng.below(64) as usize;
+                    let end = (at + len).min(b.len());
+                    b.drain(at..end);
+                }
+            }
+        }
+        // Half the cases carry a fixed-up checksum, so the parser behind it is exercised too.
+        if case % 2 == 0 && b.len() >= 20 {
+            let body = b.len() - 8;
+            let sum = fnv1a(&b[..body]);
+            b[body..].copy_from_slice(&sum.to_le_bytes());
+        }
+        match catch_unwind(AssertUnwindSafe(|| hitex::htex::decode("case.htex", &b))) {
+            Ok(Ok(p)) => {
+                // A pyramid that loads must be self-consistent enough to index.
+                for l in &p.levels {
+                    let _ = l.voxels();
+                    let _ = l.payload_coords();
+                }
+                ok += 1
+            }
+            Ok(Err(e)) => {
+                assert!(e.to_string().contains("case.htex"), "{e}");
+                err += 1
+            }
+            Err(_) => {
+                let path = std::env::temp_dir().join(format!("hitex-htex-panic-{case}.bin"));
+                let _ = std::fs::write(&path, &b);
+                panic!(
+                    "htex case {case} panicked; input saved to {}",
+                    path.display()
+                );
+            }
+        }
+    }
+    eprintln!("htex: 12000 mutated cases, {ok} valid, {err} clear errors, no panic");
+}
