@@ -18,6 +18,8 @@ pub struct GpuContext {
     pub timestamps: bool,
     /// Errors that escaped every error scope (the default handler would panic instead).
     uncaptured: Arc<Mutex<Vec<String>>>,
+    /// Why the device was lost, once it is.
+    lost: Arc<Mutex<Option<String>>>,
 }
 
 impl GpuContext {
@@ -63,6 +65,13 @@ impl GpuContext {
                 v.push(e.to_string());
             }
         }));
+        let lost = Arc::new(Mutex::new(None));
+        let lost_sink = lost.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            if let Ok(mut l) = lost_sink.lock() {
+                *l = Some(format!("{reason:?}: {msg}"));
+            }
+        });
         let limits = device.limits();
         Ok(Self {
             device,
@@ -71,6 +80,7 @@ impl GpuContext {
             limits,
             timestamps,
             uncaptured,
+            lost,
         })
     }
 
@@ -104,6 +114,7 @@ impl GpuContext {
     /// Runs `f` inside validation and out-of-memory error scopes and turns what they catch
     /// into an error naming `what`.
     pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        self.check_lost(what)?;
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let out = f();
@@ -121,7 +132,16 @@ impl GpuContext {
         if let Some(e) = self.uncaptured.lock().ok().and_then(|mut v| v.pop()) {
             bail!("GPU error in {what}: {}", one_line(&e));
         }
+        self.check_lost(what)?;
         out
+    }
+
+    /// An error once the device is lost (driver reset, or destroyed): no work can follow.
+    pub fn check_lost(&self, what: &str) -> Result<()> {
+        if let Some(why) = self.lost.lock().ok().and_then(|l| l.clone()) {
+            bail!("GPU device lost in {what} ({})", one_line(&why));
+        }
+        Ok(())
     }
 
     pub fn storage_init(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
@@ -239,7 +259,7 @@ impl GpuContext {
                 timeout: None,
             })
             .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        Ok(())
+        self.check_lost("waiting for the GPU")
     }
 }
 

@@ -22,9 +22,25 @@ fn hitex(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-/// Runs, expects exit 2 and exactly one stderr line containing `needle`.
+/// Runs, expects exit 2, exactly one stderr line containing `needle`, and the output file (after
+/// `-o` / `--out`) neither created nor changed.
 fn expect_error(args: &[&str], needle: &str) {
+    let out_path = args
+        .iter()
+        .position(|a| *a == "-o" || *a == "--out")
+        .and_then(|i| args.get(i + 1))
+        .map(PathBuf::from);
+    let before = out_path.as_ref().map(|p| std::fs::read(p).ok());
     let (code, _out, err) = hitex(args);
+    if let Some(p) = &out_path {
+        let after = std::fs::read(p).ok();
+        assert_eq!(
+            before.as_ref().unwrap(),
+            &after,
+            "{args:?}: the output {} was written by a failing run",
+            p.display()
+        );
+    }
     assert_eq!(code, 2, "{args:?}: exit code {code}, stderr: {err}");
     let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(

@@ -283,3 +283,26 @@ fn zurich_offset_and_scale_invariance() {
         assert!(max <= 1e-3, "{label}: image differs by {max}");
     }
 }
+
+/// A lost device (here destroyed on purpose) turns the next GPU work into a clear error.
+#[test]
+fn a_lost_device_is_a_clear_error() {
+    let ctx = hitex::gpu::GpuContext::new().unwrap();
+    let pipes = hitex::voxelize::Pipelines::new(&ctx).unwrap();
+    let m = GridMesh::new(
+        &tri_mesh(
+            "t",
+            vec![[1.0, 1.0, 1.0], [9.0, 2.0, 3.0], [2.0, 9.0, 5.0]],
+            vec![[0, 1, 2]],
+        ),
+        unit_grid(16),
+    )
+    .unwrap();
+    ctx.device.destroy();
+    let _ = ctx.wait();
+    let e = match hitex::pyramid::build(&ctx, &pipes, &m) {
+        Ok(_) => panic!("built a pyramid on a destroyed device"),
+        Err(e) => format!("{e:#}"),
+    };
+    assert!(e.contains("device lost"), "{e}");
+}
