@@ -154,11 +154,97 @@ pub struct GpuScene {
 pub struct Renderer {
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
+    module: wgpu::ShaderModule,
+    pl: wgpu::PipelineLayout,
 }
 
 pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 
+fn make_pipeline(
+    ctx: &GpuContext,
+    module: &wgpu::ShaderModule,
+    pl: &wgpu::PipelineLayout,
+    format: wgpu::TextureFormat,
+    blend: Option<wgpu::BlendState>,
+) -> wgpu::RenderPipeline {
+    ctx.device
+        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("cone_march"),
+            layout: Some(pl),
+            vertex: wgpu::VertexState {
+                module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            fragment: Some(wgpu::FragmentState {
+                module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format,
+                    blend,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            multiview_mask: None,
+            cache: None,
+        })
+}
+
 impl Renderer {
+    /// A pipeline drawing into a window's `format`: the premultiplied image over what the pass
+    /// cleared to (an sRGB surface format encodes the linear colour).
+    pub fn display_pipeline(
+        &self,
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+    ) -> wgpu::RenderPipeline {
+        make_pipeline(
+            ctx,
+            &self.module,
+            &self.pl,
+            format,
+            Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+        )
+    }
+
+    /// The uniform buffer and bind group of one frame (the caller draws a fullscreen triangle).
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        scene: &GpuScene,
+        p: &Pyramid,
+        s: &Settings,
+    ) -> (wgpu::Buffer, wgpu::BindGroup) {
+        let uni = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("render params"),
+                contents: bytemuck::bytes_of(&params(p, s)),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: uni.as_entire_binding(),
+        }];
+        for (i, b) in scene.buffers.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry {
+                binding: i as u32 + 1,
+                resource: b.as_entire_binding(),
+            });
+        }
+        let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("cone_march"),
+            layout: &self.layout,
+            entries: &entries,
+        });
+        (uni, bg)
+    }
+
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         ctx.scoped("compiling the cone march", || {
             let module = ctx
@@ -198,34 +284,13 @@ impl Renderer {
                     bind_group_layouts: &[Some(&layout)],
                     immediate_size: 0,
                 });
-            let pipeline = ctx
-                .device
-                .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("cone_march"),
-                    layout: Some(&pl),
-                    vertex: wgpu::VertexState {
-                        module: &module,
-                        entry_point: Some("vs_main"),
-                        compilation_options: Default::default(),
-                        buffers: &[],
-                    },
-                    fragment: Some(wgpu::FragmentState {
-                        module: &module,
-                        entry_point: Some("fs_main"),
-                        compilation_options: Default::default(),
-                        targets: &[Some(wgpu::ColorTargetState {
-                            format: FORMAT,
-                            blend: None,
-                            write_mask: wgpu::ColorWrites::ALL,
-                        })],
-                    }),
-                    primitive: Default::default(),
-                    depth_stencil: None,
-                    multisample: Default::default(),
-                    multiview_mask: None,
-                    cache: None,
-                });
-            Ok(Self { layout, pipeline })
+            let pipeline = make_pipeline(ctx, &module, &pl, FORMAT, None);
+            Ok(Self {
+                layout,
+                pipeline,
+                module,
+                pl,
+            })
         })
     }
 
@@ -263,28 +328,7 @@ impl Renderer {
             bail!("--size {w}x{h} exceeds the device's {max_dim}-pixel texture limit");
         }
         ctx.scoped("rendering", || {
-            let uni = ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("render params"),
-                    contents: bytemuck::bytes_of(&params(p, s)),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let mut entries = vec![wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uni.as_entire_binding(),
-            }];
-            for (i, b) in scene.buffers.iter().enumerate() {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: i as u32 + 1,
-                    resource: b.as_entire_binding(),
-                });
-            }
-            let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("cone_march"),
-                layout: &self.layout,
-                entries: &entries,
-            });
+            let (_uni, bg) = self.bind(ctx, scene, p, s);
             let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("image"),
                 size: wgpu::Extent3d {

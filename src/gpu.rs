@@ -10,6 +10,7 @@ pub const NO_ADAPTER: &str =
     "no Vulkan adapter: install mesa-vulkan-drivers (lavapipe) or a GPU driver";
 
 pub struct GpuContext {
+    pub adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
@@ -33,9 +34,22 @@ impl GpuContext {
         // WGPU_BACKEND (e.g. "vulkan", "gl") narrows the search, as in wgpu's own tools.
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
         let instance = wgpu::Instance::new(desc);
+        Self::from_instance(&instance, None).await
+    }
+
+    /// The device for a window: an adapter that can present to `surface` (the viewer).
+    pub fn for_surface(instance: &wgpu::Instance, surface: &wgpu::Surface<'_>) -> Result<Self> {
+        pollster::block_on(Self::from_instance(instance, Some(surface)))
+    }
+
+    async fn from_instance(
+        instance: &wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self> {
         let adapter = instance
             .request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
+                compatible_surface: surface,
                 ..Default::default()
             })
             .await
@@ -74,6 +88,7 @@ impl GpuContext {
         });
         let limits = device.limits();
         Ok(Self {
+            adapter,
             device,
             queue,
             info,

@@ -31,4 +31,5 @@ pub mod rng;
 pub mod scan;
 pub mod shaders;
 pub mod stats;
+pub mod viewer;
 pub mod voxelize;

@@ -73,6 +73,8 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The cone-march renderer in a window: LOD slider, orbit camera, live stats.
+    View(Box<ViewArgs>),
     /// Generate a procedural scene.
     Gen {
         #[command(subcommand)]
@@ -132,6 +134,36 @@ struct RenderArgs {
     json: bool,
     #[arg(short = 'o', long)]
     out: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct ViewArgs {
+    /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
+    scene: Option<PathBuf>,
+    #[arg(long, default_value = "auto")]
+    resolution: String,
+    #[arg(long, default_value_t = 1024)]
+    max_resolution: u32,
+    #[arg(long, default_value = "auto")]
+    level: String,
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    lod_bias: f64,
+    #[arg(long, value_enum, default_value_t = Density::Directional)]
+    density: Density,
+    #[arg(long, value_enum, default_value_t = Transmittance::Correlated)]
+    transmittance: Transmittance,
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
+    sun: glam::DVec3,
+    #[arg(long)]
+    shadows: bool,
+    /// Window size.
+    #[arg(long, value_parser = hitex::camera::parse_size, default_value = "1024x720")]
+    size: (u32, u32),
+    /// Render --frames frames into the window, save the last here (PNG) and exit.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    #[arg(long, default_value_t = 3)]
+    frames: u32,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -250,6 +282,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
+        Cmd::View(args) => view(*args),
         Cmd::Compare {
             reference,
             test,
@@ -259,6 +292,86 @@ fn run(cli: Cli) -> Result<()> {
             what: GenCmd::Bamboo { seed, out },
         } => gen_bamboo(seed, &out),
     }
+}
+
+fn view(a: ViewArgs) -> Result<()> {
+    if let Some(p) = &a.screenshot {
+        hitex::image_out::kind(p)?;
+    }
+    if a.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    if !a.lod_bias.is_finite() {
+        bail!("--lod-bias must be finite");
+    }
+    if a.sun.length() == 0.0 || !a.sun.is_finite() {
+        bail!("--sun must be a finite, non-zero vector");
+    }
+    let level = match a.level.as_str() {
+        "auto" => None,
+        k => Some(
+            k.parse::<u32>()
+                .map_err(|_| anyhow::anyhow!("--level {k}: expected auto or a level number"))?,
+        ),
+    };
+    // Before any build: with no display there is nothing to show it in.
+    hitex::viewer::check_display()?;
+    let (scene, name) = load_scene(a.scene.clone())?;
+    let (mesh, pyramid, resolution) = match scene {
+        Scene::Mesh(mesh) => {
+            let (lo, hi) = mesh
+                .bbox()
+                .ok_or_else(|| anyhow::anyhow!("{name}: the mesh has no triangles"))?;
+            let cam = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+            let res = match a.resolution.as_str() {
+                "auto" => auto_resolution(&mesh, &cam, a.max_resolution).0,
+                r => r
+                    .parse::<u32>()
+                    .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?,
+            };
+            hitex::grid::check_resolution(res)?;
+            let gm = grid_mesh(&mesh, &name, res)?;
+            let (ctx, pipes) = gpu()?;
+            let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+            report_build(&gp);
+            let p = gp.download(&ctx)?;
+            eprintln!("hitex: built {name} at {res} ({} levels)", p.levels.len());
+            (Some(mesh), p, Some(res))
+        }
+        Scene::Pyramid(p) => {
+            if p.culled {
+                bail!("{name}: the pyramid is culled; the viewer's camera can go anywhere, so it needs an unculled one (hitex build without --cull-hidden)");
+            }
+            (None, p, None)
+        }
+    };
+    check_level(level, pyramid.levels.len())?;
+    let (lo, hi) = hitex::viewer::pyramid_bbox(&pyramid);
+    let settings = hitex::cone_march::Settings {
+        camera: hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1),
+        level,
+        lod_bias: a.lod_bias,
+        model: if a.transmittance == Transmittance::Exponential {
+            hitex::cpu::composite::Model::Exponential
+        } else {
+            hitex::cpu::composite::Model::Correlated
+        },
+        isotropic: a.density == Density::Isotropic,
+        shadows: a.shadows,
+        sun: a.sun.normalize().into(),
+        irradiance: std::f64::consts::PI,
+        ambient: 0.1,
+    };
+    hitex::viewer::run(hitex::viewer::Options {
+        name,
+        mesh,
+        pyramid,
+        resolution,
+        settings,
+        size: a.size,
+        screenshot: a.screenshot,
+        frames: a.frames,
+    })
 }
 
 fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {

@@ -1,0 +1,107 @@
+//! The viewer in a real window on a virtual X server (`xvfb-run`, which scripts/test.sh installs):
+//! the screenshot shows the scene, two LOD biases give different pictures, and with no display
+//! `hitex view` says so in one line and exits 2.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn have_xvfb() -> bool {
+    Command::new("xvfb-run").arg("--help").output().is_ok()
+}
+
+/// Screenshot of the bamboo at `bias`; the RGBA pixels and width.
+fn shot(dir: &std::path::Path, bias: &str) -> (Vec<u8>, u32, u32) {
+    let out = dir.join(format!("view{bias}.png"));
+    let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let o = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1024x768x24"])
+        .arg(env!("CARGO_BIN_EXE_hitex"))
+        .args([
+            "view",
+            bamboo.to_str().unwrap(),
+            "--resolution",
+            "96",
+            "--size",
+            "480x320",
+        ])
+        .args([
+            "--lod-bias",
+            bias,
+            "--frames",
+            "3",
+            "--screenshot",
+            out.to_str().unwrap(),
+        ])
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "hitex view failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let img = image::open(&out).unwrap().to_rgba8();
+    (img.as_raw().clone(), img.width(), img.height())
+}
+
+#[test]
+fn the_viewer_shows_the_scene_and_its_lod_slider_works() {
+    if !have_xvfb() {
+        eprintln!("skipping: xvfb-run not found (scripts/test.sh installs it)");
+        return;
+    }
+    let d = std::env::temp_dir().join(format!("hitex-view-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let (a, w, h) = shot(&d, "0");
+    let (b, _, _) = shot(&d, "3");
+    assert_eq!((w, h), (480, 320));
+    // Right of the panel: the background is one flat colour (the top-right pixel); the scene is
+    // whatever differs from it.
+    let px = |img: &[u8], x: u32, y: u32| {
+        let i = 4 * (y * w + x) as usize;
+        [img[i], img[i + 1], img[i + 2]]
+    };
+    let bg = px(&a, w - 1, 0);
+    let (mut scene, mut total, mut differ) = (0, 0, 0);
+    for y in 0..h {
+        for x in w / 2..w {
+            total += 1;
+            let (pa, pb) = (px(&a, x, y), px(&b, x, y));
+            let far = |p: [u8; 3]| (0..3).any(|c| (p[c] as i32 - bg[c] as i32).abs() > 12);
+            if far(pa) {
+                scene += 1;
+            }
+            if (0..3).any(|c| (pa[c] as i32 - pb[c] as i32).abs() > 12) {
+                differ += 1;
+            }
+        }
+    }
+    let frac = scene as f64 / total as f64;
+    eprintln!(
+        "scene covers {:.1}% of the right half; bias 0 vs 3 differ on {differ} pixels",
+        100.0 * frac
+    );
+    assert!(frac > 0.03, "the screenshot shows no scene ({frac})");
+    assert!(
+        differ > 50,
+        "LOD bias 0 and 3 look the same ({differ} pixels differ)"
+    );
+}
+
+#[test]
+fn no_display_is_one_clear_line() {
+    let o = Command::new(env!("CARGO_BIN_EXE_hitex"))
+        .args(["view", "--screenshot", "/tmp/never.png"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(
+        err.lines().filter(|l| !l.trim().is_empty()).count(),
+        1,
+        "{err}"
+    );
+    assert!(err.contains("no display"), "{err}");
+}
