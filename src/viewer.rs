@@ -628,7 +628,8 @@ impl ApplicationHandler for App {
             return;
         };
         let response = g.egui_state.on_window_event(&g.window, &event);
-        if response.repaint {
+        // egui asks to repaint on RedrawRequested itself; honouring that would redraw forever.
+        if response.repaint && !matches!(event, WindowEvent::RedrawRequested) {
             g.window.request_redraw();
         }
         match event {

@@ -105,3 +105,70 @@ fn no_display_is_one_clear_line() {
     );
     assert!(err.contains("no display"), "{err}");
 }
+
+/// Idle, the viewer sleeps: once its first frames are drawn it uses (almost) no CPU.
+#[test]
+fn an_idle_viewer_uses_no_cpu() {
+    if Command::new("Xvfb").arg("-help").output().is_err() {
+        eprintln!("skipping: Xvfb not found (scripts/test.sh installs it)");
+        return;
+    }
+    let display = format!(":{}", 50 + std::process::id() % 200);
+    let mut x = Command::new("Xvfb")
+        .args([
+            display.as_str(),
+            "-screen",
+            "0",
+            "800x600x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let mut v = Command::new(env!("CARGO_BIN_EXE_hitex"))
+        .args([
+            "view",
+            bamboo.to_str().unwrap(),
+            "--resolution",
+            "64",
+            "--size",
+            "320x240",
+        ])
+        .env("DISPLAY", &display)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let cpu = |pid: u32| -> f64 {
+        let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        let f: Vec<&str> = s
+            .rsplit(')')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        let ticks: f64 = f.get(11).and_then(|u| u.parse().ok()).unwrap_or(0.0)
+            + f.get(12).and_then(|u| u.parse().ok()).unwrap_or(0.0);
+        ticks / 100.0
+    };
+    // Let it build, open the window and draw.
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let alive = v.try_wait().unwrap().is_none();
+    let c0 = cpu(v.id());
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let c1 = cpu(v.id());
+    let _ = v.kill();
+    let _ = v.wait();
+    let _ = x.kill();
+    let _ = x.wait();
+    assert!(alive, "the viewer exited on its own");
+    eprintln!("idle viewer: {:.2} s of CPU in 3 s", c1 - c0);
+    assert!(
+        c1 - c0 < 0.3,
+        "an idle viewer used {:.2} s of CPU in 3 s",
+        c1 - c0
+    );
+}
