@@ -154,21 +154,35 @@ fn an_idle_viewer_uses_no_cpu() {
             + f.get(12).and_then(|u| u.parse().ok()).unwrap_or(0.0);
         ticks / 100.0
     };
-    // Let it build, open the window and draw.
-    std::thread::sleep(std::time::Duration::from_secs(8));
-    let alive = v.try_wait().unwrap().is_none();
-    let c0 = cpu(v.id());
-    std::thread::sleep(std::time::Duration::from_secs(3));
-    let c1 = cpu(v.id());
+    // It builds, opens the window and draws (how long that takes depends on the machine); then it
+    // must go quiet: some 2-second window within 60 s in which it uses under 0.1 s of CPU.
+    let start = std::time::Instant::now();
+    let mut quiet = None;
+    let mut last = (start, cpu(v.id()));
+    let mut alive = true;
+    while start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        if v.try_wait().unwrap().is_some() {
+            alive = false;
+            break;
+        }
+        let now = (std::time::Instant::now(), cpu(v.id()));
+        if now.0 - last.0 >= std::time::Duration::from_secs(2) {
+            if now.1 - last.1 < 0.1 {
+                quiet = Some(now.1 - last.1);
+                break;
+            }
+            last = now;
+        }
+    }
     let _ = v.kill();
     let _ = v.wait();
     let _ = x.kill();
     let _ = x.wait();
     assert!(alive, "the viewer exited on its own");
-    eprintln!("idle viewer: {:.2} s of CPU in 3 s", c1 - c0);
-    assert!(
-        c1 - c0 < 0.3,
-        "an idle viewer used {:.2} s of CPU in 3 s",
-        c1 - c0
+    let q = quiet.expect("the viewer never went quiet: it keeps redrawing while idle");
+    eprintln!(
+        "idle viewer: {q:.2} s of CPU in 2 s (quiet after {:.1} s)",
+        start.elapsed().as_secs_f64()
     );
 }
