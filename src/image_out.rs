@@ -4,7 +4,8 @@
 use anyhow::{bail, Context as _, Result};
 use std::path::Path;
 
-fn srgb(c: f32) -> u8 {
+/// Linear [0, 1] to an 8-bit sRGB code.
+pub fn srgb(c: f32) -> u8 {
     let c = c.clamp(0.0, 1.0);
     let s = if c <= 0.003_130_8 {
         12.92 * c

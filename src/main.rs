@@ -82,12 +82,10 @@ enum Cmd {
     },
 }
 
+/// What `render` and `view` share: the pyramid's resolution, the level selection, the models
+/// and the light.
 #[derive(clap::Args)]
-struct RenderArgs {
-    /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
-    scene: Option<PathBuf>,
-    #[arg(long, value_enum, default_value_t = Method::Cone)]
-    method: Method,
+struct Look {
     /// Voxels along the longest bbox side, or auto (one voxel ≈ the pixel footprint at the
     /// nearest point of the mesh).
     #[arg(long, default_value = "auto")]
@@ -103,6 +101,20 @@ struct RenderArgs {
     density: Density,
     #[arg(long, value_enum, default_value_t = Transmittance::Correlated)]
     transmittance: Transmittance,
+    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
+    sun: glam::DVec3,
+    #[arg(long)]
+    shadows: bool,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    look: Look,
+    /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
+    scene: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Method::Cone)]
+    method: Method,
     #[arg(long, value_enum, default_value_t = Cull::Auto)]
     cull_hidden: Cull,
     #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
@@ -117,14 +129,10 @@ struct RenderArgs {
     fov_y: f64,
     #[arg(long, value_parser = hitex::camera::parse_size, default_value = "512x512")]
     size: (u32, u32),
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
-    sun: glam::DVec3,
     #[arg(long, default_value_t = std::f64::consts::PI)]
     sun_irradiance: f64,
     #[arg(long, default_value_t = 0.1)]
     ambient: f64,
-    #[arg(long)]
-    shadows: bool,
     #[arg(long, value_enum, default_value_t = Normals::Face)]
     normals: Normals,
     /// Samples per pixel (raster, reference); the cone march takes one cone per pixel.
@@ -138,24 +146,10 @@ struct RenderArgs {
 
 #[derive(clap::Args)]
 struct ViewArgs {
+    #[command(flatten)]
+    look: Look,
     /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
     scene: Option<PathBuf>,
-    #[arg(long, default_value = "auto")]
-    resolution: String,
-    #[arg(long, default_value_t = 1024)]
-    max_resolution: u32,
-    #[arg(long, default_value = "auto")]
-    level: String,
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    lod_bias: f64,
-    #[arg(long, value_enum, default_value_t = Density::Directional)]
-    density: Density,
-    #[arg(long, value_enum, default_value_t = Transmittance::Correlated)]
-    transmittance: Transmittance,
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
-    sun: glam::DVec3,
-    #[arg(long)]
-    shadows: bool,
     /// Window size.
     #[arg(long, value_parser = hitex::camera::parse_size, default_value = "1024x720")]
     size: (u32, u32),
@@ -301,13 +295,13 @@ fn view(a: ViewArgs) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    if !a.lod_bias.is_finite() {
+    if !a.look.lod_bias.is_finite() {
         bail!("--lod-bias must be finite");
     }
-    if a.sun.length() == 0.0 || !a.sun.is_finite() {
+    if a.look.sun.length() == 0.0 || !a.look.sun.is_finite() {
         bail!("--sun must be a finite, non-zero vector");
     }
-    let level = match a.level.as_str() {
+    let level = match a.look.level.as_str() {
         "auto" => None,
         k => Some(
             k.parse::<u32>()
@@ -323,8 +317,8 @@ fn view(a: ViewArgs) -> Result<()> {
                 .bbox()
                 .ok_or_else(|| anyhow::anyhow!("{name}: the mesh has no triangles"))?;
             let cam = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
-            let res = match a.resolution.as_str() {
-                "auto" => auto_resolution(&mesh, &cam, a.max_resolution).0,
+            let res = match a.look.resolution.as_str() {
+                "auto" => auto_resolution(&mesh, &cam, a.look.max_resolution).0,
                 r => r
                     .parse::<u32>()
                     .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?,
@@ -350,15 +344,15 @@ fn view(a: ViewArgs) -> Result<()> {
     let settings = hitex::cone_march::Settings {
         camera: hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1),
         level,
-        lod_bias: a.lod_bias,
-        model: if a.transmittance == Transmittance::Exponential {
+        lod_bias: a.look.lod_bias,
+        model: if a.look.transmittance == Transmittance::Exponential {
             hitex::cpu::composite::Model::Exponential
         } else {
             hitex::cpu::composite::Model::Correlated
         },
-        isotropic: a.density == Density::Isotropic,
-        shadows: a.shadows,
-        sun: a.sun.normalize().into(),
+        isotropic: a.look.density == Density::Isotropic,
+        shadows: a.look.shadows,
+        sun: a.look.sun.normalize().into(),
         irradiance: std::f64::consts::PI,
         ambient: 0.1,
     };
@@ -548,7 +542,7 @@ fn render(a: RenderArgs) -> Result<()> {
         bail!("--normals smooth is not supported by the cone renderer (its normals come from the faces)");
     }
     hitex::image_out::kind(&a.out)?;
-    let forced_level = match a.level.as_str() {
+    let forced_level = match a.look.level.as_str() {
         "auto" => None,
         k => Some(
             k.parse::<u32>()
@@ -556,7 +550,7 @@ fn render(a: RenderArgs) -> Result<()> {
         ),
     };
     for (name, v) in [
-        ("--lod-bias", a.lod_bias),
+        ("--lod-bias", a.look.lod_bias),
         ("--sun-irradiance", a.sun_irradiance),
         ("--ambient", a.ambient),
     ] {
@@ -564,10 +558,10 @@ fn render(a: RenderArgs) -> Result<()> {
             bail!("{name} must be finite");
         }
     }
-    if a.sun.length() == 0.0 {
+    if a.look.sun.length() == 0.0 {
         bail!("--sun must not be the zero vector");
     }
-    hitex::grid::check_resolution(a.max_resolution).map_err(|e| {
+    hitex::grid::check_resolution(a.look.max_resolution).map_err(|e| {
         anyhow::anyhow!(
             "{}",
             e.to_string().replace("--resolution", "--max-resolution")
@@ -605,12 +599,12 @@ fn render(a: RenderArgs) -> Result<()> {
     let mut gpu_ctx = None;
     let mut p = match scene {
         Scene::Mesh(mesh) => {
-            let res = match a.resolution.as_str() {
+            let res = match a.look.resolution.as_str() {
                 "auto" => {
-                    let (n, d) = auto_resolution(&mesh, &camera, a.max_resolution);
+                    let (n, d) = auto_resolution(&mesh, &camera, a.look.max_resolution);
                     eprintln!(
                         "hitex: --resolution auto chose {n} (nearest point at {d:.4}, max {})",
-                        a.max_resolution
+                        a.look.max_resolution
                     );
                     n
                 }
@@ -667,15 +661,15 @@ fn render(a: RenderArgs) -> Result<()> {
     let settings = hitex::cone_march::Settings {
         camera,
         level: forced_level,
-        lod_bias: a.lod_bias,
-        model: if a.transmittance == Transmittance::Exponential {
+        lod_bias: a.look.lod_bias,
+        model: if a.look.transmittance == Transmittance::Exponential {
             hitex::cpu::composite::Model::Exponential
         } else {
             hitex::cpu::composite::Model::Correlated
         },
-        isotropic: a.density == Density::Isotropic,
-        shadows: a.shadows,
-        sun: a.sun.normalize().into(),
+        isotropic: a.look.density == Density::Isotropic,
+        shadows: a.look.shadows,
+        sun: a.look.sun.normalize().into(),
         irradiance: a.sun_irradiance,
         ambient: a.ambient,
     };
@@ -776,10 +770,10 @@ fn render_raster(
     let samples = a.samples.unwrap_or(4);
     hitex::raster::supersampling(samples)?;
     let sh = hitex::raster::Shading {
-        sun: a.sun.normalize(),
+        sun: a.look.sun.normalize(),
         irradiance: a.sun_irradiance,
         ambient: a.ambient,
-        shadows: a.shadows,
+        shadows: a.look.shadows,
         samples,
     };
     let ctx = GpuContext::new()?;
@@ -826,10 +820,10 @@ fn render_reference(
         bail!("--samples {samples}: the reference takes 1..=64 (S×S per pixel)");
     }
     let sh = hitex::reference::Shading {
-        sun: a.sun.normalize(),
+        sun: a.look.sun.normalize(),
         irradiance: a.sun_irradiance,
         ambient: a.ambient,
-        shadows: a.shadows,
+        shadows: a.look.shadows,
         samples,
     };
     let t = Instant::now();

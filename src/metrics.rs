@@ -13,16 +13,6 @@ pub struct ImageError {
     pub flip: f64,
 }
 
-fn srgb8(c: f32) -> u8 {
-    let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5).floor() as u8
-}
-
 /// The error of `test` against `reference`, both linear premultiplied RGBA of `w`×`h`.
 pub fn compare(reference: &[[f32; 4]], test: &[[f32; 4]], w: u32, h: u32) -> Result<ImageError> {
     let n = w as usize * h as usize;
@@ -54,7 +44,7 @@ pub fn compare(reference: &[[f32; 4]], test: &[[f32; 4]], w: u32, h: u32) -> Res
     }
     let rgb8 = |img: &[[f32; 4]]| -> Vec<u8> {
         img.iter()
-            .flat_map(|p| [srgb8(p[0]), srgb8(p[1]), srgb8(p[2])])
+            .flat_map(|p| [0, 1, 2].map(|c| crate::image_out::srgb(p[c])))
             .collect()
     };
     let fr = nv_flip::FlipImageRgb8::with_data(w, h, &rgb8(reference));

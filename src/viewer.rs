@@ -425,31 +425,18 @@ impl App {
             let mut pass = pass.forget_lifetime();
             g.egui_renderer.render(&mut pass, &tris, &screen);
         }
-        let readback =
-            (capture && g.config.usage.contains(wgpu::TextureUsages::COPY_SRC)).then(|| {
-                let row = (w as u64 * 4).next_multiple_of(256);
-                let buf = g.ctx.storage("screenshot", row * h as u64);
-                enc.copy_texture_to_buffer(
-                    frame.texture.as_image_copy(),
-                    wgpu::TexelCopyBufferInfo {
-                        buffer: &buf,
-                        layout: wgpu::TexelCopyBufferLayout {
-                            offset: 0,
-                            bytes_per_row: Some(row as u32),
-                            rows_per_image: Some(h),
-                        },
-                    },
-                    wgpu::Extent3d {
-                        width: w,
-                        height: h,
-                        depth_or_array_layers: 1,
-                    },
-                );
-                (buf, row)
-            });
         g.ctx
             .queue
             .submit(extra.into_iter().chain(std::iter::once(enc.finish())));
+        // The screenshot: the frame as drawn, read back before it is presented.
+        let shot = if capture {
+            if !g.config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
+                bail!("this window's surface cannot be read back (no COPY_SRC), so no screenshot");
+            }
+            Some(g.ctx.read_texture(&frame.texture, w, h, 4)?)
+        } else {
+            None
+        };
         g.window.pre_present_notify();
         g.ctx.queue.present(frame);
         for id in &full.textures_delta.free {
@@ -468,30 +455,24 @@ impl App {
         if delay.is_zero() || self.building.is_some() {
             g.window.request_redraw();
         }
-        if capture && readback.is_none() {
-            bail!("this window's surface cannot be read back (no COPY_SRC), so no screenshot");
-        }
-        match readback {
-            None => Ok(None),
-            Some((buf, row)) => {
-                let bytes = g.ctx.read_bytes(&buf, 0, row * h as u64)?;
-                let bgra = matches!(
-                    g.config.format,
-                    wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-                );
-                let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-                for y in 0..h as usize {
-                    for px in bytes[y * row as usize..][..w as usize * 4].chunks_exact(4) {
-                        if bgra {
-                            rgba.extend_from_slice(&[px[2], px[1], px[0], 255]);
-                        } else {
-                            rgba.extend_from_slice(&[px[0], px[1], px[2], 255]);
-                        }
-                    }
+        let Some(bytes) = shot else {
+            return Ok(None);
+        };
+        let bgra = matches!(
+            g.config.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let rgba = bytes
+            .chunks_exact(4)
+            .flat_map(|px| {
+                if bgra {
+                    [px[2], px[1], px[0], 255]
+                } else {
+                    [px[0], px[1], px[2], 255]
                 }
-                Ok(Some((rgba, w, h)))
-            }
-        }
+            })
+            .collect();
+        Ok(Some((rgba, w, h)))
     }
 
     fn panel(&mut self, ui: &mut egui::Ui, s: &Settings, reset: &mut bool, rebuild: &mut bool) {
