@@ -107,6 +107,33 @@ struct Look {
     shadows: bool,
 }
 
+impl Look {
+    /// The cone march's settings for `camera` (the level parsed and checked by the caller).
+    fn settings(
+        &self,
+        camera: hitex::camera::Camera,
+        level: Option<u32>,
+        irradiance: f64,
+        ambient: f64,
+    ) -> hitex::cone_march::Settings {
+        hitex::cone_march::Settings {
+            camera,
+            level,
+            lod_bias: self.lod_bias,
+            model: if self.transmittance == Transmittance::Exponential {
+                hitex::cpu::composite::Model::Exponential
+            } else {
+                hitex::cpu::composite::Model::Correlated
+            },
+            isotropic: self.density == Density::Isotropic,
+            shadows: self.shadows,
+            sun: self.sun.normalize().into(),
+            irradiance,
+            ambient,
+        }
+    }
+}
+
 #[derive(clap::Args)]
 struct RenderArgs {
     #[command(flatten)]
@@ -341,21 +368,8 @@ fn view(a: ViewArgs) -> Result<()> {
     };
     check_level(level, pyramid.levels.len())?;
     let (lo, hi) = hitex::viewer::pyramid_bbox(&pyramid);
-    let settings = hitex::cone_march::Settings {
-        camera: hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1),
-        level,
-        lod_bias: a.look.lod_bias,
-        model: if a.look.transmittance == Transmittance::Exponential {
-            hitex::cpu::composite::Model::Exponential
-        } else {
-            hitex::cpu::composite::Model::Correlated
-        },
-        isotropic: a.look.density == Density::Isotropic,
-        shadows: a.look.shadows,
-        sun: a.look.sun.normalize().into(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
-    };
+    let camera = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+    let settings = a.look.settings(camera, level, std::f64::consts::PI, 0.1);
     hitex::viewer::run(hitex::viewer::Options {
         name,
         mesh,
@@ -658,21 +672,9 @@ fn render(a: RenderArgs) -> Result<()> {
         "build_wall_ms".into(),
         serde_json::json!(t_build.elapsed().as_secs_f64() * 1e3),
     );
-    let settings = hitex::cone_march::Settings {
-        camera,
-        level: forced_level,
-        lod_bias: a.look.lod_bias,
-        model: if a.look.transmittance == Transmittance::Exponential {
-            hitex::cpu::composite::Model::Exponential
-        } else {
-            hitex::cpu::composite::Model::Correlated
-        },
-        isotropic: a.look.density == Density::Isotropic,
-        shadows: a.look.shadows,
-        sun: a.look.sun.normalize().into(),
-        irradiance: a.sun_irradiance,
-        ambient: a.ambient,
-    };
+    let settings = a
+        .look
+        .settings(camera, forced_level, a.sun_irradiance, a.ambient);
     let ctx = match gpu_ctx {
         Some(c) => c,
         None => gpu()?.0,
