@@ -1,7 +1,7 @@
 // The cone march (DESIGN step 8): a fragment pass on a fullscreen triangle. Per pixel a cone from
 // the eye, width t·(pixel angle) at distance t; a digitized line (3D DDA) through the pyramid,
 // each step at the level whose voxel matches the cone width (+ LOD bias) or a forced level; empty
-// bricks skipped whole; each step crosses one voxel face and composites the voxel entered with
+// bricks skipped whole (the largest empty brick above, and empty voxels one or two levels up); each step crosses one voxel face and composites the voxel entered with
 // its density along that axis (the denser of entry and exit axis where the line turns), by the
 // correlated model of src/cpu/composite.rs (or the
 // exponential ablation); prefiltered Lambert shading from the voxel's visible normal; shadows by
@@ -219,22 +219,41 @@ fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, s
         var lo = vec3<f32>(v) * s;
         var hi = lo + vec3<f32>(s);
         if (gslot == EMPTY) {
-            // An empty brick: skip it whole — or the empty brick three levels up (64 voxels a
-            // side), where that one is empty too.
+            // An empty brick: skip it whole — or the largest empty brick above it (each level
+            // up doubles its side).
             var bs = s * f32(BRICK);
             var b = vec3<f32>(v / i32(BRICK)) * bs;
-            let k2 = k + 3u;
-            if (k2 < rp.size.z) {
+            for (var k2 = k + 1u; k2 < rp.size.z; k2++) {
                 let s2 = f32(1u << k2);
                 let d2 = vec3<i32>(rp.levels[k2].dims.xyz);
                 let v2 = clamp(vec3<i32>(floor(p / s2)), vec3<i32>(0), d2 - vec3<i32>(1));
-                if (slot_of(k2, v2) == EMPTY) {
-                    bs = s2 * f32(BRICK);
-                    b = vec3<f32>(v2 / i32(BRICK)) * bs;
+                if (slot_of(k2, v2) != EMPTY) {
+                    break;
                 }
+                bs = s2 * f32(BRICK);
+                b = vec3<f32>(v2 / i32(BRICK)) * bs;
             }
             lo = b;
             hi = b + vec3<f32>(bs);
+        } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
+            // An empty voxel in an occupied brick: skip the empty voxel one or two levels up
+            // (2 or 4 voxels a side) where that one is empty too — the walk spends most of its
+            // steps here otherwise.
+            for (var up = 1u; up <= 2u; up++) {
+                let kj = k + up;
+                if (kj >= rp.size.z) {
+                    break;
+                }
+                let sj = f32(1u << kj);
+                let dj = vec3<i32>(rp.levels[kj].dims.xyz);
+                let vj = clamp(vec3<i32>(floor(p / sj)), vec3<i32>(0), dj - vec3<i32>(1));
+                let gj = slot_of(kj, vj);
+                if (gj != EMPTY && has_bit(masks_all[gj * BRICK_WORDS + (bit_of(vj) >> 5u)], bit_of(vj))) {
+                    break;
+                }
+                lo = vec3<f32>(vj) * sj;
+                hi = lo + vec3<f32>(sj);
+            }
         }
         let e = box_exit(o, d, lo, hi);
         if (gslot != EMPTY) {

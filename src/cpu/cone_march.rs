@@ -194,20 +194,38 @@ impl Ctx<'_> {
             if !allocated {
                 let mut bs = s * 8.0;
                 let mut b = Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * bs;
-                let k2 = k + 3;
-                if k2 < self.rp.size[2] {
+                // The largest empty brick above (see the shader).
+                for k2 in k + 1..self.rp.size[2] {
                     let s2 = (1u32 << k2) as f32;
                     let l2 = &self.p.levels[k2 as usize];
                     let d2 = l2.grid().dims.map(|x| x as i32);
                     let v2 = [0, 1, 2].map(|a| ((pt[a] / s2).floor() as i32).clamp(0, d2[a] - 1));
-                    if !brick_allocated(l2, v2.map(|c| c as i64)) {
-                        bs = s2 * 8.0;
-                        b = Vec3::new((v2[0] / 8) as f32, (v2[1] / 8) as f32, (v2[2] / 8) as f32)
-                            * bs;
+                    if brick_allocated(l2, v2.map(|c| c as i64)) {
+                        break;
                     }
+                    bs = s2 * 8.0;
+                    b = Vec3::new((v2[0] / 8) as f32, (v2[1] / 8) as f32, (v2[2] / 8) as f32) * bs;
                 }
                 lo = b;
                 hi = b + Vec3::splat(bs);
+            } else if !lv.occupied(x) {
+                // An empty voxel in an occupied brick: skip the empty voxel one or two levels
+                // up where that one is empty too (see the shader).
+                for up in 1..=2u32 {
+                    let kj = k + up;
+                    if kj >= self.rp.size[2] {
+                        break;
+                    }
+                    let sj = (1u32 << kj) as f32;
+                    let lj = &self.p.levels[kj as usize];
+                    let dj = lj.grid().dims.map(|x| x as i32);
+                    let vj = [0, 1, 2].map(|a| ((pt[a] / sj).floor() as i32).clamp(0, dj[a] - 1));
+                    if lj.occupied(vj.map(|c| c as i64)) {
+                        break;
+                    }
+                    lo = Vec3::new(vj[0] as f32, vj[1] as f32, vj[2] as f32) * sj;
+                    hi = lo + Vec3::splat(sj);
+                }
             }
             let (te, ae) = box_exit(o, d, lo, hi);
             if let Some(vx) = allocated.then(|| self.idx[k as usize].voxel(x)).flatten() {
