@@ -113,7 +113,8 @@ fn an_idle_viewer_uses_no_cpu() {
         eprintln!("skipping: Xvfb not found (scripts/test.sh installs it)");
         return;
     }
-    let display = format!(":{}", 50 + std::process::id() % 200);
+    // Far from the numbers xvfb-run -a picks (99 and up, one per run).
+    let display = format!(":{}", 600 + std::process::id() % 300);
     let mut x = Command::new("Xvfb")
         .args([
             display.as_str(),
