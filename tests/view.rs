@@ -5,8 +5,14 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// Xvfb and the xkbcommon-x11 library winit loads at run time (scripts/test.sh installs both).
 fn have_xvfb() -> bool {
-    Command::new("xvfb-run").arg("--help").output().is_ok()
+    let xkb = Command::new("ldconfig")
+        .arg("-p")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).contains("libxkbcommon-x11.so.0"))
+        .unwrap_or(false);
+    xkb && Command::new("xvfb-run").arg("--help").output().is_ok()
 }
 
 /// Screenshot of the bamboo at `bias`; the RGBA pixels and width.
@@ -47,7 +53,9 @@ fn shot(dir: &std::path::Path, bias: &str) -> (Vec<u8>, u32, u32) {
 #[test]
 fn the_viewer_shows_the_scene_and_its_lod_slider_works() {
     if !have_xvfb() {
-        eprintln!("skipping: xvfb-run not found (scripts/test.sh installs it)");
+        eprintln!(
+            "skipping: xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)"
+        );
         return;
     }
     let d = std::env::temp_dir().join(format!("hitex-view-{}", std::process::id()));
@@ -109,8 +117,8 @@ fn no_display_is_one_clear_line() {
 /// Idle, the viewer sleeps: once its first frames are drawn it uses (almost) no CPU.
 #[test]
 fn an_idle_viewer_uses_no_cpu() {
-    if Command::new("Xvfb").arg("-help").output().is_err() {
-        eprintln!("skipping: Xvfb not found (scripts/test.sh installs it)");
+    if !have_xvfb() || Command::new("Xvfb").arg("-help").output().is_err() {
+        eprintln!("skipping: Xvfb or libxkbcommon-x11 not found (scripts/test.sh installs them)");
         return;
     }
     // Far from the numbers xvfb-run -a picks (99 and up, one per run).
