@@ -323,23 +323,33 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         let htex = out
             .join("cache")
             .join(format!("{name}-{resolution}-{mesh_hash:016x}.htex"));
+        // Its build time per stage sits beside it, so a cached run still reports it.
+        let times = htex.with_extension("build.json");
         let t = Instant::now();
-        let p = match crate::htex::load(&htex) {
-            Ok(p) => p,
-            Err(_) => {
+        let cached = crate::htex::load(&htex).ok().zip(
+            std::fs::read(&times)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<Vec<(String, f64)>>(&b).ok()),
+        );
+        let (p, wall_ms) = match cached {
+            Some(c) => c,
+            None => {
                 let gp = crate::pyramid::build(&ctx, &pipes, &gm)?;
                 let p = gp.download(&ctx)?;
                 crate::htex::save(&htex, &p)?;
-                let ms: f64 = gp.wall_ms.iter().map(|(_, m)| m).sum();
-                notes.push(format!(
-                    "{name}: {} triangles, built at {resolution} in {ms:.0} ms ({} levels, {} voxels at level 0)",
-                    mesh.triangles.len(),
-                    p.levels.len(),
-                    p.levels[0].voxels()
-                ));
-                p
+                crate::output::write_atomic(&times, &serde_json::to_vec(&gp.wall_ms)?)?;
+                (p, gp.wall_ms.clone())
             }
         };
+        let total: f64 = wall_ms.iter().map(|(_, m)| m).sum();
+        let stages: Vec<String> = wall_ms.iter().map(|(k, m)| format!("{k} {m:.0}")).collect();
+        notes.push(format!(
+            "{name}: {} triangles, built at {resolution} in {total:.0} ms ({} ms; {} levels, {} voxels at level 0)",
+            mesh.triangles.len(),
+            stages.join(", "),
+            p.levels.len(),
+            p.levels[0].voxels()
+        ));
         eprintln!(
             "hitex: bench: {name} ({} triangles), pyramid ready in {:.1} s",
             mesh.triangles.len(),

@@ -369,6 +369,7 @@ fn quick_bench_writes_a_report() {
         md.contains("## Headline") && md.contains("| scene |"),
         "{md}"
     );
+    assert!(md.contains("built at 256 in"), "build times missing: {md}");
     let png = image::open(out.join("speed_error.png")).unwrap();
     assert!(png.width() >= 500 && png.height() >= 300);
     // Damage every cached reference: the next run recomputes them and says so.
@@ -382,6 +383,12 @@ fn quick_bench_writes_a_report() {
     let (code, _, err) = hitex(&["bench", "--quick", "--scenes", "bamboo", "--out", o]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("recomputing"), "{err}");
+    // A cached pyramid still reports its build time.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("bamboo: 61776 triangles, built at 256 in"),
+        "{md}"
+    );
     expect_error(
         &["bench", "--quick", "--scenes", "teapot", "--out", o],
         "unknown scene 'teapot'",
