@@ -188,33 +188,36 @@ fn cameras(mesh: &Mesh, h: f64, size: u32, quick: bool) -> Vec<(&'static str, Ca
         .collect()
 }
 
-fn fnv(bytes: &[u8], mut h: u64) -> u64 {
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100_0000_01b3);
-    }
-    h
+/// The light every method of the bench renders with (DESIGN defaults, shadows on).
+const SUN: [f64; 3] = [0.3, 1.0, 0.5];
+const IRRADIANCE: f64 = std::f64::consts::PI;
+const AMBIENT: f64 = 0.1;
+
+fn sun() -> DVec3 {
+    DVec3::from(SUN).normalize()
 }
 
-const FNV0: u64 = 0xcbf2_9ce4_8422_2325;
-
 fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32) -> u64 {
-    let mut h = fnv(&mesh_hash.to_le_bytes(), FNV0);
+    use crate::htex::fnv1a_extend as fnv;
+    let mut h = crate::htex::fnv1a(&mesh_hash.to_le_bytes());
     for v in [cam.eye, cam.target, cam.up] {
         for c in v.to_array() {
-            h = fnv(&c.to_le_bytes(), h);
+            h = fnv(h, &c.to_le_bytes());
         }
     }
+    let light = [SUN[0], SUN[1], SUN[2], IRRADIANCE, AMBIENT];
     for v in [
         cam.fov_y,
         cam.width as f64,
         cam.height as f64,
         samples as f64,
-    ] {
-        h = fnv(&v.to_le_bytes(), h);
+    ]
+    .into_iter()
+    .chain(light)
+    {
+        h = fnv(h, &v.to_le_bytes());
     }
-    // The shading the bench uses (fixed): sun, E, A, shadows.
-    fnv(b"sun 0.3,1,0.5 E pi A 0.1 shadows", h)
+    h
 }
 
 fn load_reference(path: &Path, key: u64, w: u32, h: u32) -> Option<Vec<[f32; 4]>> {
@@ -230,7 +233,7 @@ fn load_reference(path: &Path, key: u64, w: u32, h: u32) -> Option<Vec<[f32; 4]>
         return None;
     }
     let body = &b[..head + n * 16];
-    if u64_at(head + n * 16) != fnv(body, FNV0) {
+    if u64_at(head + n * 16) != crate::htex::fnv1a(body) {
         return None;
     }
     let f: Vec<f32> = bytemuck::pod_collect_to_vec(&b[head..head + n * 16]);
@@ -249,7 +252,7 @@ fn save_reference(path: &Path, key: u64, w: u32, h: u32, img: &[[f32; 4]]) -> Re
     b.extend_from_slice(&w.to_le_bytes());
     b.extend_from_slice(&h.to_le_bytes());
     b.extend_from_slice(bytemuck::cast_slice(img));
-    let sum = fnv(&b, FNV0);
+    let sum = crate::htex::fnv1a(&b);
     b.extend_from_slice(&sum.to_le_bytes());
     crate::output::write_atomic(path, &b)
 }
@@ -316,7 +319,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
             continue;
         }
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        let mesh_hash = fnv(&bytes, FNV0);
+        let mesh_hash = crate::htex::fnv1a(&bytes);
         let mesh = Mesh::load_obj(&path)?;
         let gm = GridMesh::fit(&mesh, resolution)?;
         // The pyramid, built once and cached as .htex (rebuilt when unreadable or stale).
@@ -370,9 +373,9 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                     }
                     let t = Instant::now();
                     let sh = crate::reference::Shading {
-                        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-                        irradiance: std::f64::consts::PI,
-                        ambient: 0.1,
+                        sun: sun(),
+                        irradiance: IRRADIANCE,
+                        ambient: AMBIENT,
                         shadows: true,
                         samples: ref_samples,
                     };
@@ -398,9 +401,9 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                 let (img, times, levels) = match m {
                     Method::Raster(s) => {
                         let sh = crate::raster::Shading {
-                            sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-                            irradiance: std::f64::consts::PI,
-                            ambient: 0.1,
+                            sun: sun(),
+                            irradiance: IRRADIANCE,
+                            ambient: AMBIENT,
                             shadows: true,
                             samples: s,
                         };
@@ -425,9 +428,9 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                             },
                             isotropic,
                             shadows,
-                            sun: DVec3::new(0.3, 1.0, 0.5).normalize().into(),
-                            irradiance: std::f64::consts::PI,
-                            ambient: 0.1,
+                            sun: sun().into(),
+                            irradiance: IRRADIANCE,
+                            ambient: AMBIENT,
                         };
                         let (img, t) = cone.render(&ctx, &scene, &p, &s, RUNS)?;
                         let (k0, k1) = crate::cone_march::levels_used(&p, &s);

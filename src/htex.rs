@@ -15,8 +15,13 @@ use anyhow::{bail, Result};
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
 pub const VERSION: u32 = 1;
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+/// FNV-1a 64 of `bytes`: the checksum of saved pyramids (and the bench's cache keys).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    fnv1a_extend(0xcbf2_9ce4_8422_2325, bytes)
+}
+
+/// Continues an FNV-1a 64 hash `h` over `bytes` (hashes of several pieces).
+pub fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);

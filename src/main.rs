@@ -758,7 +758,7 @@ fn report_build(gp: &hitex::pyramid::GpuPyramid) {
     }
 }
 
-/// `render --method reference`: the CPU ray tracer on the mesh's triangles.
+/// `render --method raster`: the mesh drawn by wgpu, the baseline a user would otherwise pick.
 fn render_raster(
     a: &RenderArgs,
     scene: Scene,
@@ -805,6 +805,7 @@ fn render_raster(
     Ok(())
 }
 
+/// `render --method reference`: the CPU ray tracer on the mesh's triangles.
 fn render_reference(
     a: &RenderArgs,
     scene: Scene,

@@ -57,9 +57,10 @@ pub fn supersampling(samples: u32) -> Result<(u32, u32)> {
 pub struct Raster {
     layout: wgpu::BindGroupLayout,
     shadow_layout: wgpu::BindGroupLayout,
-    module: wgpu::ShaderModule,
-    pl: wgpu::PipelineLayout,
     shadow_pipeline: wgpu::RenderPipeline,
+    /// The main pass without MSAA (1 sample) and with 4× MSAA: the only two counts used.
+    plain: wgpu::RenderPipeline,
+    msaa4: wgpu::RenderPipeline,
 }
 
 /// A mesh on the device, expanded per triangle around one eye.
@@ -76,6 +77,49 @@ fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
         step_mode: wgpu::VertexStepMode::Vertex,
         attributes: &ATTRS,
     }
+}
+
+fn main_pipeline(
+    ctx: &GpuContext,
+    module: &wgpu::ShaderModule,
+    pl: &wgpu::PipelineLayout,
+    msaa: u32,
+) -> wgpu::RenderPipeline {
+    ctx.device
+        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("raster"),
+            layout: Some(pl),
+            vertex: wgpu::VertexState {
+                module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(vertex_layout())],
+            },
+            fragment: Some(wgpu::FragmentState {
+                module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: COLOR,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            primitive: Default::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: wgpu::MultisampleState {
+                count: msaa,
+                ..Default::default()
+            },
+            multiview_mask: None,
+            cache: None,
+        })
 }
 
 impl Raster {
@@ -172,49 +216,11 @@ impl Raster {
             Ok(Self {
                 layout,
                 shadow_layout,
-                module,
-                pl,
                 shadow_pipeline,
+                plain: main_pipeline(ctx, &module, &pl, 1),
+                msaa4: main_pipeline(ctx, &module, &pl, 4),
             })
         })
-    }
-
-    fn pipeline(&self, ctx: &GpuContext, msaa: u32) -> wgpu::RenderPipeline {
-        ctx.device
-            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("raster"),
-                layout: Some(&self.pl),
-                vertex: wgpu::VertexState {
-                    module: &self.module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(vertex_layout())],
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module: &self.module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                primitive: Default::default(),
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: wgpu::MultisampleState {
-                    count: msaa,
-                    ..Default::default()
-                },
-                multiview_mask: None,
-                cache: None,
-            })
     }
 
     /// Uploads `mesh` relative to `eye`.
@@ -353,7 +359,7 @@ impl Raster {
                     resource: uni.as_entire_binding(),
                 }],
             });
-            let pipeline = self.pipeline(ctx, msaa);
+            let pipeline = if msaa > 1 { &self.msaa4 } else { &self.plain };
             let mut prof = crate::gpu::Profiler::new(ctx, 2 * runs);
             for run in 0..runs {
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -406,7 +412,7 @@ impl Raster {
                         occlusion_query_set: None,
                         multiview_mask: None,
                     });
-                    pass.set_pipeline(&pipeline);
+                    pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &bg, &[]);
                     pass.set_vertex_buffer(0, gm.vertices.slice(..));
                     pass.draw(0..gm.count, 0..1);

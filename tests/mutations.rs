@@ -182,15 +182,6 @@ fn saved_pyramid() -> Vec<u8> {
     hitex::htex::encode(&p)
 }
 
-fn fnv1a(b: &[u8]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for &x in b {
-        h ^= x as u64;
-        h = h.wrapping_mul(0x100_0000_01b3);
-    }
-    h
-}
-
 #[test]
 fn mutated_pyramids_load_or_fail_cleanly() {
     let good = saved_pyramid();
@@ -226,7 +217,7 @@ fn mutated_pyramids_load_or_fail_cleanly() {
         // Half the cases carry a fixed-up checksum, so the parser behind it is exercised too.
         if case % 2 == 0 && b.len() >= 20 {
             let body = b.len() - 8;
-            let sum = fnv1a(&b[..body]);
+            let sum = hitex::htex::fnv1a(&b[..body]);
             b[body..].copy_from_slice(&sum.to_le_bytes());
         }
         match catch_unwind(AssertUnwindSafe(|| hitex::htex::decode("case.htex", &b))) {

@@ -4,13 +4,8 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for &b in data {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100_0000_01b3);
-    }
     let mut bytes = data.to_vec();
-    bytes.extend_from_slice(&h.to_le_bytes());
+    bytes.extend_from_slice(&hitex::htex::fnv1a(data).to_le_bytes());
     for b in [data, &bytes[..]] {
         if let Ok(p) = hitex::htex::decode("fuzz.htex", b) {
             for l in &p.levels {
