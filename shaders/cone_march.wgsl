@@ -1,12 +1,19 @@
-// The cone march (DESIGN step 8): a fragment pass on a fullscreen triangle. Per pixel a cone from
-// the eye, width t·(pixel angle) at distance t; a digitized line (3D DDA) through the pyramid,
-// each step at the level whose voxel matches the cone width (+ LOD bias) or a forced level; empty
-// bricks skipped whole (the largest empty brick above, and empty voxels one or two levels up); each step crosses one voxel face and composites the voxel entered with
-// its density along that axis (the denser of entry and exit axis where the line turns), by the
-// correlated model of src/cpu/composite.rs (or the
-// exponential ablation); prefiltered Lambert shading from the voxel's visible normal; shadows by
-// a second march toward the sun from where the pixel's opacity passes ½. CPU mirror:
-// src/cpu/cone_march.rs. Everything is in level-0 grid space (voxels).
+// The cone march (DESIGN steps 8 and 11): a fragment pass on a fullscreen triangle. Per pixel a
+// cone from the eye, width t·(pixel angle) at distance t, through a scene of instances of 3D
+// textures. A top-level grid over the instances' world boxes (eye-relative world space) finds
+// the instances a ray enters and where; each is entered through its transform and marched in its
+// own grid space (voxels of its level 0), where the cone width is the same formula in grid units.
+// Instances that overlap along the ray are marched interleaved, step by step in order of world
+// distance, so they composite in depth order.
+//
+// Within an instance: a digitized line (3D DDA) through the pyramid, each step at the level whose
+// voxel matches the cone width (+ LOD bias) or a forced level; empty bricks skipped whole (the
+// largest empty brick above, and empty voxels one or two levels up); each step crosses one voxel
+// face and composites the voxel entered with its density along that axis (the denser of entry and
+// exit axis where the line turns), by the correlated model of src/cpu/composite.rs (or the
+// exponential ablation); prefiltered Lambert shading from the voxel's visible normal; shadows by a
+// second march toward the sun from where the pixel's opacity passes ½. CPU mirror:
+// src/cpu/cone_march.rs.
 
 struct LevelInfo {
     // xyz: voxel dims; w: first entry of this level in index_all
@@ -15,8 +22,27 @@ struct LevelInfo {
     bricks: vec4<u32>,
 }
 
+struct TextureInfo {
+    // x: level count; y: payload words per voxel; z: first payload word of this texture
+    info: vec4<u32>,
+    // xyz: the texture's albedo where the payload has none
+    albedo: vec4<f32>,
+    levels: array<LevelInfo, 16>,
+}
+
+struct Instance {
+    // Rows of the world → grid rotation (Rᵀ); w of rot0: world units per grid unit (scale · h)
+    rot0: vec4<f32>,
+    rot1: vec4<f32>,
+    rot2: vec4<f32>,
+    // xyz: the eye in the instance's grid space; w: the texture (bitcast u32)
+    eye: vec4<f32>,
+    // xyz: albedo tint
+    tint: vec4<f32>,
+}
+
 struct RenderParams {
-    // grid-space eye; w: pixel angle (cone width per unit distance)
+    // w: pixel angle (cone width per unit distance)
     eye: vec4<f32>,
     // w: tan(fov/2)·aspect
     right: vec4<f32>,
@@ -26,38 +52,47 @@ struct RenderParams {
     fwd: vec4<f32>,
     // xyz: unit vector toward the sun; w: E/π
     sun: vec4<f32>,
-    // xyz: the scene albedo where the payload has none; w: ambient A
+    // w: ambient A
     albedo: vec4<f32>,
-    // x, y: image size; z: level count; w: forced level or AUTO_LEVEL
+    // x, y: image size; z: instance count; w: forced level or AUTO_LEVEL
     size: vec4<u32>,
-    // x: 1 = exponential transmittance; y: 1 = isotropic density; z: shadows; w: payload stride
+    // x: 1 = exponential transmittance; y: 1 = isotropic density; z: shadows
     flags: vec4<u32>,
-    levels: array<LevelInfo, 16>,
+    // the top-level grid, eye-relative world space: lower corner, cell size, dims
+    top_lo: vec4<f32>,
+    top_cell: vec4<f32>,
+    top_dims: vec4<u32>,
+    textures: array<TextureInfo, 16>,
 }
 
 @group(0) @binding(0) var<uniform> rp: RenderParams;
 @group(0) @binding(1) var<storage, read> index_all: array<u32>;
 @group(0) @binding(2) var<storage, read> masks_all: array<u32>;
 @group(0) @binding(3) var<storage, read> kept_all: array<u32>;
-// Per slot and mask word: the payload index of the word's first set bit (offset + rank so far).
+// Per slot and mask word: the texture-local voxel number of the word's first set bit.
 @group(0) @binding(4) var<storage, read> ranks_all: array<u32>;
 @group(0) @binding(5) var<storage, read> payload_all: array<u32>;
+@group(0) @binding(6) var<storage, read> instances: array<Instance>;
+// The top grid's cells: cell c lists cells[cells[c]] .. cells[cells[c + 1]] (instance numbers).
+@group(0) @binding(7) var<storage, read> cells: array<u32>;
 
 const AUTO_LEVEL: u32 = 0xffffffffu;
 const MAX_STEPS: u32 = 4096u;
 const T_MIN: f32 = 1.0e-3;
+// Instances marched at once along a ray; more overlapping is finished oldest first.
+const ACTIVE: u32 = 8u;
 // Mirror: src/cpu/reduce.rs EDGE_CLOSE, EDGE_OVERLAP.
 const EDGE_CLOSE: f32 = 0.97;
 const EDGE_OVERLAP: f32 = 1.9;
 
 // ---- transmittance state (src/cpu/composite.rs): one 4×4 cell state per axis (the cells are
-// that axis's cross-section), all restarted when the level changes ----
+// that axis's cross-section), all restarted when the instance or the level changes ----
 var<private> t_base: f32;
-var<private> cells: array<vec4<f32>, 12>;
+var<private> cells_t: array<vec4<f32>, 12>;
 var<private> sums: array<vec4<f32>, 12>;
 var<private> closed: vec3<u32>;
 var<private> edge: vec3<u32>;
-var<private> cur_level: u32;
+var<private> cur_key: u32;
 // cells_mean of each axis, kept current (only the axis composited changes).
 var<private> means: vec3<f32>;
 
@@ -72,7 +107,7 @@ fn cells_mean(a: u32) -> f32 {
         let s = sums[4u * a + q];
         let edge_t = select(vec4<f32>(1.0) - s, vec4<f32>(0.0), s >= vec4<f32>(EDGE_CLOSE));
         let use_edge = lanes(edge[a], q) & (s <= vec4<f32>(EDGE_OVERLAP));
-        var c = select(cells[4u * a + q], edge_t, use_edge);
+        var c = select(cells_t[4u * a + q], edge_t, use_edge);
         c = select(c, vec4<f32>(0.0), lanes(closed[a], q));
         t += c.x + c.y + c.z + c.w;
     }
@@ -88,7 +123,7 @@ fn transmittance() -> f32 {
 
 fn reset_cells() {
     for (var q = 0u; q < 12u; q++) {
-        cells[q] = vec4<f32>(1.0);
+        cells_t[q] = vec4<f32>(1.0);
         sums[q] = vec4<f32>(0.0);
     }
     closed = vec3<u32>(0u);
@@ -96,16 +131,17 @@ fn reset_cells() {
     means = vec3<f32>(1.0);
 }
 
-fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
+fn composite(rho: f32, mask: u32, axis: u32, key: u32) {
     if (rp.flags.x == 1u) {
         t_base *= 1.0 - rho;
         return;
     }
-    // The cells are cross-sections at one level: a new level starts afresh with what got through.
-    if (level != cur_level) {
+    // The cells are cross-sections of one grid at one level: a new level or another instance
+    // starts afresh with what got through.
+    if (key != cur_key) {
         t_base = transmittance();
         reset_cells();
-        cur_level = level;
+        cur_key = key;
     }
     if (rho <= 0.0) {
         return;
@@ -120,15 +156,15 @@ fn composite(rho: f32, mask: u32, axis: u32, level: u32) {
     for (var q = 0u; q < 4u; q++) {
         let l = lanes(partial, q);
         let i = 4u * axis + q;
-        cells[i] = select(cells[i], cells[i] * (1.0 - p), l);
+        cells_t[i] = select(cells_t[i], cells_t[i] * (1.0 - p), l);
         sums[i] = select(sums[i], sums[i] + vec4<f32>(p), l);
     }
     means[axis] = cells_mean(axis);
 }
 
-// ---- the pyramid ----
-fn slot_of(k: u32, v: vec3<i32>) -> u32 {
-    let li = rp.levels[k];
+// ---- the pyramid of texture `tx` ----
+fn slot_of(tx: u32, k: u32, v: vec3<i32>) -> u32 {
+    let li = rp.textures[tx].levels[k];
     let b = vec3<u32>(v) / BRICK;
     let s = index_all[li.dims.w + b.x + li.bricks.x * (b.y + li.bricks.y * b.z)];
     if (s == EMPTY) {
@@ -146,10 +182,14 @@ fn has_bit(arr_word: u32, bit: u32) -> bool {
     return (arr_word & (1u << (bit & 31u))) != 0u;
 }
 
-fn payload_base(gslot: u32, bit: u32) -> u32 {
+fn payload_base(tx: u32, gslot: u32, bit: u32) -> u32 {
     let w = gslot * BRICK_WORDS + (bit >> 5u);
     let r = ranks_all[w] + countOneBits(kept_all[w] & ((1u << (bit & 31u)) - 1u));
-    return r * rp.flags.w;
+    return rp.textures[tx].info.z + r * rp.textures[tx].info.y;
+}
+
+fn voxel_of(p: vec3<f32>, s: f32, dims: vec3<i32>) -> vec3<i32> {
+    return clamp(vec3<i32>(floor(p / s)), vec3<i32>(0), dims - vec3<i32>(1));
 }
 
 // Exit of the ray from the box [lo, hi]: (t, axis).
@@ -166,154 +206,9 @@ fn box_exit(o: vec3<f32>, d: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f3
     return vec2<f32>(t.z, 2.0);
 }
 
-fn level_for(t: f32) -> u32 {
-    if (rp.size.w != AUTO_LEVEL) {
-        return rp.size.w;
-    }
-    let w = max(t * rp.eye.w, 1.0e-6);
-    let k = floor(log2(w) + rp.fwd.w);
-    return u32(clamp(k, 0.0, f32(rp.size.z - 1u)));
-}
-
-struct March {
-    sun: vec3<f32>,
-    amb: vec3<f32>,
-    t: f32,
-    hit_t: f32,
-    hit_level: u32,
-    // the visible normal where the opacity passed ½
-    hit_n: vec3<f32>,
-}
-
-// Marches from t0 to t1 along o + t·d, entering by `axis`; level `fixed` (or AUTO_LEVEL: by the
-// cone width). Shading is accumulated unless `shade` is false.
-fn march(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32, axis0: u32, fixed: u32, shade: bool) -> March {
-    var m: March;
-    m.sun = vec3<f32>(0.0);
-    m.amb = vec3<f32>(0.0);
-    m.hit_t = -1.0;
-    m.hit_level = 0u;
-    m.hit_n = vec3<f32>(0.0);
-    t_base = 1.0;
-    reset_cells();
-    cur_level = 99u;
-    var t = t0;
-    var axis = axis0;
-    let l = rp.sun.xyz;
-    for (var step = 0u; step < MAX_STEPS; step++) {
-        if (t >= t1) {
-            break;
-        }
-        var k = fixed;
-        if (fixed == AUTO_LEVEL) {
-            k = level_for(t);
-        }
-        let s = f32(1u << k);
-        let dims = vec3<i32>(rp.levels[k].dims.xyz);
-        // Probe just past t. The nudge grows with t: far from the eye a fixed 1e-4 voxel is below
-        // f32's step at t, and the march would stall on one face.
-        let nudge = max(1.0e-4 * s, t * 4.0e-6);
-        let p = o + d * (t + nudge);
-        let v = clamp(vec3<i32>(floor(p / s)), vec3<i32>(0), dims - vec3<i32>(1));
-        let gslot = slot_of(k, v);
-        var lo = vec3<f32>(v) * s;
-        var hi = lo + vec3<f32>(s);
-        if (gslot == EMPTY) {
-            // An empty brick: skip it whole — or the largest empty brick above it (each level
-            // up doubles its side).
-            var bs = s * f32(BRICK);
-            var b = vec3<f32>(v / i32(BRICK)) * bs;
-            for (var k2 = k + 1u; k2 < rp.size.z; k2++) {
-                let s2 = f32(1u << k2);
-                let d2 = vec3<i32>(rp.levels[k2].dims.xyz);
-                let v2 = clamp(vec3<i32>(floor(p / s2)), vec3<i32>(0), d2 - vec3<i32>(1));
-                if (slot_of(k2, v2) != EMPTY) {
-                    break;
-                }
-                bs = s2 * f32(BRICK);
-                b = vec3<f32>(v2 / i32(BRICK)) * bs;
-            }
-            lo = b;
-            hi = b + vec3<f32>(bs);
-        } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
-            // An empty voxel in an occupied brick: skip the empty voxel one or two levels up
-            // (2 or 4 voxels a side) where that one is empty too — the walk spends most of its
-            // steps here otherwise.
-            for (var up = 1u; up <= 2u; up++) {
-                let kj = k + up;
-                if (kj >= rp.size.z) {
-                    break;
-                }
-                let sj = f32(1u << kj);
-                let dj = vec3<i32>(rp.levels[kj].dims.xyz);
-                let vj = clamp(vec3<i32>(floor(p / sj)), vec3<i32>(0), dj - vec3<i32>(1));
-                let gj = slot_of(kj, vj);
-                if (gj != EMPTY && has_bit(masks_all[gj * BRICK_WORDS + (bit_of(vj) >> 5u)], bit_of(vj))) {
-                    break;
-                }
-                lo = vec3<f32>(vj) * sj;
-                hi = lo + vec3<f32>(sj);
-            }
-        }
-        let e = box_exit(o, d, lo, hi);
-        if (gslot != EMPTY) {
-            let bit = bit_of(v);
-            if (has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) {
-                let o5 = payload_base(gslot, bit);
-                // Only what this step uses is decoded (format.wgsl has the layout).
-                let w0 = payload_all[o5];
-                let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
-                // A step that turns (enters by one axis, leaves by another) crosses both faces:
-                // it takes the denser of the two axes, so a wall cannot be slipped through
-                // sideways (the rule hidden-voxel culling assumes).
-                let out_axis = u32(e.y);
-                let a = select(axis, out_axis, rhos[out_axis] > rhos[axis]);
-                var rho = rhos[a];
-                var mask = payload_all[o5 + 1u + a];
-                if (rp.flags.y == 1u) {
-                    rho = dequantize_unit(w0 >> 24u);
-                    mask = 0xffffu;
-                }
-                let before = transmittance();
-                composite(rho, mask, a, k);
-                let after = transmittance();
-                if (shade) {
-                    let alpha = before - after;
-                    let nw = payload_all[o5 + 4u + a / 2u];
-                    var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
-                    // The stored normal faces +a: flip it toward the viewer.
-                    if (d[a] > 0.0) {
-                        n = -n;
-                    }
-                    var alb = rp.albedo.xyz;
-                    if (rp.flags.w > PAYLOAD_WORDS) {
-                        alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
-                    }
-                    m.sun += alpha * alb * rp.sun.w * max(0.0, dot(n, l));
-                    m.amb += alpha * alb * rp.albedo.w;
-                    if (m.hit_t < 0.0 && after <= 0.5) {
-                        m.hit_t = t;
-                        m.hit_level = k;
-                        m.hit_n = n;
-                    }
-                }
-                if (after < T_MIN) {
-                    m.t = 0.0;
-                    return m;
-                }
-            }
-        }
-        t = max(e.x, t + 0.1 * nudge);
-        axis = u32(e.y);
-    }
-    m.t = transmittance();
-    return m;
-}
-
-// Entry of the ray into the grid box: (t_enter, t_exit, axis of the entry face); t_enter > t_exit
-// when it misses.
-fn grid_span(o: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
-    let hi = vec3<f32>(rp.levels[0].dims.xyz);
+// Span of the ray in the box [0, hi]: (t_enter, t_exit, axis of the entry face); t_enter >
+// t_exit when it misses; t_enter = 0 (axis: the ray's dominant one) when it starts inside.
+fn box_span(o: vec3<f32>, d: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
     let inv = 1.0 / d;
     let ta = select(-o * inv, vec3<f32>(-1.0e30), d == vec3<f32>(0.0));
     let tb = select((hi - o) * inv, vec3<f32>(1.0e30), d == vec3<f32>(0.0));
@@ -329,7 +224,6 @@ fn grid_span(o: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
         axis = 2.0;
     }
     if (t0 < 0.0) {
-        // The eye is inside the grid: enter along the dominant axis of the ray.
         t0 = 0.0;
         let ad = abs(d);
         axis = select(select(2.0, 1.0, ad.y >= ad.z), 0.0, ad.x >= ad.y && ad.x >= ad.z);
@@ -339,6 +233,342 @@ fn grid_span(o: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
         t1 = -1.0;
     }
     return vec3<f32>(t0, t1, axis);
+}
+
+struct March {
+    sun: vec3<f32>,
+    amb: vec3<f32>,
+    t: f32,
+    // world distance where the opacity passed ½, the level there and its voxel's world size
+    hit_t: f32,
+    hit_level: u32,
+    hit_size: f32,
+    // the visible normal there (world)
+    hit_n: vec3<f32>,
+}
+
+var<private> m: March;
+var<private> steps: u32;
+
+// ---- the instances being marched along the current ray ----
+var<private> n_active: u32;
+var<private> a_inst: array<u32, ACTIVE>;
+var<private> a_o: array<vec3<f32>, ACTIVE>;
+var<private> a_d: array<vec3<f32>, ACTIVE>;
+// grid-space distance and exit, entry axis, fixed level (or AUTO_LEVEL)
+var<private> a_t: array<f32, ACTIVE>;
+var<private> a_end: array<f32, ACTIVE>;
+var<private> a_axis: array<u32, ACTIVE>;
+var<private> a_level: array<u32, ACTIVE>;
+
+fn level_for(t: f32, levels: u32) -> u32 {
+    if (rp.size.w != AUTO_LEVEL) {
+        return min(rp.size.w, levels - 1u);
+    }
+    let w = max(t * rp.eye.w, 1.0e-6);
+    let k = floor(log2(w) + rp.fwd.w);
+    return u32(clamp(k, 0.0, f32(levels - 1u)));
+}
+
+// Marches active instance j while its world distance stays below `limit` (and inside its box):
+// the slot's state lives in locals for the run, so the common case — one instance at a time —
+// costs what a single pyramid does. Returns true when the ray is opaque.
+fn run(j: u32, limit: f32, shade: bool) -> bool {
+    let ins = instances[a_inst[j]];
+    let key0 = a_inst[j] * 16u;
+    let tx = bitcast<u32>(ins.eye.w);
+    let levels = rp.textures[tx].info.x;
+    let stride = rp.textures[tx].info.y;
+    let sh = ins.rot0.w;
+    let o = a_o[j];
+    let d = a_d[j];
+    let end = min(a_end[j], limit / sh);
+    let fixed = a_level[j];
+    var t = a_t[j];
+    var axis = a_axis[j];
+    var opaque = false;
+    // At least one step (a slot is never active at or past its end), then while below `end`.
+    loop {
+        if (steps >= MAX_STEPS) {
+            break;
+        }
+        steps++;
+        var k = fixed;
+        if (k == AUTO_LEVEL) {
+            k = level_for(t, levels);
+        }
+        let s = f32(1u << k);
+        let dims = vec3<i32>(rp.textures[tx].levels[k].dims.xyz);
+        // Probe just past t. The nudge grows with t: far from the eye a fixed 1e-4 voxel is below
+        // f32's step at t, and the march would stall on one face.
+        let nudge = max(1.0e-4 * s, t * 4.0e-6);
+        let p = o + d * (t + nudge);
+        let v = voxel_of(p, s, dims);
+        let gslot = slot_of(tx, k, v);
+        var lo = vec3<f32>(v) * s;
+        var hi = lo + vec3<f32>(s);
+        if (gslot == EMPTY) {
+            // An empty brick: skip it whole — or the largest empty brick above it (each level up
+            // doubles its side).
+            var bs = s * f32(BRICK);
+            var b = vec3<f32>(v / i32(BRICK)) * bs;
+            for (var k2 = k + 1u; k2 < levels; k2++) {
+                let s2 = f32(1u << k2);
+                let v2 = voxel_of(p, s2, vec3<i32>(rp.textures[tx].levels[k2].dims.xyz));
+                if (slot_of(tx, k2, v2) != EMPTY) {
+                    break;
+                }
+                bs = s2 * f32(BRICK);
+                b = vec3<f32>(v2 / i32(BRICK)) * bs;
+            }
+            lo = b;
+            hi = b + vec3<f32>(bs);
+        } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
+            // An empty voxel in an occupied brick: skip the empty voxel one or two levels up (2 or
+            // 4 voxels a side) where that one is empty too — the walk spends most of its steps
+            // here otherwise.
+            for (var up = 1u; up <= 2u; up++) {
+                let kj = k + up;
+                if (kj >= levels) {
+                    break;
+                }
+                let sj = f32(1u << kj);
+                let vj = voxel_of(p, sj, vec3<i32>(rp.textures[tx].levels[kj].dims.xyz));
+                let gj = slot_of(tx, kj, vj);
+                if (gj != EMPTY && has_bit(masks_all[gj * BRICK_WORDS + (bit_of(vj) >> 5u)], bit_of(vj))) {
+                    break;
+                }
+                lo = vec3<f32>(vj) * sj;
+                hi = lo + vec3<f32>(sj);
+            }
+        }
+        let e = box_exit(o, d, lo, hi);
+        let t_step = t;
+        let axis_in = axis;
+        t = max(e.x, t + 0.1 * nudge);
+        axis = u32(e.y);
+        if (gslot == EMPTY) {
+            continue;
+        }
+        let bit = bit_of(v);
+        if (!has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) {
+            continue;
+        }
+        let o5 = payload_base(tx, gslot, bit);
+        // Only what this step uses is decoded (format.wgsl has the layout).
+        let w0 = payload_all[o5];
+        let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+        // A step that turns (enters by one axis, leaves by another) crosses both faces: it takes
+        // the denser of the two axes, so a wall cannot be slipped through sideways (the rule
+        // hidden-voxel culling assumes).
+        let a = select(axis_in, axis, rhos[axis] > rhos[axis_in]);
+        var rho = rhos[a];
+        var mask = payload_all[o5 + 1u + a];
+        if (rp.flags.y == 1u) {
+            rho = dequantize_unit(w0 >> 24u);
+            mask = 0xffffu;
+        }
+        let before = transmittance();
+        composite(rho, mask, a, key0 + k);
+        let after = transmittance();
+        if (shade) {
+            let alpha = before - after;
+            let nw = payload_all[o5 + 4u + a / 2u];
+            var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
+            // The stored normal faces +a: flip it toward the viewer; then to world (R = (Rᵀ)ᵀ).
+            if (d[a] > 0.0) {
+                n = -n;
+            }
+            n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
+            var alb = rp.textures[tx].albedo.xyz;
+            if (stride > PAYLOAD_WORDS) {
+                alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
+            }
+            alb *= ins.tint.xyz;
+            m.sun += alpha * alb * rp.sun.w * max(0.0, dot(n, rp.sun.xyz));
+            m.amb += alpha * alb * rp.albedo.w;
+            if (m.hit_t < 0.0 && after <= 0.5) {
+                m.hit_t = t_step * sh;
+                m.hit_level = k;
+                m.hit_size = s * sh;
+                m.hit_n = n;
+            }
+        }
+        if (after < T_MIN) {
+            opaque = true;
+            break;
+        }
+        continuing {
+            break if t >= end;
+        }
+    }
+    a_t[j] = t;
+    a_axis[j] = axis;
+    return opaque;
+}
+
+// World distance of active instance j.
+fn world_t(j: u32) -> f32 {
+    return a_t[j] * instances[a_inst[j]].rot0.w;
+}
+
+fn remove_active(j: u32) {
+    n_active -= 1u;
+    a_inst[j] = a_inst[n_active];
+    a_o[j] = a_o[n_active];
+    a_d[j] = a_d[n_active];
+    a_t[j] = a_t[n_active];
+    a_end[j] = a_end[n_active];
+    a_axis[j] = a_axis[n_active];
+    a_level[j] = a_level[n_active];
+}
+
+// Marches the active instances in order of world distance until all are past `until`: the
+// nearest runs until it passes the next nearest. With `only` < ACTIVE, that slot alone runs to
+// its end. Returns true when the ray is opaque. (The one place `run` is called from: lavapipe
+// inlines every call, and each copy of the march costs every pixel time, even pixels that never
+// reach it.)
+fn advance(until: f32, only: u32, shade: bool) -> bool {
+    loop {
+        if (n_active == 0u || steps >= MAX_STEPS) {
+            return false;
+        }
+        var j = 0u;
+        var tj = world_t(0u);
+        var second = until;
+        for (var i = 1u; i < n_active; i++) {
+            let ti = world_t(i);
+            if (ti < tj) {
+                second = min(second, tj);
+                j = i;
+                tj = ti;
+            } else {
+                second = min(second, ti);
+            }
+        }
+        if (only < ACTIVE) {
+            j = only;
+            second = 1.0e30;
+        } else if (tj >= until) {
+            return false;
+        }
+        // Ties go to the first found; a run makes at least one step.
+        if (run(j, second, shade)) {
+            return true;
+        }
+        if (a_t[j] >= a_end[j]) {
+            remove_active(j);
+            if (only < ACTIVE) {
+                return false;
+            }
+        }
+    }
+    return false;
+}
+
+// Marches the ray o + t·d (eye-relative world, d unit) from t = 0 through every instance it
+// enters; `beam` > 0 fixes the cone width (world units) instead of growing it with t. Shading is
+// accumulated unless `shade` is false. Returns with m filled in.
+fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
+    m.sun = vec3<f32>(0.0);
+    m.amb = vec3<f32>(0.0);
+    m.t = 1.0;
+    m.hit_t = -1.0;
+    m.hit_level = 0u;
+    m.hit_size = 0.0;
+    m.hit_n = vec3<f32>(0.0);
+    t_base = 1.0;
+    reset_cells();
+    cur_key = 0xffffffffu;
+    steps = 0u;
+    n_active = 0u;
+    let dims = vec3<i32>(rp.top_dims.xyz);
+    let cell = rp.top_cell.xyz;
+    let ol = o - rp.top_lo.xyz;
+    let span = box_span(ol, d, vec3<f32>(dims) * cell);
+    if (span.x >= span.y) {
+        return;
+    }
+    // A 3D DDA over the top grid's cells, [b0, b1) of the ray in each.
+    var c = clamp(vec3<i32>(floor((ol + d * span.x) / cell)), vec3<i32>(0), dims - vec3<i32>(1));
+    let stepv = select(vec3<i32>(-1), vec3<i32>(1), d > vec3<f32>(0.0));
+    let inv = 1.0 / abs(d);
+    let first = vec3<f32>(c + select(vec3<i32>(0), vec3<i32>(1), d > vec3<f32>(0.0))) * cell;
+    var next = select((first - ol) / d, vec3<f32>(1.0e30), d == vec3<f32>(0.0));
+    let delta = select(cell * inv, vec3<f32>(1.0e30), d == vec3<f32>(0.0));
+    var b0 = span.x;
+    let n_cells = dims.x + dims.y + dims.z;
+    for (var visit = 0; visit < n_cells; visit++) {
+        let b1 = min(min(next.x, min(next.y, next.z)), span.y);
+        let ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
+        for (var q = cells[ci]; q < cells[ci + 1u]; q++) {
+            let id = cells[q];
+            let ins = instances[id];
+            let tx = bitcast<u32>(ins.eye.w);
+            let sh = ins.rot0.w;
+            let og = vec3<f32>(dot(ins.rot0.xyz, o), dot(ins.rot1.xyz, o), dot(ins.rot2.xyz, o)) / sh + ins.eye.xyz;
+            let dg = vec3<f32>(dot(ins.rot0.xyz, d), dot(ins.rot1.xyz, d), dot(ins.rot2.xyz, d));
+            let g = box_span(og, dg, vec3<f32>(rp.textures[tx].levels[0].dims.xyz));
+            let enter = g.x * sh;
+            // Each instance is entered in exactly one cell: the one whose [b0, b1) holds its
+            // entry (the cells' lists are padded, so that cell lists it).
+            if (g.x >= g.y || enter >= b1 || (visit > 0 && enter < b0)) {
+                continue;
+            }
+            if (n_active == ACTIVE) {
+                // Too many at once: what lies before this entry goes first (as it would anyway),
+                // then, if none has ended, the oldest is finished.
+                if (advance(enter, ACTIVE, shade)) {
+                    m.t = 0.0;
+                    return;
+                }
+                if (n_active == ACTIVE && advance(1.0e30, 0u, shade)) {
+                    m.t = 0.0;
+                    return;
+                }
+            }
+            let j = n_active;
+            n_active++;
+            a_inst[j] = id;
+            a_o[j] = og;
+            a_d[j] = dg;
+            a_t[j] = g.x;
+            a_end[j] = g.y;
+            a_axis[j] = u32(g.z);
+            a_level[j] = AUTO_LEVEL;
+            if (beam > 0.0) {
+                let kb = round(log2(beam / sh));
+                a_level[j] = u32(clamp(kb, 0.0, f32(rp.textures[tx].info.x - 1u)));
+            }
+        }
+        if (advance(b1, ACTIVE, shade)) {
+            m.t = 0.0;
+            return;
+        }
+        if (b1 >= span.y) {
+            break;
+        }
+        b0 = b1;
+        if (next.x <= next.y && next.x <= next.z) {
+            c.x += stepv.x;
+            next.x += delta.x;
+        } else if (next.y <= next.z) {
+            c.y += stepv.y;
+            next.y += delta.y;
+        } else {
+            c.z += stepv.z;
+            next.z += delta.z;
+        }
+        if (any(c < vec3<i32>(0)) || any(c >= dims)) {
+            break;
+        }
+    }
+    // What is still active ends past the top grid's last cell (rounding): finish it.
+    if (advance(1.0e30, ACTIVE, shade)) {
+        m.t = 0.0;
+        return;
+    }
+    m.t = transmittance();
 }
 
 @vertex
@@ -354,31 +584,40 @@ fn ray_dir(px: f32, py: f32) -> vec3<f32> {
 }
 
 fn render_pixel(px: f32, py: f32) -> vec4<f32> {
-    let o = rp.eye.xyz;
     let d = ray_dir(px, py);
-    let span = grid_span(o, d);
-    if (span.x >= span.y) {
-        return vec4<f32>(0.0);
-    }
-    let m = march(o, d, span.x, span.y, u32(span.z), AUTO_LEVEL, true);
+    var o = vec3<f32>(0.0);
+    var dir = d;
+    var beam = 0.0;
+    var sun = vec3<f32>(0.0);
+    var amb = vec3<f32>(0.0);
+    var t = 1.0;
     var v = 1.0;
-    if (rp.flags.z == 1u && m.hit_t >= 0.0 && dot(m.hit_n, rp.sun.xyz) <= 0.0) {
-        // The surface faces away from the sun: it shadows itself.
-        v = 0.0;
-    } else if (rp.flags.z == 1u && m.hit_t >= 0.0) {
-        // Shadow: a beam of the hit's level toward the sun, from one and a half voxels off the
-        // lit side of the surface (so it never starts behind the wall it leaves).
-        let s = f32(1u << m.hit_level);
-        let ph = o + d * m.hit_t;
-        let l = rp.sun.xyz;
-        let start = ph + l * (1.5 * s);
-        let sspan = grid_span(start, l);
-        if (sspan.x < sspan.y) {
-            v = march(start, l, sspan.x, sspan.y, u32(sspan.z), m.hit_level, false).t;
+    // Pass 0 the view ray, pass 1 the shadow ray: one call site of `march` (see `advance`).
+    for (var ray = 0u; ray <= rp.flags.z; ray++) {
+        march(o, dir, beam, ray == 0u);
+        if (ray == 1u) {
+            v = m.t;
+            break;
         }
+        sun = m.sun;
+        amb = m.amb;
+        t = m.t;
+        if (rp.flags.z != 1u || m.hit_t < 0.0) {
+            break;
+        }
+        if (dot(m.hit_n, rp.sun.xyz) <= 0.0) {
+            // The surface faces away from the sun: it shadows itself.
+            v = 0.0;
+            break;
+        }
+        // Shadow: a beam as wide as the hit's voxel toward the sun, from one and a half voxels
+        // off the lit side of the surface (so it never starts behind the wall it leaves).
+        o = d * m.hit_t + rp.sun.xyz * (1.5 * m.hit_size);
+        dir = rp.sun.xyz;
+        beam = m.hit_size;
     }
-    let c = m.sun * v + m.amb;
-    return vec4<f32>(c, 1.0 - m.t);
+    let c = sun * v + amb;
+    return vec4<f32>(c, 1.0 - t);
 }
 
 @fragment

@@ -3,8 +3,9 @@
 //     L = albedo · (E/π · max(0, n·l) · V + A)
 // with the face normal flipped toward the viewer. V comes from a shadow map: a depth pass from
 // the sun (orthographic over the scene's bounding sphere), compared with a 2×2 filtered lookup.
-// Positions are relative to the eye (computed in f64 on the host), so far-off scenes keep their
-// precision.
+// Meshes are drawn instanced: vertices relative to the mesh's centre, each instance's transform
+// (scale · rotation, and the translation relative to the eye, computed in f64 on the host), so
+// far-off scenes keep their precision.
 
 struct RasterParams {
     // eye-relative world → clip
@@ -25,6 +26,16 @@ struct VertexIn {
     @location(0) pos: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) albedo: vec3<f32>,
+    // the instance: columns of scale · rotation, eye-relative translation, tint
+    @location(3) m0: vec3<f32>,
+    @location(4) m1: vec3<f32>,
+    @location(5) m2: vec3<f32>,
+    @location(6) m3: vec3<f32>,
+    @location(7) tint: vec3<f32>,
+}
+
+fn world(v: VertexIn) -> vec3<f32> {
+    return v.m0 * v.pos.x + v.m1 * v.pos.y + v.m2 * v.pos.z + v.m3;
 }
 
 struct VertexOut {
@@ -37,17 +48,19 @@ struct VertexOut {
 @vertex
 fn vs_main(v: VertexIn) -> VertexOut {
     var o: VertexOut;
-    o.clip = rp.view_proj * vec4<f32>(v.pos, 1.0);
-    o.pos = v.pos;
-    o.normal = v.normal;
-    o.albedo = v.albedo;
+    let p = world(v);
+    o.clip = rp.view_proj * vec4<f32>(p, 1.0);
+    o.pos = p;
+    // Uniform scale: the normal turns with the rotation (normalized in the fragment stage).
+    o.normal = v.m0 * v.normal.x + v.m1 * v.normal.y + v.m2 * v.normal.z;
+    o.albedo = v.albedo * v.tint;
     return o;
 }
 
 // The depth pass from the sun.
 @vertex
 fn vs_shadow(v: VertexIn) -> @builtin(position) vec4<f32> {
-    return rp.light_proj * vec4<f32>(v.pos, 1.0);
+    return rp.light_proj * vec4<f32>(world(v), 1.0);
 }
 
 fn visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {

@@ -407,7 +407,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                             shadows: true,
                             samples: s,
                         };
-                        let (img, t) = raster.render(&ctx, &gmesh, &mesh, &cam, &sh, RUNS)?;
+                        let (img, t) = raster.render(&ctx, &gmesh, &cam, &sh, RUNS)?;
                         (img, t, String::new())
                     }
                     Method::Cone {
@@ -432,8 +432,8 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                             irradiance: IRRADIANCE,
                             ambient: AMBIENT,
                         };
-                        let (img, t) = cone.render(&ctx, &scene, &p, &s, RUNS)?;
-                        let (k0, k1) = crate::cone_march::levels_used(&p, &s);
+                        let (img, t) = cone.render(&ctx, &scene, &s, RUNS)?;
+                        let (k0, k1) = crate::cone_march::levels_used(&scene, &s);
                         (img, t, format!("{k0}-{k1}"))
                     }
                 };

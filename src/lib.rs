@@ -29,6 +29,7 @@ pub mod reduce;
 pub mod reference;
 pub mod rng;
 pub mod scan;
+pub mod scene;
 pub mod shaders;
 pub mod stats;
 pub mod viewer;

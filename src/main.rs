@@ -240,6 +240,15 @@ enum GenCmd {
         #[arg(short = 'o', long)]
         out: PathBuf,
     },
+    /// A scene file of N bamboo instances on a hillside, with the meshes it names beside it.
+    Grove {
+        #[arg(long)]
+        count: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(short = 'o', long)]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -312,6 +321,9 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Gen {
             what: GenCmd::Bamboo { seed, out },
         } => gen_bamboo(seed, &out),
+        Cmd::Gen {
+            what: GenCmd::Grove { count, seed, out },
+        } => gen_grove(count, seed, &out),
     }
 }
 
@@ -338,7 +350,7 @@ fn view(a: ViewArgs) -> Result<()> {
     // Before any build: with no display there is nothing to show it in.
     hitex::viewer::check_display()?;
     let (scene, name) = load_scene(a.scene.clone())?;
-    let (mesh, pyramid, resolution) = match scene {
+    let (mesh, pyramids, instances, resolution) = match scene {
         Scene::Mesh(mesh) => {
             let (lo, hi) = mesh
                 .bbox()
@@ -357,23 +369,58 @@ fn view(a: ViewArgs) -> Result<()> {
             report_build(&gp);
             let p = gp.download(&ctx)?;
             eprintln!("hitex: built {name} at {res} ({} levels)", p.levels.len());
-            (Some(mesh), p, Some(res))
+            (
+                Some(mesh),
+                vec![p],
+                vec![hitex::scene::Instance::identity(0)],
+                Some(res),
+            )
         }
         Scene::Pyramid(p) => {
             if p.culled {
                 bail!("{name}: the pyramid is culled; the viewer's camera can go anywhere, so it needs an unculled one (hitex build without --cull-hidden)");
             }
-            (None, p, None)
+            (
+                None,
+                vec![p],
+                vec![hitex::scene::Instance::identity(0)],
+                None,
+            )
+        }
+        Scene::File(mut t) => {
+            let resolution =
+                match a.look.resolution.as_str() {
+                    "auto" => None,
+                    r => Some(r.parse::<u32>().map_err(|_| {
+                        anyhow::anyhow!("--resolution {r}: expected auto or a number")
+                    })?),
+                };
+            if let Some(n) = resolution {
+                hitex::grid::check_resolution(n)?;
+            }
+            let (ctx, pipes) = gpu()?;
+            // The viewer never culls: its camera can go anywhere.
+            t.build(&ctx, &pipes, resolution, None)?;
+            let instances = t.instances.clone();
+            let pyramids = t.items.into_iter().map(|x| x.pyramid.unwrap()).collect();
+            (None, pyramids, instances, None)
         }
     };
-    check_level(level, pyramid.levels.len())?;
-    let (lo, hi) = hitex::viewer::pyramid_bbox(&pyramid);
+    let levels = pyramids.iter().map(|p| p.levels.len()).max().unwrap_or(1);
+    check_level(level, levels)?;
+    let (lo, hi) = hitex::cone_march::Instanced {
+        pyramids: pyramids.iter().collect(),
+        instances: instances.clone(),
+    }
+    .world_box();
+    let (lo, hi) = (lo.into(), hi.into());
     let camera = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
     let settings = a.look.settings(camera, level, std::f64::consts::PI, 0.1);
     hitex::viewer::run(hitex::viewer::Options {
         name,
         mesh,
-        pyramid,
+        pyramids,
+        instances,
         resolution,
         settings,
         size: a.size,
@@ -413,6 +460,183 @@ fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
 enum Scene {
     Mesh(Mesh),
     Pyramid(hitex::pyramid::Pyramid),
+    File(Textures),
+}
+
+/// A scene file's textures, loaded, and its instances.
+struct Textures {
+    items: Vec<Texture>,
+    instances: Vec<hitex::scene::Instance>,
+}
+
+struct Texture {
+    name: String,
+    mesh: Option<Mesh>,
+    /// A `.htex` as saved, or a mesh's pyramid once built.
+    pyramid: Option<hitex::pyramid::Pyramid>,
+    resolution: u32,
+}
+
+impl Textures {
+    fn load(path: &Path) -> Result<Self> {
+        let sf = hitex::scene::SceneFile::load(path)?;
+        let mut items = Vec::new();
+        for t in &sf.textures {
+            let (mesh, pyramid) = match &t.source {
+                hitex::scene::Source::Mesh(p) => {
+                    if !p.exists() {
+                        bail!(
+                            "{}: texture \"{}\": {}: no such file",
+                            path.display(),
+                            t.name,
+                            p.display()
+                        );
+                    }
+                    let m = Mesh::load_obj(p)?;
+                    m.validate()?;
+                    if m.bbox().is_none() {
+                        bail!(
+                            "{}: texture \"{}\": the mesh has no triangles",
+                            path.display(),
+                            t.name
+                        );
+                    }
+                    (Some(m), None)
+                }
+                hitex::scene::Source::Htex(p) => {
+                    if !p.exists() {
+                        bail!(
+                            "{}: texture \"{}\": {}: no such file",
+                            path.display(),
+                            t.name,
+                            p.display()
+                        );
+                    }
+                    (None, Some(hitex::htex::load(p)?))
+                }
+            };
+            items.push(Texture {
+                name: t.name.clone(),
+                mesh,
+                pyramid,
+                resolution: t.resolution,
+            });
+        }
+        Ok(Self {
+            items,
+            instances: sf.instances,
+        })
+    }
+
+    /// The texture's own box: the mesh's bbox, or the saved pyramid's grid.
+    fn local_box(&self, t: u32) -> (glam::DVec3, glam::DVec3) {
+        let it = &self.items[t as usize];
+        let (lo, hi) = match (&it.mesh, &it.pyramid) {
+            (Some(m), _) => m.bbox().unwrap_or(([0.0; 3], [0.0; 3])),
+            (None, Some(p)) => pyramid_bbox(p),
+            (None, None) => ([0.0; 3], [0.0; 3]),
+        };
+        (lo.into(), hi.into())
+    }
+
+    fn world_box(&self) -> ([f64; 3], [f64; 3]) {
+        let mut lo = glam::DVec3::splat(f64::INFINITY);
+        let mut hi = glam::DVec3::splat(f64::NEG_INFINITY);
+        for i in &self.instances {
+            let (a, b) = self.local_box(i.texture);
+            let (a, b) = i.world_box(a, b);
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+        (lo.into(), hi.into())
+    }
+
+    fn triangles(&self) -> u64 {
+        self.instances
+            .iter()
+            .map(|i| {
+                self.items[i.texture as usize]
+                    .mesh
+                    .as_ref()
+                    .map_or(0, |m| m.triangles.len() as u64)
+            })
+            .sum()
+    }
+
+    /// Builds every mesh texture at its resolution (or `resolution` for all) and culls the ones
+    /// the eye sees only from outside (`cull`: None = never); returns the build times per texture.
+    fn build(
+        &mut self,
+        ctx: &GpuContext,
+        pipes: &hitex::voxelize::Pipelines,
+        resolution: Option<u32>,
+        cull_from: Option<glam::DVec3>,
+    ) -> Result<serde_json::Value> {
+        let mut report = serde_json::Map::new();
+        for (ti, t) in self.items.iter_mut().enumerate() {
+            if let Some(mesh) = &t.mesh {
+                let res = resolution.unwrap_or(t.resolution);
+                let gm = grid_mesh(mesh, &t.name, res)?;
+                let gp = hitex::pyramid::build(ctx, pipes, &gm)?;
+                report_build(&gp);
+                let wall: serde_json::Map<String, serde_json::Value> = gp
+                    .wall_ms
+                    .iter()
+                    .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+                    .collect();
+                report.insert(
+                    t.name.clone(),
+                    serde_json::json!({"resolution": res, "build_ms": wall}),
+                );
+                t.pyramid = Some(gp.download(ctx)?);
+                t.resolution = res;
+            }
+            let p = t.pyramid.as_mut().unwrap();
+            let g = p.levels[0].grid();
+            // Outside every instance's grid box: the hidden voxels are never seen.
+            let outside = cull_from.is_some_and(|eye| {
+                self.instances
+                    .iter()
+                    .filter(|i| i.texture as usize == ti)
+                    .all(|i| {
+                        let rt = i.rotation.transpose();
+                        let l = rt * (eye - i.translation) / i.scale;
+                        (0..3).any(|a| {
+                            l[a] < g.origin[a] || l[a] > g.origin[a] + g.dims[a] as f64 * g.h
+                        })
+                    })
+            });
+            if outside && !p.culled && g.voxel_count() <= hitex::cull::MAX_CULL_VOXELS {
+                hitex::cull::cull(p)?;
+            } else if p.culled && !outside {
+                bail!("texture \"{}\": the pyramid is culled, so the camera must stay outside its instances (it is inside one)", t.name);
+            }
+        }
+        Ok(serde_json::Value::Object(report))
+    }
+
+    fn instanced(&self) -> hitex::cone_march::Instanced<'_> {
+        hitex::cone_march::Instanced {
+            pyramids: self
+                .items
+                .iter()
+                .map(|t| t.pyramid.as_ref().unwrap())
+                .collect(),
+            instances: self.instances.clone(),
+        }
+    }
+
+    /// The meshes, for raster and reference (which draw triangles).
+    fn meshes(&self, name: &str, method: &str) -> Result<Vec<&Mesh>> {
+        self.items
+            .iter()
+            .map(|t| {
+                t.mesh.as_ref().ok_or_else(|| {
+                    anyhow::anyhow!("{name}: texture \"{}\" is a .htex; --method {method} needs every texture's mesh", t.name)
+                })
+            })
+            .collect()
+    }
 }
 
 fn load_scene(scene: Option<PathBuf>) -> Result<(Scene, String)> {
@@ -429,7 +653,8 @@ fn load_scene(scene: Option<PathBuf>) -> Result<(Scene, String)> {
     {
         Some("obj") => Ok((Scene::Mesh(Mesh::load_obj(&path)?), name)),
         Some("htex") => Ok((Scene::Pyramid(hitex::htex::load(&path)?), name)),
-        _ => bail!("{name}: unknown scene type (expected a .obj mesh or a .htex pyramid)"),
+        Some("toml") => Ok((Scene::File(Textures::load(&path)?), name)),
+        _ => bail!("{name}: unknown scene type (expected a .obj mesh, a .htex pyramid or a .toml scene file)"),
     }
 }
 
@@ -458,8 +683,15 @@ fn gpu() -> Result<(GpuContext, hitex::voxelize::Pipelines)> {
 fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Result<()> {
     hitex::grid::check_resolution(resolution)?;
     let t = Instant::now();
+    let t_load = t;
     let (scene, name) = load_scene(scene)?;
     let report = match scene {
+        Scene::File(t) => {
+            if beams {
+                bail!("{name}: --beams measures one mesh; give it the mesh");
+            }
+            stats_file(t, &name, t_load.elapsed().as_secs_f64() * 1e3)?
+        }
         Scene::Mesh(mesh) => {
             let gm = grid_mesh(&mesh, &name, resolution)?;
             let load_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -493,10 +725,56 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
     };
     if json {
         println!("{report}");
+    } else if let Some(textures) = report["textures"].as_array() {
+        for t in textures {
+            print!("{}", hitex::stats::format_text(t));
+            println!("instances  {} of this texture\n", t["instances"]);
+        }
+        println!(
+            "scene      {}: {} instances standing for {} triangles; top grid {} ({} bytes); pyramids {} bytes, on the GPU {} bytes",
+            report["scene"].as_str().unwrap_or(""),
+            report["instances"],
+            report["triangles"],
+            report["top_grid"]["dims"],
+            report["top_grid"]["bytes"],
+            report["pyramid_bytes"],
+            report["render_bytes"]
+        );
     } else {
         print!("{}", hitex::stats::format_text(&report));
     }
     Ok(())
+}
+
+/// `stats` of a scene file: each texture's report (built at its own resolution), the instances,
+/// the triangles they stand for, and the bytes of everything the renderer keeps.
+fn stats_file(mut t: Textures, name: &str, load_ms: f64) -> Result<serde_json::Value> {
+    let (ctx, pipes) = gpu()?;
+    t.build(&ctx, &pipes, None, None)?;
+    let mut textures = Vec::new();
+    let mut bytes = 0u64;
+    for x in &t.items {
+        let p = x.pyramid.as_ref().unwrap();
+        let gp = p.upload(&ctx)?;
+        let mut r = hitex::stats::report(&ctx, &gp, None, &x.name, 0.0, None);
+        let count = t
+            .instances
+            .iter()
+            .filter(|i| t.items[i.texture as usize].name == x.name)
+            .count();
+        r["instances"] = serde_json::json!(count);
+        r["resolution"] = serde_json::json!(x.resolution);
+        bytes += r["bytes"].as_u64().unwrap_or(0);
+        textures.push(r);
+    }
+    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let gs = r.upload_instanced(&ctx, &t.instanced())?;
+    Ok(serde_json::json!({
+        "scene": name, "load_ms": load_ms, "textures": textures,
+        "instances": t.instances.len(), "triangles": t.triangles(),
+        "top_grid": {"dims": gs.top.dims, "bytes": gs.top.cells.len() * 4},
+        "pyramid_bytes": bytes, "render_bytes": gs.bytes,
+    }))
 }
 
 fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
@@ -537,6 +815,41 @@ fn gen_bamboo(seed: u64, out: &Path) -> Result<()> {
     hitex::output::write_atomic(&mtl_path, mtl.as_bytes())?;
     hitex::output::write_atomic(out, obj.as_bytes())?;
     eprintln!("hitex: wrote {} and {}", out.display(), mtl_path.display());
+    Ok(())
+}
+
+fn gen_grove(count: u32, seed: u64, out: &Path) -> Result<()> {
+    if count == 0 || count > 1 << 20 {
+        bail!("--count {count}: use 1..=1048576 instances");
+    }
+    if !hitex::scene::is_scene_file(out) {
+        bail!("{}: a scene file ends in .toml", out.display());
+    }
+    let stem = out
+        .file_stem()
+        .and_then(|n| n.to_str())
+        .filter(|n| !n.is_empty())
+        .ok_or_else(|| anyhow::anyhow!("{}: not a usable file name", out.display()))?;
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let (scene, ground, ground_mtl) = hitex::scene::grove(count, seed, stem);
+    let bamboo_mtl = format!("{stem}.bamboo.mtl");
+    let (bamboo, bmtl) = hitex::bamboo::generate(seed, &bamboo_mtl);
+    // The meshes first: the scene file appears last, whole, when everything it names exists.
+    hitex::output::write_atomic(&dir.join(&bamboo_mtl), bmtl.as_bytes())?;
+    hitex::output::write_atomic(&dir.join(format!("{stem}.bamboo.obj")), bamboo.as_bytes())?;
+    hitex::output::write_atomic(
+        &dir.join(format!("{stem}.ground.mtl")),
+        ground_mtl.as_bytes(),
+    )?;
+    hitex::output::write_atomic(&dir.join(format!("{stem}.ground.obj")), ground.as_bytes())?;
+    hitex::output::write_atomic(out, scene.as_bytes())?;
+    eprintln!(
+        "hitex: wrote {} ({count} bamboo instances) and {stem}.bamboo.obj, {stem}.ground.obj beside it",
+        out.display()
+    );
     Ok(())
 }
 
@@ -587,6 +900,7 @@ fn render(a: RenderArgs) -> Result<()> {
             .bbox()
             .ok_or_else(|| anyhow::anyhow!("{name}: the mesh has no triangles"))?,
         Scene::Pyramid(p) => pyramid_bbox(p),
+        Scene::File(t) => t.world_box(),
     };
     let mut camera = Camera::default_for(lo, hi, a.up_axis == UpAxis::Z, a.fov_y, w, h);
     if let Some(e) = a.eye {
@@ -607,6 +921,9 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     if let Scene::Pyramid(p) = &scene {
         check_level(forced_level, p.levels.len())?;
+    }
+    if let Scene::File(t) = scene {
+        return render_file(&a, t, &name, camera, forced_level, t_all);
     }
     let mut json = serde_json::Map::new();
     let t_build = Instant::now();
@@ -644,6 +961,7 @@ fn render(a: RenderArgs) -> Result<()> {
             p
         }
         Scene::Pyramid(p) => p,
+        Scene::File(_) => unreachable!("scene files are rendered by render_file"),
     };
     let g = p.levels[0].grid();
     let inside = (0..3).all(|i| {
@@ -681,9 +999,9 @@ fn render(a: RenderArgs) -> Result<()> {
     };
     let r = hitex::cone_march::Renderer::new(&ctx)?;
     let gs = r.upload(&ctx, &p)?;
-    let (img, times) = r.render(&ctx, &gs, &p, &settings, 2)?;
+    let (img, times) = r.render(&ctx, &gs, &settings, 2)?;
     hitex::image_out::save(&a.out, &img, w, h)?;
-    let (k0, k1) = hitex::cone_march::levels_used(&p, &settings);
+    let (k0, k1) = hitex::cone_march::levels_used(&gs, &settings);
     let gpu_ms = times.last().copied();
     eprintln!(
         "hitex: rendered {}x{} with levels {k0}..={k1}, GPU {} ms, wrote {}",
@@ -709,6 +1027,84 @@ fn render(a: RenderArgs) -> Result<()> {
             serde_json::json!(t_all.elapsed().as_secs_f64() * 1e3),
         );
         println!("{}", serde_json::Value::Object(json));
+    }
+    Ok(())
+}
+
+/// `render` of a scene file with the cone march: every texture built (or loaded), one pyramid
+/// per texture for all its instances.
+fn render_file(
+    a: &RenderArgs,
+    mut t: Textures,
+    name: &str,
+    camera: hitex::camera::Camera,
+    forced_level: Option<u32>,
+    t_all: Instant,
+) -> Result<()> {
+    let resolution = match a.look.resolution.as_str() {
+        "auto" => None,
+        r => {
+            let n = r
+                .parse::<u32>()
+                .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?;
+            hitex::grid::check_resolution(n)?;
+            Some(n)
+        }
+    };
+    let (ctx, pipes) = gpu()?;
+    let t_build = Instant::now();
+    let cull_from = match a.cull_hidden {
+        Cull::Off => None,
+        _ => Some(camera.eye),
+    };
+    let build = t.build(&ctx, &pipes, resolution, cull_from)?;
+    let levels = t
+        .items
+        .iter()
+        .map(|x| x.pyramid.as_ref().unwrap().levels.len())
+        .max()
+        .unwrap_or(1);
+    check_level(forced_level, levels)?;
+    let build_ms = t_build.elapsed().as_secs_f64() * 1e3;
+    eprintln!(
+        "hitex: {name}: {} textures ({}), {} instances, {} triangles instanced",
+        t.items.len(),
+        t.items
+            .iter()
+            .map(|x| format!("{} at {}", x.name, x.resolution))
+            .collect::<Vec<_>>()
+            .join(", "),
+        t.instances.len(),
+        t.triangles()
+    );
+    let settings = a
+        .look
+        .settings(camera, forced_level, a.sun_irradiance, a.ambient);
+    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let inst = t.instanced();
+    let gs = r.upload_instanced(&ctx, &inst)?;
+    let (img, times) = r.render(&ctx, &gs, &settings, 2)?;
+    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
+    let (k0, k1) = hitex::cone_march::levels_used(&gs, &settings);
+    let gpu_ms = times.last().copied();
+    eprintln!(
+        "hitex: rendered {}x{} with levels {k0}..={k1}, GPU {} ms, wrote {}",
+        camera.width,
+        camera.height,
+        gpu_ms.map_or("n/a".to_string(), |t| format!("{t:.1}")),
+        a.out.display()
+    );
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scene": name, "method": "cone", "textures": build,
+                "instances": t.instances.len(), "triangles": t.triangles(),
+                "top_grid": gs.top.dims, "build_wall_ms": build_ms,
+                "levels_used": [k0, k1], "render_gpu_ms": gpu_ms, "scene_bytes": gs.bytes,
+                "total_ms": t_all.elapsed().as_secs_f64() * 1e3,
+            })
+        );
     }
     Ok(())
 }
@@ -766,9 +1162,22 @@ fn render_raster(
     camera: hitex::camera::Camera,
     t_all: Instant,
 ) -> Result<()> {
-    let Scene::Mesh(mesh) = scene else {
-        bail!("{name}: --method raster draws the mesh's triangles; give it the mesh, not a .htex");
-    };
+    let (meshes, instances, triangles): (Vec<&Mesh>, Vec<hitex::scene::Instance>, u64) =
+        match &scene {
+            Scene::Mesh(m) => (
+                vec![m],
+                vec![hitex::scene::Instance::identity(0)],
+                m.triangles.len() as u64,
+            ),
+            Scene::File(t) => (
+                t.meshes(name, "raster")?,
+                t.instances.clone(),
+                t.triangles(),
+            ),
+            Scene::Pyramid(_) => bail!(
+                "{name}: --method raster draws the mesh's triangles; give it the mesh, not a .htex"
+            ),
+        };
     let samples = a.samples.unwrap_or(4);
     hitex::raster::supersampling(samples)?;
     let sh = hitex::raster::Shading {
@@ -781,8 +1190,8 @@ fn render_raster(
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
     let r = hitex::raster::Raster::new(&ctx)?;
-    let gm = r.upload(&ctx, &mesh, camera.eye)?;
-    let (img, times) = r.render(&ctx, &gm, &mesh, &camera, &sh, 2)?;
+    let gm = r.upload_instanced(&ctx, &meshes, &instances, camera.eye)?;
+    let (img, times) = r.render(&ctx, &gm, &camera, &sh, 2)?;
     hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
     let ms = times.last().copied();
     eprintln!(
@@ -797,7 +1206,7 @@ fn render_raster(
             "{}",
             serde_json::json!({
                 "scene": name, "method": "raster", "samples": samples,
-                "triangles": mesh.triangles.len(), "render_gpu_ms": ms,
+                "triangles": triangles, "instances": instances.len(), "render_gpu_ms": ms,
                 "total_ms": t_all.elapsed().as_secs_f64() * 1e3,
             })
         );
@@ -813,10 +1222,12 @@ fn render_reference(
     camera: hitex::camera::Camera,
     t_all: Instant,
 ) -> Result<()> {
-    let Scene::Mesh(mesh) = scene else {
-        bail!(
+    let (meshes, instances): (Vec<&Mesh>, Vec<hitex::scene::Instance>) = match &scene {
+        Scene::Mesh(m) => (vec![m], vec![hitex::scene::Instance::identity(0)]),
+        Scene::File(t) => (t.meshes(name, "reference")?, t.instances.clone()),
+        Scene::Pyramid(_) => bail!(
             "{name}: --method reference traces the mesh's triangles; give it the mesh, not a .htex"
-        );
+        ),
     };
     let samples = a.samples.unwrap_or(4);
     if samples == 0 || samples > 64 {
@@ -830,7 +1241,7 @@ fn render_reference(
         samples,
     };
     let t = Instant::now();
-    let img = hitex::reference::render(&mesh, &camera, &sh);
+    let img = hitex::reference::render_instanced(&meshes, &instances, &camera, &sh);
     let ms = t.elapsed().as_secs_f64() * 1e3;
     hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
     eprintln!(

@@ -12,6 +12,7 @@
 use crate::camera::Camera;
 use crate::gpu::GpuContext;
 use crate::mesh::Mesh;
+use crate::scene::Instance;
 use anyhow::{bail, Result};
 use glam::{DMat4, DVec3};
 use wgpu::util::DeviceExt;
@@ -63,20 +64,32 @@ pub struct Raster {
     msaa4: wgpu::RenderPipeline,
 }
 
-/// A mesh on the device, expanded per triangle around one eye.
+/// Meshes on the device, expanded per triangle around their centres, each with its instances'
+/// transforms relative to one eye.
 pub struct GpuMesh {
-    vertices: wgpu::Buffer,
-    count: u32,
+    /// Per mesh: vertices, vertex count, instance buffer, instance count.
+    draws: Vec<(wgpu::Buffer, u32, wgpu::Buffer, u32)>,
+    /// The scene's world box (for the depth range and the shadow map).
+    bbox: (DVec3, DVec3),
+    pub triangles: u64,
 }
 
-fn vertex_layout() -> wgpu::VertexBufferLayout<'static> {
+fn vertex_layouts() -> [Option<wgpu::VertexBufferLayout<'static>>; 2] {
     const ATTRS: [wgpu::VertexAttribute; 3] =
         wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x3];
-    wgpu::VertexBufferLayout {
-        array_stride: 36,
-        step_mode: wgpu::VertexStepMode::Vertex,
-        attributes: &ATTRS,
-    }
+    const INST: [wgpu::VertexAttribute; 5] = wgpu::vertex_attr_array![3 => Float32x3, 4 => Float32x3, 5 => Float32x3, 6 => Float32x3, 7 => Float32x3];
+    [
+        Some(wgpu::VertexBufferLayout {
+            array_stride: 36,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &ATTRS,
+        }),
+        Some(wgpu::VertexBufferLayout {
+            array_stride: 60,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &INST,
+        }),
+    ]
 }
 
 fn main_pipeline(
@@ -93,7 +106,7 @@ fn main_pipeline(
                 module,
                 entry_point: Some("vs_main"),
                 compilation_options: Default::default(),
-                buffers: &[Some(vertex_layout())],
+                buffers: &vertex_layouts(),
             },
             fragment: Some(wgpu::FragmentState {
                 module,
@@ -194,7 +207,7 @@ impl Raster {
                             module: &module,
                             entry_point: Some("vs_shadow"),
                             compilation_options: Default::default(),
-                            buffers: &[Some(vertex_layout())],
+                            buffers: &vertex_layouts(),
                         },
                         fragment: None,
                         primitive: Default::default(),
@@ -223,43 +236,100 @@ impl Raster {
         })
     }
 
-    /// Uploads `mesh` relative to `eye`.
+    /// Uploads `mesh` as it is, relative to `eye`.
     pub fn upload(&self, ctx: &GpuContext, mesh: &Mesh, eye: DVec3) -> Result<GpuMesh> {
-        let mut data: Vec<f32> = Vec::with_capacity(mesh.triangles.len() * 27);
-        for (t, tri) in mesh.triangles.iter().enumerate() {
-            let p = tri.map(|i| DVec3::from(mesh.positions[i as usize]));
-            let n = (p[1] - p[0]).cross(p[2] - p[0]);
-            if n.length_squared() == 0.0 || !n.is_finite() {
+        self.upload_instanced(ctx, &[mesh], &[Instance::identity(0)], eye)
+    }
+
+    /// Uploads each mesh once and the instances of it (`Instance::texture` indexes `meshes`).
+    pub fn upload_instanced(
+        &self,
+        ctx: &GpuContext,
+        meshes: &[&Mesh],
+        instances: &[Instance],
+        eye: DVec3,
+    ) -> Result<GpuMesh> {
+        let max = ctx.device.limits().max_buffer_size;
+        let mut draws = Vec::new();
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut triangles = 0u64;
+        for (mi, mesh) in meshes.iter().enumerate() {
+            let placed: Vec<&Instance> = instances
+                .iter()
+                .filter(|i| i.texture as usize == mi)
+                .collect();
+            let Some((mlo, mhi)) = mesh.bbox() else {
+                continue;
+            };
+            if placed.is_empty() {
                 continue;
             }
-            let n = n.normalize().as_vec3();
-            let a = mesh.face_albedo[t];
-            for v in p {
-                let r = (v - eye).as_vec3();
-                data.extend_from_slice(&[r.x, r.y, r.z, n.x, n.y, n.z, a[0], a[1], a[2]]);
+            let centre = (DVec3::from(mlo) + DVec3::from(mhi)) * 0.5;
+            let mut data: Vec<f32> = Vec::with_capacity(mesh.triangles.len() * 27);
+            for (t, tri) in mesh.triangles.iter().enumerate() {
+                let p = tri.map(|i| DVec3::from(mesh.positions[i as usize]));
+                let n = (p[1] - p[0]).cross(p[2] - p[0]);
+                if n.length_squared() == 0.0 || !n.is_finite() {
+                    continue;
+                }
+                let n = n.normalize().as_vec3();
+                let a = mesh.face_albedo[t];
+                for v in p {
+                    let r = (v - centre).as_vec3();
+                    data.extend_from_slice(&[r.x, r.y, r.z, n.x, n.y, n.z, a[0], a[1], a[2]]);
+                }
             }
+            let bytes = data.len() as u64 * 4;
+            if bytes > max {
+                bail!(
+                    "{}: {} triangles need {} MiB of vertices, over the device's {} MiB buffer limit",
+                    mesh.name,
+                    mesh.triangles.len(),
+                    bytes >> 20,
+                    max >> 20
+                );
+            }
+            if data.is_empty() {
+                continue;
+            }
+            let mut inst: Vec<f32> = Vec::with_capacity(placed.len() * 15);
+            for i in &placed {
+                let m = i.rotation * i.scale;
+                // The mesh's centre is where its local vertices start from.
+                let t = i.to_world(centre) - eye;
+                for v in [m.x_axis, m.y_axis, m.z_axis, t] {
+                    inst.extend_from_slice(&[v.x as f32, v.y as f32, v.z as f32]);
+                }
+                inst.extend_from_slice(&i.tint);
+                let (a, b) = i.world_box(DVec3::from(mlo), DVec3::from(mhi));
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
+            triangles += (data.len() / 27) as u64 * placed.len() as u64;
+            let buf = |label, contents: &[u8]| {
+                ctx.device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(label),
+                        contents,
+                        usage: wgpu::BufferUsages::VERTEX,
+                    })
+            };
+            draws.push((
+                buf("raster vertices", bytemuck::cast_slice(&data)),
+                (data.len() / 9) as u32,
+                buf("raster instances", bytemuck::cast_slice(&inst)),
+                placed.len() as u32,
+            ));
         }
-        let bytes = data.len() as u64 * 4;
-        let max = ctx.device.limits().max_buffer_size;
-        if bytes > max {
-            bail!(
-                "{}: {} triangles need {} MiB of vertices, over the device's {} MiB buffer limit",
-                mesh.name,
-                mesh.triangles.len(),
-                bytes >> 20,
-                max >> 20
-            );
+        if draws.is_empty() {
+            lo = DVec3::ZERO;
+            hi = DVec3::ZERO;
         }
-        let vertices = ctx
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("raster vertices"),
-                contents: bytemuck::cast_slice(&data),
-                usage: wgpu::BufferUsages::VERTEX,
-            });
         Ok(GpuMesh {
-            vertices,
-            count: (data.len() / 9) as u32,
+            draws,
+            bbox: (lo, hi),
+            triangles,
         })
     }
 
@@ -269,7 +339,6 @@ impl Raster {
         &self,
         ctx: &GpuContext,
         gm: &GpuMesh,
-        mesh: &Mesh,
         cam: &Camera,
         sh: &Shading,
         runs: u32,
@@ -281,7 +350,7 @@ impl Raster {
         if bw > max_dim || bh > max_dim {
             bail!("--size {w}x{h} at {} samples needs a {bw}x{bh} target, over the device's {max_dim}-pixel limit", sh.samples);
         }
-        let params = params(mesh, cam, sh);
+        let params = params(gm.bbox, cam, sh);
         ctx.scoped("rasterizing", || {
             let uni = ctx.uniform("raster params", &params);
             let tex = |label, w, h, samples, format, usage| {
@@ -381,8 +450,11 @@ impl Raster {
                     });
                     pass.set_pipeline(&self.shadow_pipeline);
                     pass.set_bind_group(0, &sbg, &[]);
-                    pass.set_vertex_buffer(0, gm.vertices.slice(..));
-                    pass.draw(0..gm.count, 0..1);
+                    for (v, n, i, k) in &gm.draws {
+                        pass.set_vertex_buffer(0, v.slice(..));
+                        pass.set_vertex_buffer(1, i.slice(..));
+                        pass.draw(0..*n, 0..*k);
+                    }
                 }
                 {
                     let (view, resolve) = match &msaa_view {
@@ -414,8 +486,11 @@ impl Raster {
                     });
                     pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &bg, &[]);
-                    pass.set_vertex_buffer(0, gm.vertices.slice(..));
-                    pass.draw(0..gm.count, 0..1);
+                    for (v, n, i, k) in &gm.draws {
+                        pass.set_vertex_buffer(0, v.slice(..));
+                        pass.set_vertex_buffer(1, i.slice(..));
+                        pass.draw(0..*n, 0..*k);
+                    }
                 }
                 ctx.queue.submit([enc.finish()]);
                 ctx.wait()?;
@@ -466,11 +541,10 @@ fn half_to_f32(h: u16) -> f32 {
     }
 }
 
-/// The uniform block: eye-relative view-projection (depth range from the mesh's bounding sphere)
+/// The uniform block: eye-relative view-projection (depth range from the scene's bounding sphere)
 /// and the sun's orthographic projection over that sphere.
-pub fn params(mesh: &Mesh, cam: &Camera, sh: &Shading) -> RasterParams {
-    let (lo, hi) = mesh.bbox().unwrap_or(([0.0; 3], [0.0; 3]));
-    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams {
+    let (lo, hi) = bbox;
     let c = (lo + hi) * 0.5 - cam.eye;
     let r = ((hi - lo).length() * 0.5).max(1e-30);
     let f = cam.frame();

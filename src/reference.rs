@@ -5,6 +5,7 @@
 
 use crate::camera::Camera;
 use crate::mesh::Mesh;
+use crate::scene::Instance;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -175,14 +176,149 @@ fn intersect(t: [DVec3; 3], o: DVec3, d: DVec3) -> Option<f64> {
     Some(e2.dot(q) * inv)
 }
 
-/// Renders linear premultiplied RGBA (row 0 at the top).
+/// A BVH over instances (median split on box centres, one instance a leaf), each leaf entering
+/// its mesh's BVH through the inverse transform: the ray's parameter t is the same in both spaces
+/// (the direction is scaled, not renormalized), so hits compare across instances.
+pub struct SceneBvh<'a> {
+    meshes: Vec<Bvh<'a>>,
+    instances: &'a [Instance],
+    nodes: Vec<Node>,
+    order: Vec<u32>,
+}
+
+impl<'a> SceneBvh<'a> {
+    pub fn new(meshes: &[&'a Mesh], instances: &'a [Instance]) -> Self {
+        let meshes: Vec<Bvh<'a>> = meshes.iter().map(|m| Bvh::new(m)).collect();
+        let boxes: Vec<(DVec3, DVec3)> = instances
+            .iter()
+            .map(|i| {
+                let (lo, hi) = meshes[i.texture as usize]
+                    .mesh
+                    .bbox()
+                    .unwrap_or(([0.0; 3], [0.0; 3]));
+                i.world_box(DVec3::from(lo), DVec3::from(hi))
+            })
+            .collect();
+        let mut order: Vec<u32> = (0..instances.len() as u32).collect();
+        let mut b = Self {
+            meshes,
+            instances,
+            nodes: Vec::new(),
+            order: Vec::new(),
+        };
+        if !order.is_empty() {
+            let n = order.len();
+            b.build(&boxes, &mut order, 0, n);
+        }
+        b.order = order;
+        b
+    }
+
+    fn build(
+        &mut self,
+        boxes: &[(DVec3, DVec3)],
+        order: &mut [u32],
+        start: usize,
+        end: usize,
+    ) -> u32 {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for &i in &order[start..end] {
+            lo = lo.min(boxes[i as usize].0);
+            hi = hi.max(boxes[i as usize].1);
+        }
+        let id = self.nodes.len() as u32;
+        self.nodes.push(Node {
+            lo,
+            hi,
+            start: start as u32,
+            count: (end - start) as u32,
+            left: 0,
+            right: 0,
+        });
+        if end - start <= 1 {
+            return id;
+        }
+        let axis = (hi - lo).max_position();
+        let centre = |i: &u32| boxes[*i as usize].0[axis] + boxes[*i as usize].1[axis];
+        let mid = (start + end) / 2;
+        order[start..end]
+            .select_nth_unstable_by(mid - start, |a, b| centre(a).total_cmp(&centre(b)));
+        let left = self.build(boxes, order, start, mid);
+        let right = self.build(boxes, order, mid, end);
+        let n = &mut self.nodes[id as usize];
+        n.count = 0;
+        n.left = left;
+        n.right = right;
+        id
+    }
+
+    /// Closest hit: (t, instance, triangle) with t in (tmin, tmax); `any` stops at the first.
+    pub fn hit(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        mut tmax: f64,
+        any: bool,
+    ) -> Option<(f64, u32, u32)> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let inv = d.recip();
+        let mut best = None;
+        let mut stack = vec![0u32];
+        while let Some(n) = stack.pop() {
+            let node = &self.nodes[n as usize];
+            let t0 = (node.lo - o) * inv;
+            let t1 = (node.hi - o) * inv;
+            let (tn, tf) = (t0.min(t1), t0.max(t1));
+            if tn.max_element().max(tmin) > tf.min_element().min(tmax) {
+                continue;
+            }
+            if node.count == 0 {
+                stack.push(node.left);
+                stack.push(node.right);
+                continue;
+            }
+            for &ii in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                let i = &self.instances[ii as usize];
+                let rt = i.rotation.transpose();
+                let ol = rt * (o - i.translation) / i.scale;
+                let dl = rt * d / i.scale;
+                if let Some((t, tri)) = self.meshes[i.texture as usize].hit(ol, dl, tmin, tmax, any)
+                {
+                    tmax = t;
+                    best = Some((t, ii, tri));
+                    if any {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Renders one mesh as it is: linear premultiplied RGBA (row 0 at the top).
 pub fn render(mesh: &Mesh, cam: &Camera, sh: &Shading) -> Vec<[f32; 4]> {
-    let bvh = Bvh::new(mesh);
+    render_instanced(&[mesh], &[Instance::identity(0)], cam, sh)
+}
+
+/// Renders a scene of instances of `meshes`: linear premultiplied RGBA (row 0 at the top).
+pub fn render_instanced(
+    meshes: &[&Mesh],
+    instances: &[Instance],
+    cam: &Camera,
+    sh: &Shading,
+) -> Vec<[f32; 4]> {
+    let bvh = SceneBvh::new(meshes, instances);
     let (w, h) = (cam.width, cam.height);
     let s = sh.samples.max(1);
-    let scale = mesh.bbox().map_or(1.0, |(lo, hi)| {
-        (DVec3::from(hi) - DVec3::from(lo)).length().max(1e-300)
-    });
+    let scale = bvh
+        .nodes
+        .first()
+        .map_or(1.0, |n| (n.hi - n.lo).length().max(1e-300));
     let eps = 1e-9 * scale;
     (0..w * h)
         .into_par_iter()
@@ -195,11 +331,13 @@ pub fn render(mesh: &Mesh, cam: &Camera, sh: &Shading) -> Vec<[f32; 4]> {
                         px + (sx as f64 + 0.5) / s as f64,
                         py + (sy as f64 + 0.5) / s as f64,
                     );
-                    let Some((t, tri)) = bvh.hit(cam.eye, d, 0.0, f64::INFINITY, false) else {
+                    let Some((t, ii, tri)) = bvh.hit(cam.eye, d, 0.0, f64::INFINITY, false) else {
                         continue;
                     };
-                    let v = bvh.tris[tri as usize];
-                    let mut n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                    let inst = &instances[ii as usize];
+                    let mb = &bvh.meshes[inst.texture as usize];
+                    let v = mb.tris[tri as usize];
+                    let mut n = (inst.rotation * (v[1] - v[0]).cross(v[2] - v[0])).normalize();
                     if n.dot(d) > 0.0 {
                         n = -n;
                     }
@@ -215,10 +353,10 @@ pub fn render(mesh: &Mesh, cam: &Camera, sh: &Shading) -> Vec<[f32; 4]> {
                     } else {
                         1.0
                     };
-                    let alb = bvh.mesh.face_albedo[tri as usize];
+                    let alb = mb.mesh.face_albedo[tri as usize];
                     let k = sh.irradiance / std::f64::consts::PI * lit * vis + sh.ambient;
                     for c in 0..3 {
-                        acc[c] += alb[c] as f64 * k;
+                        acc[c] += (alb[c] * inst.tint[c]) as f64 * k;
                     }
                     acc[3] += 1.0;
                 }

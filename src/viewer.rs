@@ -6,12 +6,13 @@
 //! saves the last (scene and panel) for tests and docs.
 
 use crate::camera::Camera;
-use crate::cone_march::{GpuScene, Renderer, Settings};
+use crate::cone_march::{GpuScene, Instanced, Renderer, Settings};
 use crate::cpu::composite::Model;
 use crate::gpu::GpuContext;
 use crate::grid::GridMesh;
 use crate::mesh::Mesh;
 use crate::pyramid::Pyramid;
+use crate::scene::Instance;
 use anyhow::{anyhow, bail, Result};
 use glam::DVec3;
 use std::path::PathBuf;
@@ -49,7 +50,9 @@ pub struct Options {
     pub name: String,
     /// The mesh, when the scene is one (the resolution can then be changed and rebuilt).
     pub mesh: Option<Mesh>,
-    pub pyramid: Pyramid,
+    /// The textures and their instances (one identity instance for a mesh or a `.htex`).
+    pub pyramids: Vec<Pyramid>,
+    pub instances: Vec<Instance>,
     pub resolution: Option<u32>,
     /// Initial shading and LOD (its camera is replaced by the orbit camera).
     pub settings: Settings,
@@ -148,8 +151,8 @@ pub fn run(opts: Options) -> Result<()> {
     let event_loop =
         EventLoop::new().map_err(|e| anyhow!("no display: cannot open the window system ({e})"))?;
     event_loop.set_control_flow(ControlFlow::Wait);
-    let (lo, hi) = pyramid_bbox(&opts.pyramid);
-    let home = Orbit::framing(lo, hi);
+    let (lo, hi) = opts.instanced().world_box();
+    let home = Orbit::framing(lo.into(), hi.into());
     let s = opts.settings;
     let l = DVec3::from(s.sun);
     let mut app = App {
@@ -178,6 +181,23 @@ pub fn run(opts: Options) -> Result<()> {
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+impl Options {
+    pub fn instanced(&self) -> Instanced<'_> {
+        Instanced {
+            pyramids: self.pyramids.iter().collect(),
+            instances: self.instances.clone(),
+        }
+    }
+
+    fn levels(&self) -> u32 {
+        self.pyramids
+            .iter()
+            .map(|p| p.levels.len() as u32)
+            .max()
+            .unwrap_or(1)
     }
 }
 
@@ -256,7 +276,7 @@ impl App {
         let pipes = Arc::new(crate::voxelize::Pipelines::new(&ctx)?);
         let renderer = Renderer::new(&ctx)?;
         let display = renderer.display_pipeline(&ctx, format);
-        let scene = renderer.upload(&ctx, &self.opts.pyramid)?;
+        let scene = renderer.upload_instanced(&ctx, &self.opts.instanced())?;
         let egui = egui::Context::default();
         let egui_state = egui_winit::State::new(
             egui.clone(),
@@ -315,10 +335,10 @@ impl App {
                 let p = r?;
                 let g = self.gfx.as_mut().unwrap();
                 g.scene = g.renderer.upload(&g.ctx, &p)?;
-                self.opts.pyramid = p;
+                self.opts.pyramids = vec![p];
                 self.opts.resolution = Some(res);
                 if let Some(k) = self.level {
-                    self.level = Some(k.min(self.opts.pyramid.levels.len() as u32 - 1));
+                    self.level = Some(k.min(self.opts.levels() - 1));
                 }
             }
         }
@@ -378,7 +398,7 @@ impl App {
             }
         };
         let view = frame.texture.create_view(&Default::default());
-        let (_uni, bg) = g.renderer.bind(&g.ctx, &g.scene, &self.opts.pyramid, &s);
+        let (_bufs, bg) = g.renderer.bind(&g.ctx, &g.scene, &s);
         let mut prof = crate::gpu::Profiler::new(&g.ctx, 1);
         let mut enc = g.ctx.device.create_command_encoder(&Default::default());
         let extra =
@@ -479,7 +499,7 @@ impl App {
         ui.heading("hitex");
         ui.label(&self.opts.name);
         ui.separator();
-        let levels = self.opts.pyramid.levels.len() as u32;
+        let levels = self.opts.levels();
         ui.add(egui::Slider::new(&mut self.lod_bias, -2.0..=4.0).text("LOD bias"));
         egui::ComboBox::from_label("level")
             .selected_text(match self.level {
@@ -528,8 +548,8 @@ impl App {
             *reset = true;
         }
         ui.separator();
-        let (k0, k1) = crate::cone_march::levels_used(&self.opts.pyramid, s);
         let g = self.gfx.as_ref().unwrap();
+        let (k0, k1) = crate::cone_march::levels_used(&g.scene, s);
         ui.label(format!(
             "frame GPU {}",
             self.frame_ms.map_or("n/a".into(), |m| format!("{m:.1} ms"))
@@ -546,10 +566,15 @@ impl App {
             ui.label("voxels");
             ui.label("KiB");
             ui.end_row();
-            for (k, l) in self.opts.pyramid.levels.iter().enumerate() {
-                let bytes = (l.pool.index.len() + l.pool.masks.len() + l.payload.len()) * 4;
+            // Summed over the textures (a scene file may have several).
+            for k in 0..self.opts.levels() as usize {
+                let (mut voxels, mut bytes) = (0, 0);
+                for l in self.opts.pyramids.iter().filter_map(|p| p.levels.get(k)) {
+                    voxels += l.voxels();
+                    bytes += (l.pool.index.len() + l.pool.masks.len() + l.payload.len()) * 4;
+                }
                 ui.label(k.to_string());
-                ui.label(l.voxels().to_string());
+                ui.label(voxels.to_string());
                 ui.label(format!("{}", bytes / 1024));
                 ui.end_row();
             }
@@ -566,7 +591,7 @@ impl App {
     }
 
     fn key(&mut self, key: &Key, el: &ActiveEventLoop) {
-        let levels = self.opts.pyramid.levels.len() as u32;
+        let levels = self.opts.levels();
         match key {
             Key::Named(NamedKey::Escape) => el.exit(),
             Key::Character(c) => match c.as_str() {

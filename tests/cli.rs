@@ -477,3 +477,134 @@ fn three_runs_are_byte_identical() {
         );
     }
 }
+
+/// A scene file of one instance with the identity transform renders byte-identically to the
+/// plain mesh, by every method (cone with and without shadows and culling, raster, reference),
+/// and `stats` takes it; a moved instance does not render the same (the test can tell).
+#[test]
+fn one_identity_instance_is_the_plain_mesh() {
+    let d = tmpdir("identity");
+    let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let scene = write(
+        &d,
+        "one.toml",
+        format!(
+            "[[texture]]\nname = \"b\"\nmesh = \"{}\"\nresolution = 80\n\n[[instance]]\ntexture = \"b\"\n",
+            bamboo.display()
+        )
+        .as_bytes(),
+    );
+    let moved = write(
+        &d,
+        "moved.toml",
+        format!(
+            "[[texture]]\nname = \"b\"\nmesh = \"{}\"\nresolution = 80\n\n[[instance]]\ntexture = \"b\"\ntranslate = [0.05, 0, 0]\n",
+            bamboo.display()
+        )
+        .as_bytes(),
+    );
+    let mesh = bamboo.to_str().unwrap();
+    let out = |n: &str| d.join(n).to_str().unwrap().to_string();
+    let cases: [&[&str]; 5] = [
+        &["--resolution", "80"],
+        &["--resolution", "80", "--shadows"],
+        &["--resolution", "80", "--cull-hidden", "off"],
+        &["--method", "raster", "--shadows"],
+        &["--method", "reference", "--samples", "2"],
+    ];
+    for (i, extra) in cases.iter().enumerate() {
+        let mut imgs = Vec::new();
+        for (tag, input) in [
+            ("mesh", mesh),
+            ("scene", scene.as_str()),
+            ("moved", moved.as_str()),
+        ] {
+            let o = out(&format!("{tag}{i}.png"));
+            let mut args = vec!["render", input, "--size", "40x32", "-o", &o];
+            args.extend_from_slice(extra);
+            let (code, _, err) = hitex(&args);
+            assert_eq!(code, 0, "{args:?}: {err}");
+            imgs.push(std::fs::read(&o).unwrap());
+        }
+        assert!(
+            imgs[0] == imgs[1],
+            "{extra:?}: the scene's image differs from the mesh's"
+        );
+        assert!(
+            imgs[0] != imgs[2],
+            "{extra:?}: a moved instance rendered the same"
+        );
+    }
+    let (code, text, err) = hitex(&["stats", &scene]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("1 instances"), "{text}");
+    let (code, json, err) = hitex(&["stats", &scene, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["instances"], 1);
+    assert!(v["triangles"].as_u64().unwrap() >= 40_000);
+}
+
+/// `gen grove` writes a scene the renderers take, standing for ≥ 4·10⁷ triangles at 1024; bad
+/// scene files are one line naming the file and line.
+#[test]
+fn grove_and_scene_file_errors() {
+    let d = tmpdir("grove");
+    let g = out_path(&d, "grove.toml");
+    let (code, _, err) = hitex(&["gen", "grove", "--count", "1024", "-o", &g]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&g).unwrap();
+    assert_eq!(text.matches("[[instance]]").count(), 1025);
+    let bamboo_tris = std::fs::read_to_string(d.join("grove.bamboo.obj"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("f "))
+        .count();
+    assert!(
+        1024 * bamboo_tris >= 40_000_000,
+        "{bamboo_tris} triangles a clump"
+    );
+    let small = out_path(&d, "small.toml");
+    let (code, _, err) = hitex(&["gen", "grove", "--count", "4", "-o", &small]);
+    assert_eq!(code, 0, "{err}");
+    let png = out_path(&d, "small.png");
+    for method in ["cone", "raster"] {
+        let (code, _, err) = hitex(&[
+            "render",
+            &small,
+            "--method",
+            method,
+            "--resolution",
+            "48",
+            "--size",
+            "32x32",
+            "-o",
+            &png,
+        ]);
+        assert_eq!(code, 0, "{method}: {err}");
+    }
+    let bad = write(
+        &d,
+        "bad.toml",
+        b"[[texture]]\nname = \"a\"\nmesh = \"a.obj\"\n\n[[instance]]\ntexture = \"b\"\n",
+    );
+    let o = out_path(&d, "bad.png");
+    expect_error(
+        &["render", &bad, "-o", &o],
+        "bad.toml:5: instance 0: no texture named \"b\"",
+    );
+    let missing = write(
+        &d,
+        "missing.toml",
+        b"[[texture]]\nname = \"a\"\nmesh = \"nope.obj\"\n\n[[instance]]\ntexture = \"a\"\n",
+    );
+    expect_error(&["render", &missing, "-o", &o], "no such file");
+    let junk = write(&d, "junk.toml", b"[[texture]\nname = 1\n");
+    expect_error(&["stats", &junk], "junk.toml:1:");
+    expect_error(&["gen", "grove", "--count", "0", "-o", &g], "--count 0");
+    expect_error(&["gen", "grove", "--count", "3", "-o", &o], "ends in .toml");
+}
+
+fn out_path(d: &Path, name: &str) -> String {
+    d.join(name).to_str().unwrap().to_string()
+}

@@ -122,20 +122,66 @@ fn uniform_blocks_match_their_rust_twins() {
         wgsl_size("cone_march", "RenderParams"),
         size_of::<hitex::cone_march::RenderParams>()
     );
-    let (m, _) = wgsl_layout("cone_march", "RenderParams");
-    let names: Vec<&str> = m.iter().map(|(n, _)| n.as_str()).collect();
+    use hitex::cone_march as c;
+    use std::mem::offset_of;
+    let fields = |name: &str| -> Vec<(String, usize)> {
+        wgsl_layout("cone_march", name)
+            .0
+            .into_iter()
+            .map(|(n, o)| (n, o as usize))
+            .collect()
+    };
+    let want = |v: &[(&str, usize)]| -> Vec<(String, usize)> {
+        v.iter().map(|(n, o)| (n.to_string(), *o)).collect()
+    };
     assert_eq!(
-        names,
-        ["eye", "right", "up", "fwd", "sun", "albedo", "size", "flags", "levels"]
+        fields("RenderParams"),
+        want(&[
+            ("eye", offset_of!(c::RenderParams, eye)),
+            ("right", offset_of!(c::RenderParams, right)),
+            ("up", offset_of!(c::RenderParams, up)),
+            ("fwd", offset_of!(c::RenderParams, fwd)),
+            ("sun", offset_of!(c::RenderParams, sun)),
+            ("albedo", offset_of!(c::RenderParams, albedo)),
+            ("size", offset_of!(c::RenderParams, size)),
+            ("flags", offset_of!(c::RenderParams, flags)),
+            ("top_lo", offset_of!(c::RenderParams, top_lo)),
+            ("top_cell", offset_of!(c::RenderParams, top_cell)),
+            ("top_dims", offset_of!(c::RenderParams, top_dims)),
+            ("textures", offset_of!(c::RenderParams, textures)),
+        ])
     );
     assert_eq!(
-        m[8].1 as usize,
-        std::mem::offset_of!(hitex::cone_march::RenderParams, levels)
+        wgsl_size("cone_march", "TextureInfo"),
+        size_of::<c::TextureInfo>()
     );
     assert_eq!(
-        hitex::cone_march::MAX_LEVELS,
+        fields("TextureInfo"),
+        want(&[
+            ("info", offset_of!(c::TextureInfo, info)),
+            ("albedo", offset_of!(c::TextureInfo, albedo)),
+            ("levels", offset_of!(c::TextureInfo, levels)),
+        ])
+    );
+    assert_eq!(
+        wgsl_size("cone_march", "Instance"),
+        size_of::<c::InstanceGpu>()
+    );
+    assert_eq!(
+        fields("Instance"),
+        want(&[
+            ("rot0", offset_of!(c::InstanceGpu, rot0)),
+            ("rot1", offset_of!(c::InstanceGpu, rot1)),
+            ("rot2", offset_of!(c::InstanceGpu, rot2)),
+            ("eye", offset_of!(c::InstanceGpu, eye)),
+            ("tint", offset_of!(c::InstanceGpu, tint)),
+        ])
+    );
+    assert_eq!(c::MAX_LEVELS, 16, "array<LevelInfo, 16> in cone_march.wgsl");
+    assert_eq!(
+        c::MAX_TEXTURES,
         16,
-        "array<LevelInfo, 16> in cone_march.wgsl"
+        "array<TextureInfo, 16> in cone_march.wgsl"
     );
 }
 

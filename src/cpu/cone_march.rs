@@ -2,8 +2,10 @@
 //! test can compare every pixel (DDA ties may flip a voxel on a few).
 
 use crate::cone_march::Settings;
-use crate::cone_march::{params, RenderParams, AUTO_LEVEL};
-use crate::cpu::format::{partial_fill, Voxel};
+use crate::cone_march::{
+    params, records, scene_arrays, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
+};
+use crate::cpu::format::partial_fill;
 use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
 use crate::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
@@ -19,7 +21,7 @@ struct State {
     sums: [[f32; 16]; 3],
     closed: [u32; 3],
     edge: [u32; 3],
-    cur_level: u32,
+    cur_key: u32,
     /// cells_mean of each axis, kept current (as the shader does).
     means: [f32; 3],
 }
@@ -33,7 +35,7 @@ impl State {
             sums: [[0.0; 16]; 3],
             closed: [0; 3],
             edge: [0; 3],
-            cur_level: 99,
+            cur_key: 99,
             means: [1.0; 3],
         }
     }
@@ -70,16 +72,16 @@ impl State {
         }
     }
 
-    fn composite(&mut self, rho: f32, mask: u32, axis: u32, level: u32) {
+    fn composite(&mut self, rho: f32, mask: u32, axis: u32, key: u32) {
         if self.exponential {
             self.t_base *= 1.0 - rho;
             return;
         }
-        if level != self.cur_level {
+        if key != self.cur_key {
             let t = self.transmittance();
             *self = Self {
                 t_base: t,
-                cur_level: level,
+                cur_key: key,
                 ..Self::new(false)
             };
         }
@@ -130,225 +132,402 @@ struct March {
     t: f32,
     hit_t: f32,
     hit_level: u32,
+    hit_size: f32,
     hit_n: Vec3,
 }
 
-struct Ctx<'a> {
+const ACTIVE: usize = 8;
+
+/// One instance being marched along the ray (the shader's a_* arrays).
+#[derive(Clone, Copy)]
+struct Active {
+    inst: u32,
+    o: Vec3,
+    d: Vec3,
+    t: f32,
+    end: f32,
+    axis: u32,
+    level: u32,
+}
+
+struct Texture<'a> {
     p: &'a Pyramid,
-    rp: RenderParams,
     idx: Vec<LevelIndex<'a>>,
 }
 
+struct Ctx<'a> {
+    tex: Vec<Texture<'a>>,
+    inst: Vec<InstanceGpu>,
+    rp: RenderParams,
+    cells: Vec<u32>,
+}
+
+/// The per-ray state: the march's accumulators and its active instances.
+struct Ray {
+    m: March,
+    st: State,
+    steps: u32,
+    active: Vec<Active>,
+}
+
+fn v3(a: [f32; 4]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+fn voxel_of(p: Vec3, s: f32, dims: [i32; 3]) -> [i32; 3] {
+    [0, 1, 2].map(|a| ((p[a] / s).floor() as i32).clamp(0, dims[a] - 1))
+}
+
+/// The shader's box_span: (t_enter, t_exit, entry axis) of the ray in [0, hi].
+fn box_span(o: Vec3, d: Vec3, hi: Vec3) -> (f32, f32, u32) {
+    let (mut tn, mut tf) = ([0f32; 3], [0f32; 3]);
+    let mut outside = false;
+    for a in 0..3 {
+        let inv = 1.0 / d[a];
+        let (ta, tb) = if d[a] == 0.0 {
+            (-1.0e30, 1.0e30)
+        } else {
+            (-o[a] * inv, (hi[a] - o[a]) * inv)
+        };
+        tn[a] = ta.min(tb);
+        tf[a] = ta.max(tb);
+        outside |= d[a] == 0.0 && (o[a] < 0.0 || o[a] > hi[a]);
+    }
+    let mut t0 = tn[0].max(tn[1]).max(tn[2]);
+    let mut axis = if tn[1] >= tn[0] && tn[1] >= tn[2] {
+        1
+    } else if tn[2] >= tn[0] && tn[2] >= tn[1] {
+        2
+    } else {
+        0
+    };
+    if t0 < 0.0 {
+        t0 = 0.0;
+        let ad = d.abs();
+        axis = if ad.x >= ad.y && ad.x >= ad.z {
+            0
+        } else if ad.y >= ad.z {
+            1
+        } else {
+            2
+        };
+    }
+    let mut t1 = tf[0].min(tf[1]).min(tf[2]);
+    if outside {
+        t1 = -1.0;
+    }
+    (t0, t1, axis)
+}
+
 impl Ctx<'_> {
-    fn level_for(&self, t: f32) -> u32 {
+    fn level_for(&self, t: f32, levels: u32) -> u32 {
         if self.rp.size[3] != AUTO_LEVEL {
-            return self.rp.size[3];
+            return self.rp.size[3].min(levels - 1);
         }
         let w = (t * self.rp.eye[3]).max(1.0e-6);
         let k = (w.log2() + self.rp.fwd[3]).floor();
-        k.clamp(0.0, (self.rp.size[2] - 1) as f32) as u32
+        k.clamp(0.0, (levels - 1) as f32) as u32
     }
 
-    // The shader's `march` signature, argument for argument.
-    #[allow(clippy::too_many_arguments)]
-    fn march(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        t0: f32,
-        t1: f32,
-        axis0: u32,
-        fixed: u32,
-        shade: bool,
-    ) -> March {
-        let mut m = March {
-            sun: Vec3::ZERO,
-            amb: Vec3::ZERO,
-            t: 1.0,
-            hit_t: -1.0,
-            hit_level: 0,
-            hit_n: Vec3::ZERO,
+    fn sh(&self, inst: u32) -> f32 {
+        self.inst[inst as usize].rot0[3]
+    }
+
+    /// One step of active instance j (the shader's `step`); true when the ray is opaque.
+    fn step(&self, r: &mut Ray, j: usize, shade: bool) -> bool {
+        let a_j = r.active[j];
+        let ins = &self.inst[a_j.inst as usize];
+        let tx = &self.tex[ins.eye[3].to_bits() as usize];
+        let levels = tx.p.levels.len() as u32;
+        let (o, d, t) = (a_j.o, a_j.d, a_j.t);
+        let k = if a_j.level == AUTO_LEVEL {
+            self.level_for(t, levels)
+        } else {
+            a_j.level
         };
-        let mut st = State::new(self.rp.flags[0] == 1);
-        let (mut t, mut axis) = (t0, axis0);
-        let l = Vec3::new(self.rp.sun[0], self.rp.sun[1], self.rp.sun[2]);
-        for _ in 0..MAX_STEPS {
-            if t >= t1 {
+        let s = (1u32 << k) as f32;
+        let lv = &tx.p.levels[k as usize];
+        let dims = lv.grid().dims.map(|x| x as i32);
+        let nudge = (1.0e-4 * s).max(t * 4.0e-6);
+        let pt = o + d * (t + nudge);
+        let v = voxel_of(pt, s, dims);
+        let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+        let (mut lo, mut hi) = (vv * s, vv * s + Vec3::splat(s));
+        let x = v.map(|c| c as i64);
+        let allocated = brick_allocated(lv, x);
+        if !allocated {
+            let mut bs = s * 8.0;
+            let mut b = Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * bs;
+            // The largest empty brick above (see the shader).
+            for k2 in k + 1..levels {
+                let s2 = (1u32 << k2) as f32;
+                let l2 = &tx.p.levels[k2 as usize];
+                let v2 = voxel_of(pt, s2, l2.grid().dims.map(|x| x as i32));
+                if brick_allocated(l2, v2.map(|c| c as i64)) {
+                    break;
+                }
+                bs = s2 * 8.0;
+                b = Vec3::new((v2[0] / 8) as f32, (v2[1] / 8) as f32, (v2[2] / 8) as f32) * bs;
+            }
+            lo = b;
+            hi = b + Vec3::splat(bs);
+        } else if !lv.occupied(x) {
+            // An empty voxel in an occupied brick: skip the empty voxel one or two levels up
+            // where that one is empty too (see the shader).
+            for up in 1..=2u32 {
+                let kj = k + up;
+                if kj >= levels {
+                    break;
+                }
+                let sj = (1u32 << kj) as f32;
+                let lj = &tx.p.levels[kj as usize];
+                let vj = voxel_of(pt, sj, lj.grid().dims.map(|x| x as i32));
+                if lj.occupied(vj.map(|c| c as i64)) {
+                    break;
+                }
+                lo = Vec3::new(vj[0] as f32, vj[1] as f32, vj[2] as f32) * sj;
+                hi = lo + Vec3::splat(sj);
+            }
+        }
+        let (te, ae) = box_exit(o, d, lo, hi);
+        let axis = a_j.axis;
+        r.active[j].t = te.max(t + 0.1 * nudge);
+        r.active[j].axis = ae;
+        let Some(vx) = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten() else {
+            return false;
+        };
+        // A turning step takes the denser of its entry and exit axes (see the shader).
+        let a = if vx.rho[ae as usize] > vx.rho[axis as usize] {
+            ae
+        } else {
+            axis
+        };
+        let (mut rho, mut mask) = (vx.rho[a as usize] as f32, vx.mask[a as usize]);
+        if self.rp.flags[1] == 1 {
+            rho = vx.iso as f32;
+            mask = 0xffff;
+        }
+        let before = r.st.transmittance();
+        r.st.composite(rho, mask, a, a_j.inst * 16 + k);
+        let after = r.st.transmittance();
+        if shade {
+            let n = vx.normal[a as usize];
+            let mut n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
+            if d[a as usize] > 0.0 {
+                n = -n;
+            }
+            n = v3(ins.rot0) * n.x + v3(ins.rot1) * n.y + v3(ins.rot2) * n.z;
+            let alb = match vx.albedo {
+                Some(a) => Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32),
+                None => Vec3::new(tx.p.albedo[0], tx.p.albedo[1], tx.p.albedo[2]),
+            } * v3(ins.tint);
+            let alpha = before - after;
+            let l = v3(self.rp.sun);
+            r.m.sun += alpha * alb * self.rp.sun[3] * n.dot(l).max(0.0);
+            r.m.amb += alpha * alb * self.rp.albedo[3];
+            if r.m.hit_t < 0.0 && after <= 0.5 {
+                r.m.hit_t = t * ins.rot0[3];
+                r.m.hit_level = k;
+                r.m.hit_size = s * ins.rot0[3];
+                r.m.hit_n = n;
+            }
+        }
+        after < T_MIN
+    }
+
+    fn world_t(&self, a: &Active) -> f32 {
+        a.t * self.sh(a.inst)
+    }
+
+    /// The shader's `run`: steps of instance j while its world distance is below `limit` (at
+    /// least one); true when the ray is opaque.
+    fn run(&self, r: &mut Ray, j: usize, limit: f32, shade: bool) -> bool {
+        let a = r.active[j];
+        let end = a.end.min(limit / self.sh(a.inst));
+        loop {
+            if r.steps >= MAX_STEPS {
+                return false;
+            }
+            r.steps += 1;
+            if self.step(r, j, shade) {
+                return true;
+            }
+            if r.active[j].t >= end {
+                return false;
+            }
+        }
+    }
+
+    /// The shader's remove_active: the last takes the place of j.
+    fn remove(r: &mut Ray, j: usize) {
+        r.active.swap_remove(j);
+    }
+
+    fn advance(&self, r: &mut Ray, until: f32, shade: bool) -> bool {
+        loop {
+            if r.active.is_empty() || r.steps >= MAX_STEPS {
+                return false;
+            }
+            let mut j = 0;
+            let mut tj = self.world_t(&r.active[0]);
+            let mut second = until;
+            for i in 1..r.active.len() {
+                let ti = self.world_t(&r.active[i]);
+                if ti < tj {
+                    second = second.min(tj);
+                    j = i;
+                    tj = ti;
+                } else {
+                    second = second.min(ti);
+                }
+            }
+            if tj >= until {
+                return false;
+            }
+            if self.run(r, j, second, shade) {
+                return true;
+            }
+            if r.active[j].t >= r.active[j].end {
+                Self::remove(r, j);
+            }
+        }
+    }
+
+    /// The shader's `march`: from t = 0 through every instance the ray enters.
+    fn march(&self, o: Vec3, d: Vec3, beam: f32, shade: bool) -> March {
+        let mut r = Ray {
+            m: March {
+                sun: Vec3::ZERO,
+                amb: Vec3::ZERO,
+                t: 1.0,
+                hit_t: -1.0,
+                hit_level: 0,
+                hit_size: 0.0,
+                hit_n: Vec3::ZERO,
+            },
+            st: State::new(self.rp.flags[0] == 1),
+            steps: 0,
+            active: Vec::with_capacity(ACTIVE),
+        };
+        let dims = self.rp.top_dims.map(|x| x as i32);
+        let cell = v3(self.rp.top_cell);
+        let ol = o - v3(self.rp.top_lo);
+        let ext = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) * cell;
+        let (s0, s1, _) = box_span(ol, d, ext);
+        if s0 >= s1 {
+            return r.m;
+        }
+        let p0 = ol + d * s0;
+        let mut c = [0, 1, 2].map(|a| ((p0[a] / cell[a]).floor() as i32).clamp(0, dims[a] - 1));
+        let mut next = [0f32; 3];
+        let mut delta = [0f32; 3];
+        let mut stepv = [0i32; 3];
+        for a in 0..3 {
+            stepv[a] = if d[a] > 0.0 { 1 } else { -1 };
+            let first = (c[a] + (d[a] > 0.0) as i32) as f32 * cell[a];
+            next[a] = if d[a] == 0.0 {
+                1.0e30
+            } else {
+                (first - ol[a]) / d[a]
+            };
+            delta[a] = if d[a] == 0.0 {
+                1.0e30
+            } else {
+                cell[a] * (1.0 / d[a].abs())
+            };
+        }
+        let mut b0 = s0;
+        let n_cells = dims[0] + dims[1] + dims[2];
+        for visit in 0..n_cells {
+            let b1 = next[0].min(next[1].min(next[2])).min(s1);
+            let ci = c[0] as usize
+                + self.rp.top_dims[0] as usize
+                    * (c[1] as usize + self.rp.top_dims[1] as usize * c[2] as usize);
+            for q in self.cells[ci]..self.cells[ci + 1] {
+                let id = self.cells[q as usize];
+                let ins = &self.inst[id as usize];
+                let tx = &self.tex[ins.eye[3].to_bits() as usize];
+                let sh = ins.rot0[3];
+                let (r0, r1, r2) = (v3(ins.rot0), v3(ins.rot1), v3(ins.rot2));
+                let og = Vec3::new(r0.dot(o), r1.dot(o), r2.dot(o)) / sh + v3(ins.eye);
+                let dg = Vec3::new(r0.dot(d), r1.dot(d), r2.dot(d));
+                let g0 = tx.p.levels[0].grid().dims;
+                let (g_in, g_out, g_axis) =
+                    box_span(og, dg, Vec3::new(g0[0] as f32, g0[1] as f32, g0[2] as f32));
+                let enter = g_in * sh;
+                if g_in >= g_out || enter >= b1 || (visit > 0 && enter < b0) {
+                    continue;
+                }
+                if r.active.len() == ACTIVE {
+                    // Too many at once: finish the oldest (see the shader).
+                    if self.run(&mut r, 0, 1.0e30, shade) {
+                        r.m.t = 0.0;
+                        return r.m;
+                    }
+                    Self::remove(&mut r, 0);
+                }
+                let level = if beam > 0.0 {
+                    let kb = (beam / sh).log2().round();
+                    kb.clamp(0.0, (tx.p.levels.len() - 1) as f32) as u32
+                } else {
+                    AUTO_LEVEL
+                };
+                r.active.push(Active {
+                    inst: id,
+                    o: og,
+                    d: dg,
+                    t: g_in,
+                    end: g_out,
+                    axis: g_axis,
+                    level,
+                });
+            }
+            if self.advance(&mut r, b1, shade) {
+                r.m.t = 0.0;
+                return r.m;
+            }
+            if b1 >= s1 {
                 break;
             }
-            let k = if fixed == AUTO_LEVEL {
-                self.level_for(t)
-            } else {
-                fixed
-            };
-            let s = (1u32 << k) as f32;
-            let lv = &self.p.levels[k as usize];
-            let dims = lv.grid().dims.map(|x| x as i32);
-            let nudge = (1.0e-4 * s).max(t * 4.0e-6);
-            let pt = o + d * (t + nudge);
-            let v = [0, 1, 2].map(|a| ((pt[a] / s).floor() as i32).clamp(0, dims[a] - 1));
-            let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
-            let (mut lo, mut hi) = (vv * s, vv * s + Vec3::splat(s));
-            let x = v.map(|c| c as i64);
-            let allocated = brick_allocated(lv, x);
-            if !allocated {
-                let mut bs = s * 8.0;
-                let mut b = Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * bs;
-                // The largest empty brick above (see the shader).
-                for k2 in k + 1..self.rp.size[2] {
-                    let s2 = (1u32 << k2) as f32;
-                    let l2 = &self.p.levels[k2 as usize];
-                    let d2 = l2.grid().dims.map(|x| x as i32);
-                    let v2 = [0, 1, 2].map(|a| ((pt[a] / s2).floor() as i32).clamp(0, d2[a] - 1));
-                    if brick_allocated(l2, v2.map(|c| c as i64)) {
-                        break;
-                    }
-                    bs = s2 * 8.0;
-                    b = Vec3::new((v2[0] / 8) as f32, (v2[1] / 8) as f32, (v2[2] / 8) as f32) * bs;
-                }
-                lo = b;
-                hi = b + Vec3::splat(bs);
-            } else if !lv.occupied(x) {
-                // An empty voxel in an occupied brick: skip the empty voxel one or two levels
-                // up where that one is empty too (see the shader).
-                for up in 1..=2u32 {
-                    let kj = k + up;
-                    if kj >= self.rp.size[2] {
-                        break;
-                    }
-                    let sj = (1u32 << kj) as f32;
-                    let lj = &self.p.levels[kj as usize];
-                    let dj = lj.grid().dims.map(|x| x as i32);
-                    let vj = [0, 1, 2].map(|a| ((pt[a] / sj).floor() as i32).clamp(0, dj[a] - 1));
-                    if lj.occupied(vj.map(|c| c as i64)) {
-                        break;
-                    }
-                    lo = Vec3::new(vj[0] as f32, vj[1] as f32, vj[2] as f32) * sj;
-                    hi = lo + Vec3::splat(sj);
-                }
-            }
-            let (te, ae) = box_exit(o, d, lo, hi);
-            if let Some(vx) = allocated.then(|| self.idx[k as usize].voxel(x)).flatten() {
-                // A turning step takes the denser of its entry and exit axes (see the shader).
-                let a = if vx.rho[ae as usize] > vx.rho[axis as usize] {
-                    ae
-                } else {
-                    axis
-                };
-                let (mut rho, mut mask) = (vx.rho[a as usize] as f32, vx.mask[a as usize]);
-                if self.rp.flags[1] == 1 {
-                    rho = vx.iso as f32;
-                    mask = 0xffff;
-                }
-                let before = st.transmittance();
-                st.composite(rho, mask, a, k);
-                let after = st.transmittance();
-                if shade {
-                    let n = self.shade(&mut m, &vx, a, d, l, before - after);
-                    if m.hit_t < 0.0 && after <= 0.5 {
-                        m.hit_t = t;
-                        m.hit_level = k;
-                        m.hit_n = n;
-                    }
-                }
-                if after < T_MIN {
-                    m.t = 0.0;
-                    return m;
-                }
-            }
-            t = te.max(t + 0.1 * nudge);
-            axis = ae;
-        }
-        m.t = st.transmittance();
-        m
-    }
-
-    /// Adds the voxel's light; returns its visible normal.
-    fn shade(&self, m: &mut March, vx: &Voxel, axis: u32, d: Vec3, l: Vec3, alpha: f32) -> Vec3 {
-        let n = vx.normal[axis as usize];
-        let mut n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
-        if d[axis as usize] > 0.0 {
-            n = -n;
-        }
-        let alb = match vx.albedo {
-            Some(a) => Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32),
-            None => Vec3::new(self.rp.albedo[0], self.rp.albedo[1], self.rp.albedo[2]),
-        };
-        m.sun += alpha * alb * self.rp.sun[3] * n.dot(l).max(0.0);
-        m.amb += alpha * alb * self.rp.albedo[3];
-        n
-    }
-
-    fn grid_span(&self, o: Vec3, d: Vec3) -> (f32, f32, u32) {
-        let g = self.p.levels[0].grid().dims;
-        let hi = Vec3::new(g[0] as f32, g[1] as f32, g[2] as f32);
-        let (mut tn, mut tf) = ([0f32; 3], [0f32; 3]);
-        let mut outside = false;
-        for a in 0..3 {
-            let inv = 1.0 / d[a];
-            let (ta, tb) = if d[a] == 0.0 {
-                (-1.0e30, 1.0e30)
-            } else {
-                (-o[a] * inv, (hi[a] - o[a]) * inv)
-            };
-            tn[a] = ta.min(tb);
-            tf[a] = ta.max(tb);
-            outside |= d[a] == 0.0 && (o[a] < 0.0 || o[a] > hi[a]);
-        }
-        let mut t0 = tn[0].max(tn[1]).max(tn[2]);
-        let mut axis = if tn[1] >= tn[0] && tn[1] >= tn[2] {
-            1
-        } else if tn[2] >= tn[0] && tn[2] >= tn[1] {
-            2
-        } else {
-            0
-        };
-        if t0 < 0.0 {
-            t0 = 0.0;
-            let ad = d.abs();
-            axis = if ad.x >= ad.y && ad.x >= ad.z {
+            b0 = b1;
+            let a = if next[0] <= next[1] && next[0] <= next[2] {
                 0
-            } else if ad.y >= ad.z {
+            } else if next[1] <= next[2] {
                 1
             } else {
                 2
             };
+            c[a] += stepv[a];
+            next[a] += delta[a];
+            if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
+                break;
+            }
         }
-        let mut t1 = tf[0].min(tf[1]).min(tf[2]);
-        if outside {
-            t1 = -1.0;
+        if self.advance(&mut r, 1.0e30, shade) {
+            r.m.t = 0.0;
+            return r.m;
         }
-        (t0, t1, axis)
+        r.m.t = r.st.transmittance();
+        r.m
     }
 
     fn ray_dir(&self, px: f32, py: f32) -> Vec3 {
         let r = &self.rp;
         let x = (2.0 * px / r.size[0] as f32 - 1.0) * r.right[3];
         let y = (1.0 - 2.0 * py / r.size[1] as f32) * r.up[3];
-        let v = |a: [f32; 4]| Vec3::new(a[0], a[1], a[2]);
-        (v(r.fwd) + v(r.right) * x + v(r.up) * y).normalize()
+        (v3(r.fwd) + v3(r.right) * x + v3(r.up) * y).normalize()
     }
 
     fn pixel(&self, px: f32, py: f32) -> [f32; 4] {
-        let o = Vec3::new(self.rp.eye[0], self.rp.eye[1], self.rp.eye[2]);
         let d = self.ray_dir(px, py);
-        let (t0, t1, axis) = self.grid_span(o, d);
-        if t0 >= t1 {
-            return [0.0; 4];
-        }
-        let m = self.march(o, d, t0, t1, axis, AUTO_LEVEL, true);
+        let m = self.march(Vec3::ZERO, d, 0.0, true);
         let mut v = 1.0;
-        let l0 = Vec3::new(self.rp.sun[0], self.rp.sun[1], self.rp.sun[2]);
-        if self.rp.flags[2] == 1 && m.hit_t >= 0.0 && m.hit_n.dot(l0) <= 0.0 {
+        let l = v3(self.rp.sun);
+        if self.rp.flags[2] == 1 && m.hit_t >= 0.0 && m.hit_n.dot(l) <= 0.0 {
             v = 0.0;
         } else if self.rp.flags[2] == 1 && m.hit_t >= 0.0 {
-            let s = (1u32 << m.hit_level) as f32;
-            let l = Vec3::new(self.rp.sun[0], self.rp.sun[1], self.rp.sun[2]);
-            let start = o + d * m.hit_t + l * (1.5 * s);
-            let (s0, s1, sa) = self.grid_span(start, l);
-            if s0 < s1 {
-                v = self.march(start, l, s0, s1, sa, m.hit_level, false).t;
-            }
+            let start = d * m.hit_t + l * (1.5 * m.hit_size);
+            v = self.march(start, l, m.hit_size, false).t;
         }
         let c = m.sun * v + m.amb;
         [c.x, c.y, c.z, 1.0 - m.t]
@@ -362,13 +541,29 @@ fn brick_allocated(l: &crate::pyramid::Level, x: [i64; 3]) -> bool {
     l.pool.index[b] != crate::brick_pool::EMPTY
 }
 
-/// Renders the image on the CPU: linear premultiplied RGBA, row 0 at the top.
+/// Renders one pyramid on the CPU: linear premultiplied RGBA, row 0 at the top.
 pub fn render(p: &Pyramid, s: &Settings) -> Vec<[f32; 4]> {
+    render_instanced(&Instanced::single(p), s)
+}
+
+/// Renders a scene of instances on the CPU, as the shader does.
+pub fn render_instanced(scene: &Instanced, s: &Settings) -> Vec<[f32; 4]> {
     use rayon::prelude::*;
+    let top = top_grid(scene);
+    // Only the texture table is used from these (the mirror reads the pyramids themselves).
+    let textures = scene_arrays(scene).map(|a| a.textures).unwrap_or_default();
     let ctx = Ctx {
-        p,
-        rp: params(p, s),
-        idx: p.levels.iter().map(LevelIndex::new).collect(),
+        tex: scene
+            .pyramids
+            .iter()
+            .map(|p| Texture {
+                p,
+                idx: p.levels.iter().map(LevelIndex::new).collect(),
+            })
+            .collect(),
+        inst: records(&scene.grids(), &scene.instances, s.camera.eye),
+        rp: params(&textures, scene.instances.len(), &top, s),
+        cells: top.cells,
     };
     let (w, h) = (s.camera.width, s.camera.height);
     (0..w * h)

@@ -8,6 +8,7 @@ mod accuracy;
 mod beams;
 mod cull;
 mod hard;
+mod instances;
 mod pyramid;
 mod raster;
 mod render;

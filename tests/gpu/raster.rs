@@ -28,7 +28,7 @@ pub fn raster_render(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> 
         shadows,
         samples,
     };
-    r.render(&g.ctx, &gm, mesh, cam, &sh, 1).unwrap().0
+    r.render(&g.ctx, &gm, cam, &sh, 1).unwrap().0
 }
 
 fn reference(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> Vec<[f32; 4]> {

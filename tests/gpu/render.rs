@@ -35,7 +35,7 @@ pub fn gpu_render(p: &Pyramid, s: &Settings) -> Vec<[f32; 4]> {
     let r = renderer(); // before taking the device lock: its first call takes it too
     let g = gpu();
     let scene = r.upload(&g.ctx, p).unwrap();
-    r.render(&g.ctx, &scene, p, s, 1).unwrap().0
+    r.render(&g.ctx, &scene, s, 1).unwrap().0
 }
 
 fn finite(img: &[[f32; 4]]) {

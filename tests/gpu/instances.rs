@@ -1,0 +1,313 @@
+//! Scenes of instances (issue "Complex scenes"): a transformed instance against the plain render
+//! of the transformed mesh, by all three renderers; overlapping instances in depth order; the
+//! instanced shader against its mirror. (A one-instance scene file byte-identical to the plain
+//! mesh is a CLI test: it goes through the scene file, the build and the records.)
+
+use crate::common::{merge, quad, sphere};
+use crate::pyramid::gpu_pyramid;
+use crate::render::settings;
+use crate::{gpu, shared_mesh};
+use glam::{DMat3, DVec3};
+use hitex::camera::Camera;
+use hitex::cone_march::{Instanced, Renderer, Settings};
+use hitex::grid::GridMesh;
+use hitex::mesh::Mesh;
+use hitex::raster::Raster;
+use hitex::scene::{rotation_from_degrees, Instance};
+use std::sync::OnceLock;
+
+fn renderer() -> &'static Renderer {
+    static R: OnceLock<Renderer> = OnceLock::new();
+    R.get_or_init(|| Renderer::new(&gpu().ctx).expect("cone march pipeline"))
+}
+
+fn raster() -> &'static Raster {
+    static R: OnceLock<Raster> = OnceLock::new();
+    R.get_or_init(|| Raster::new(&gpu().ctx).expect("raster pipelines"))
+}
+
+fn cone(s: &Instanced, st: &Settings) -> Vec<[f32; 4]> {
+    let r = renderer();
+    let g = gpu();
+    let scene = r.upload_instanced(&g.ctx, s).unwrap();
+    r.render(&g.ctx, &scene, st, 1).unwrap().0
+}
+
+fn light(shadows: bool, samples: u32) -> (hitex::raster::Shading, hitex::reference::Shading) {
+    let sun = DVec3::new(0.3, 1.0, 0.5).normalize();
+    (
+        hitex::raster::Shading {
+            sun,
+            irradiance: std::f64::consts::PI,
+            ambient: 0.1,
+            shadows,
+            samples,
+        },
+        hitex::reference::Shading {
+            sun,
+            irradiance: std::f64::consts::PI,
+            ambient: 0.1,
+            shadows,
+            samples: 4,
+        },
+    )
+}
+
+fn raster_render(
+    meshes: &[&Mesh],
+    inst: &[Instance],
+    cam: &Camera,
+    shadows: bool,
+) -> Vec<[f32; 4]> {
+    let r = raster();
+    let g = gpu();
+    let gm = r.upload_instanced(&g.ctx, meshes, inst, cam.eye).unwrap();
+    r.render(&g.ctx, &gm, cam, &light(shadows, 16).0, 1)
+        .unwrap()
+        .0
+}
+
+fn transformed(m: &Mesh, i: &Instance) -> Mesh {
+    let mut t = m.clone();
+    for p in &mut t.positions {
+        *p = i.to_world(DVec3::from(*p)).into();
+    }
+    t
+}
+
+fn err(a: &[[f32; 4]], b: &[[f32; 4]], w: u32) -> hitex::metrics::ImageError {
+    hitex::metrics::compare(a, b, w, w).unwrap()
+}
+
+/// A sphere on a slab, rotated 37° about a tilted axis, scaled 0.6, moved: each renderer's
+/// instance render against its render of the transformed mesh (rebuilt at the same resolution
+/// for the cone: the grids differ, so the voxels do). Thresholds: the measured errors (in the
+/// comments) with room for lavapipe, far below what a wrong transform gives (the last check).
+#[test]
+fn transformed_instance_matches_the_transformed_mesh() {
+    let mesh = merge(&[
+        sphere([0.0, 0.3, 0.0], 0.5, 48, 24),
+        crate::common::box_mesh([-0.8, -0.4, -0.6], [0.8, -0.2, 0.6]),
+    ]);
+    let inst = Instance {
+        texture: 0,
+        rotation: rotation_from_degrees([20.0, 37.0, -12.0]),
+        scale: 0.6,
+        translation: DVec3::new(3.0, -1.0, 2.0),
+        tint: [0.9, 0.7, 1.0],
+    };
+    let mut moved = transformed(&mesh, &inst);
+    for a in &mut moved.face_albedo {
+        *a = [a[0] * 0.9, a[1] * 0.7, a[2]];
+    }
+    let (lo, hi) = moved.bbox().unwrap();
+    let cam = Camera::default_for(lo, hi, false, 40.0, 96, 96);
+    let w = 96;
+    let n = 96;
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, n).unwrap());
+    let q = gpu_pyramid(&GridMesh::fit(&moved, n).unwrap());
+    for shadows in [false, true] {
+        let st = Settings {
+            shadows,
+            ..settings(cam)
+        };
+        let a = cone(
+            &Instanced {
+                pyramids: vec![&p],
+                instances: vec![inst],
+            },
+            &st,
+        );
+        let b = cone(&Instanced::single(&q), &st);
+        let e = err(&b, &a, w);
+        eprintln!("cone, shadows {shadows}: {e:?}");
+        // measured: rmse 0.013 / 0.021, alpha MAE 0.0024 / 0.0024
+        assert!(e.rmse < 0.03 && e.alpha_mae < 0.006, "cone {e:?}");
+        let ra = raster_render(&[&mesh], &[inst], &cam, shadows);
+        let rb = raster_render(&[&moved], &[Instance::identity(0)], &cam, shadows);
+        let e = err(&rb, &ra, w);
+        eprintln!("raster, shadows {shadows}: {e:?}");
+        assert!(e.rmse < 0.01 && e.alpha_mae < 0.001, "raster {e:?}");
+        let (_, sh) = light(shadows, 4);
+        let fa = hitex::reference::render_instanced(&[&mesh], &[inst], &cam, &sh);
+        let fb = hitex::reference::render(&moved, &cam, &sh);
+        let e = err(&fb, &fa, w);
+        eprintln!("reference, shadows {shadows}: {e:?}");
+        assert!(e.rmse < 1e-3 && e.alpha_mae < 1e-4, "reference {e:?}");
+    }
+    // What a wrong transform costs, for scale: the instance unrotated.
+    let wrong = Instance {
+        rotation: DMat3::IDENTITY,
+        ..inst
+    };
+    let a = cone(
+        &Instanced {
+            pyramids: vec![&p],
+            instances: vec![wrong],
+        },
+        &settings(cam),
+    );
+    let b = cone(&Instanced::single(&q), &settings(cam));
+    let e = err(&b, &a, w);
+    eprintln!("cone, unrotated: {e:?}");
+    assert!(
+        e.rmse > 0.03 || e.alpha_mae > 0.006,
+        "the test could not tell {e:?}"
+    );
+}
+
+/// Two plates whose boxes overlap along the view: the instance entered first (A, red) lies
+/// behind the other (B, green, turned 180° so its plate is at the front of its box). Depth order
+/// shows green; compositing in order of entry would show red.
+#[test]
+fn overlapping_instances_composite_in_depth_order() {
+    // A plate at z = −1 and a marker at z = 0 off to the side, so the box is a unit deep.
+    let mesh = merge(&[
+        quad(
+            [-0.5, -0.5, -1.0],
+            [0.5, -0.5, -1.0],
+            [0.5, 0.5, -1.0],
+            [-0.5, 0.5, -1.0],
+        ),
+        quad(
+            [0.9, 0.9, 0.0],
+            [1.0, 0.9, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.9, 1.0, 0.0],
+        ),
+    ]);
+    let a = Instance {
+        tint: [1.0, 0.0, 0.0],
+        ..Instance::identity(0)
+    };
+    let b = Instance {
+        rotation: rotation_from_degrees([0.0, 180.0, 0.0]),
+        translation: DVec3::new(0.0, 0.0, -1.5),
+        tint: [0.0, 1.0, 0.0],
+        ..Instance::identity(0)
+    };
+    let cam = Camera {
+        eye: DVec3::new(0.0, 0.0, 4.0),
+        target: DVec3::new(0.0, 0.0, -1.0),
+        up: DVec3::Y,
+        fov_y: 10.0,
+        width: 32,
+        height: 32,
+    };
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
+    let centre = |img: &[[f32; 4]]| {
+        let (mut r, mut g) = (0.0, 0.0);
+        for y in 12..20 {
+            for x in 12..20 {
+                let c = img[y * 32 + x];
+                r += c[0];
+                g += c[1];
+            }
+        }
+        (r, g)
+    };
+    for order in [[a, b], [b, a]] {
+        let (_, sh) = light(false, 4);
+        let imgs = [
+            (
+                "cone",
+                cone(
+                    &Instanced {
+                        pyramids: vec![&p],
+                        instances: order.to_vec(),
+                    },
+                    &settings(cam),
+                ),
+            ),
+            ("raster", raster_render(&[&mesh], &order, &cam, false)),
+            (
+                "reference",
+                hitex::reference::render_instanced(&[&mesh], &order, &cam, &sh),
+            ),
+        ];
+        for (what, img) in imgs {
+            let (r, g) = centre(&img);
+            eprintln!("{what}: red {r:.3}, green {g:.3}");
+            assert!(
+                g > 10.0 * r.max(1e-3) && g > 5.0,
+                "{what}: red {r}, green {g}"
+            );
+        }
+    }
+    // The front plate alone is what shows: without B, A's red does.
+    let img = cone(
+        &Instanced {
+            pyramids: vec![&p],
+            instances: vec![a],
+        },
+        &settings(cam),
+    );
+    let (r, g) = centre(&img);
+    assert!(r > 5.0 && g < 1e-3, "red {r}, green {g}");
+}
+
+/// The instanced shader against its mirror: bamboo instances turned, scaled and overlapping, on a
+/// ground plate, at forced levels and auto, with and without shadows.
+#[test]
+fn instanced_shader_matches_mirror() {
+    let Some(bunny) = shared_mesh("bunny_npm_lowres.obj") else {
+        return;
+    };
+    let ground = quad(
+        [-0.3, -0.1, -0.3],
+        [0.3, -0.1, -0.3],
+        [0.3, -0.1, 0.3],
+        [-0.3, -0.1, 0.3],
+    );
+    let pb = gpu_pyramid(&GridMesh::fit(&bunny, 48).unwrap());
+    let pg = gpu_pyramid(&GridMesh::fit(&ground, 32).unwrap());
+    let (lo, hi) = bunny.bbox().unwrap();
+    let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;
+    let mut instances = vec![Instance::identity(1)];
+    for (i, (x, z, deg, s)) in [
+        (0.0, 0.0, 0.0, 1.0),
+        (0.06, -0.05, 70.0, 0.8),
+        (-0.08, 0.04, 200.0, 1.2),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let rot = rotation_from_degrees([0.0, deg, 0.0]);
+        instances.push(Instance {
+            texture: 0,
+            rotation: rot,
+            scale: s,
+            translation: DVec3::new(x, 0.0, z) - rot * c * s + c,
+            tint: [1.0, 0.6 + 0.1 * i as f32, 0.8],
+        });
+    }
+    let scene = Instanced {
+        pyramids: vec![&pb, &pg],
+        instances,
+    };
+    let (wlo, whi) = scene.world_box();
+    let cam = Camera::default_for(wlo.into(), whi.into(), false, 40.0, 64, 64);
+    for level in [Some(0), Some(2), None] {
+        for shadows in [false, true] {
+            let s = Settings {
+                level,
+                shadows,
+                ..settings(cam)
+            };
+            let g = cone(&scene, &s);
+            let m = hitex::cpu::cone_march::render_instanced(&scene, &s);
+            let bad = g
+                .iter()
+                .zip(&m)
+                .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
+                .count();
+            let covered = g.iter().filter(|p| p[3] > 0.01).count();
+            eprintln!(
+                "level {level:?} shadows {shadows}: {bad} of {} pixels differ ({covered} covered)",
+                g.len()
+            );
+            assert!(covered > 400, "the scene is in view");
+            assert!(bad as f64 / g.len() as f64 <= 0.005, "{bad} pixels differ");
+        }
+    }
+}
