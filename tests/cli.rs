@@ -520,7 +520,11 @@ fn one_identity_instance_is_the_plain_mesh() {
             ("moved", moved.as_str()),
         ] {
             let o = out(&format!("{tag}{i}.png"));
-            let mut args = vec!["render", input, "--size", "40x32", "-o", &o];
+            // A fixed camera: the default one frames the scene, so it would follow the move.
+            let mut args = vec![
+                "render", input, "--size", "40x32", "--eye", "4,5,14", "--target", "0,4,0", "-o",
+                &o,
+            ];
             args.extend_from_slice(extra);
             let (code, _, err) = hitex(&args);
             assert_eq!(code, 0, "{args:?}: {err}");

@@ -79,10 +79,12 @@ fn err(a: &[[f32; 4]], b: &[[f32; 4]], w: u32) -> hitex::metrics::ImageError {
     hitex::metrics::compare(a, b, w, w).unwrap()
 }
 
-/// A sphere on a slab, rotated 37° about a tilted axis, scaled 0.6, moved: each renderer's
-/// instance render against its render of the transformed mesh (rebuilt at the same resolution
-/// for the cone: the grids differ, so the voxels do). Thresholds: the measured errors (in the
-/// comments) with room for lavapipe, far below what a wrong transform gives (the last check).
+/// A sphere on a slab, rotated about a tilted axis, scaled 0.6, moved: each renderer's instance
+/// render against its render of the transformed mesh (rebuilt for the cone with the same world
+/// voxel size; the grids are turned against each other, so the voxels differ). The cone is also
+/// held to the reference: the instance must be about as accurate as the transformed mesh.
+/// Thresholds: the measured values (in the comments) with room, far below what a wrong transform
+/// gives (the last check).
 #[test]
 fn transformed_instance_matches_the_transformed_mesh() {
     let mesh = merge(&[
@@ -101,16 +103,20 @@ fn transformed_instance_matches_the_transformed_mesh() {
         *a = [a[0] * 0.9, a[1] * 0.7, a[2]];
     }
     let (lo, hi) = moved.bbox().unwrap();
-    let cam = Camera::default_for(lo, hi, false, 40.0, 96, 96);
     let w = 96;
+    let cam = Camera::default_for(lo, hi, false, 40.0, w, w);
     let n = 96;
     let p = gpu_pyramid(&GridMesh::fit(&mesh, n).unwrap());
-    let q = gpu_pyramid(&GridMesh::fit(&moved, n).unwrap());
+    let h = p.levels[0].grid().h * inst.scale;
+    let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
+    let q = gpu_pyramid(&GridMesh::fit(&moved, (longest / h).round() as u32).unwrap());
     for shadows in [false, true] {
         let st = Settings {
             shadows,
             ..settings(cam)
         };
+        let (_, sh) = light(shadows, 4);
+        let truth = hitex::reference::render(&moved, &cam, &sh);
         let a = cone(
             &Instanced {
                 pyramids: vec![&p],
@@ -119,21 +125,30 @@ fn transformed_instance_matches_the_transformed_mesh() {
             &st,
         );
         let b = cone(&Instanced::single(&q), &st);
-        let e = err(&b, &a, w);
-        eprintln!("cone, shadows {shadows}: {e:?}");
-        // measured: rmse 0.013 / 0.021, alpha MAE 0.0024 / 0.0024
-        assert!(e.rmse < 0.03 && e.alpha_mae < 0.006, "cone {e:?}");
+        let (e, ea, eb) = (err(&b, &a, w), err(&truth, &a, w), err(&truth, &b, w));
+        eprintln!("cone, shadows {shadows}: instance vs mesh {e:?}\n  vs reference: instance {ea:?}\n  mesh {eb:?}");
+        // Measured (no shadows / shadows): instance vs mesh RMSE 0.037 / 0.044, α MAE 0.0038;
+        // against the reference, instance 0.039 / 0.043, mesh 0.035 / 0.045.
+        assert!(e.rmse < 0.055 && e.alpha_mae < 0.006, "cone {e:?}");
+        assert!(
+            ea.rmse < 1.25 * eb.rmse + 0.002,
+            "cone: instance {ea:?}, mesh {eb:?}"
+        );
+        assert!(
+            ea.alpha_mae < 1.25 * eb.alpha_mae + 0.001,
+            "cone: instance {ea:?}, mesh {eb:?}"
+        );
         let ra = raster_render(&[&mesh], &[inst], &cam, shadows);
         let rb = raster_render(&[&moved], &[Instance::identity(0)], &cam, shadows);
         let e = err(&rb, &ra, w);
         eprintln!("raster, shadows {shadows}: {e:?}");
-        assert!(e.rmse < 0.01 && e.alpha_mae < 0.001, "raster {e:?}");
-        let (_, sh) = light(shadows, 4);
+        // Measured: 0 (the same coverage; shading differences below the f16 target's step).
+        assert!(e.rmse < 0.005 && e.alpha_mae < 0.0005, "raster {e:?}");
         let fa = hitex::reference::render_instanced(&[&mesh], &[inst], &cam, &sh);
-        let fb = hitex::reference::render(&moved, &cam, &sh);
-        let e = err(&fb, &fa, w);
+        let e = err(&truth, &fa, w);
         eprintln!("reference, shadows {shadows}: {e:?}");
-        assert!(e.rmse < 1e-3 && e.alpha_mae < 1e-4, "reference {e:?}");
+        // Measured: 0 (f64 throughout).
+        assert!(e.rmse < 1e-4 && e.alpha_mae < 1e-5, "reference {e:?}");
     }
     // What a wrong transform costs, for scale: the instance unrotated.
     let wrong = Instance {
@@ -151,7 +166,7 @@ fn transformed_instance_matches_the_transformed_mesh() {
     let e = err(&b, &a, w);
     eprintln!("cone, unrotated: {e:?}");
     assert!(
-        e.rmse > 0.03 || e.alpha_mae > 0.006,
+        e.rmse > 0.08 || e.alpha_mae > 0.02,
         "the test could not tell {e:?}"
     );
 }
