@@ -253,8 +253,9 @@ var<private> steps: u32;
 // ---- the instances being marched along the current ray ----
 var<private> n_active: u32;
 var<private> a_inst: array<u32, ACTIVE>;
-var<private> a_o: array<vec3<f32>, ACTIVE>;
-var<private> a_d: array<vec3<f32>, ACTIVE>;
+// the ray being marched (eye-relative world); each instance's grid-space ray is made from it
+var<private> ray_o: vec3<f32>;
+var<private> ray_d: vec3<f32>;
 // grid-space distance and exit, entry axis, fixed level (or AUTO_LEVEL)
 var<private> a_t: array<f32, ACTIVE>;
 var<private> a_end: array<f32, ACTIVE>;
@@ -280,8 +281,8 @@ fn run(j: u32, limit: f32, shade: bool) -> bool {
     let levels = rp.textures[tx].info.x;
     let stride = rp.textures[tx].info.y;
     let sh = ins.rot0.w;
-    let o = a_o[j];
-    let d = a_d[j];
+    let o = vec3<f32>(dot(ins.rot0.xyz, ray_o), dot(ins.rot1.xyz, ray_o), dot(ins.rot2.xyz, ray_o)) / sh + ins.eye.xyz;
+    let d = vec3<f32>(dot(ins.rot0.xyz, ray_d), dot(ins.rot1.xyz, ray_d), dot(ins.rot2.xyz, ray_d));
     let end = min(a_end[j], limit / sh);
     let fixed = a_level[j];
     var t = a_t[j];
@@ -415,60 +416,31 @@ fn world_t(j: u32) -> f32 {
 fn remove_active(j: u32) {
     n_active -= 1u;
     a_inst[j] = a_inst[n_active];
-    a_o[j] = a_o[n_active];
-    a_d[j] = a_d[n_active];
     a_t[j] = a_t[n_active];
     a_end[j] = a_end[n_active];
     a_axis[j] = a_axis[n_active];
     a_level[j] = a_level[n_active];
 }
 
-// Marches the active instances in order of world distance until all are past `until`: the
-// nearest runs until it passes the next nearest. With `only` < ACTIVE, that slot alone runs to
-// its end. Returns true when the ray is opaque. (The one place `run` is called from: lavapipe
-// inlines every call, and each copy of the march costs every pixel time, even pixels that never
-// reach it.)
-fn advance(until: f32, only: u32, shade: bool) -> bool {
-    loop {
-        if (n_active == 0u || steps >= MAX_STEPS) {
-            return false;
-        }
-        var j = 0u;
-        var tj = world_t(0u);
-        var second = until;
-        for (var i = 1u; i < n_active; i++) {
-            let ti = world_t(i);
-            if (ti < tj) {
-                second = min(second, tj);
-                j = i;
-                tj = ti;
-            } else {
-                second = min(second, ti);
-            }
-        }
-        if (only < ACTIVE) {
-            j = only;
-            second = 1.0e30;
-        } else if (tj >= until) {
-            return false;
-        }
-        // Ties go to the first found; a run makes at least one step.
-        if (run(j, second, shade)) {
-            return true;
-        }
-        if (a_t[j] >= a_end[j]) {
-            remove_active(j);
-            if (only < ACTIVE) {
-                return false;
-            }
-        }
-    }
-    return false;
+fn add_active(id: u32, enter: f32, exit: f32, axis: u32, level: u32) {
+    let j = n_active;
+    n_active++;
+    a_inst[j] = id;
+    a_t[j] = enter;
+    a_end[j] = exit;
+    a_axis[j] = axis;
+    a_level[j] = level;
 }
 
 // Marches the ray o + t·d (eye-relative world, d unit) from t = 0 through every instance it
 // enters; `beam` > 0 fixes the cone width (world units) instead of growing it with t. Shading is
-// accumulated unless `shade` is false. Returns with m filled in.
+// accumulated unless `shade` is false. Leaves the result in m.
+//
+// One loop, one event per turn: take the next instance listed in the current top-grid cell (it
+// joins the active ones if the ray enters it in this cell), or run the nearest active instance
+// until it passes the next nearest or the cell's end, or move to the next cell. Written as one
+// loop with one call of `run` because lavapipe runs every loop body at least once per group of
+// pixels, even pixels that left it: each extra copy of the march costs every pixel.
 fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     m.sun = vec3<f32>(0.0);
     m.amb = vec3<f32>(0.0);
@@ -478,10 +450,6 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     m.hit_size = 0.0;
     m.hit_n = vec3<f32>(0.0);
     t_base = 1.0;
-    reset_cells();
-    cur_key = 0xffffffffu;
-    steps = 0u;
-    n_active = 0u;
     let dims = vec3<i32>(rp.top_dims.xyz);
     let cell = rp.top_cell.xyz;
     let ol = o - rp.top_lo.xyz;
@@ -489,20 +457,72 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     if (span.x >= span.y) {
         return;
     }
+    reset_cells();
+    cur_key = 0xffffffffu;
+    steps = 0u;
+    n_active = 0u;
+    ray_o = o;
+    ray_d = d;
     // A 3D DDA over the top grid's cells, [b0, b1) of the ray in each.
     var c = clamp(vec3<i32>(floor((ol + d * span.x) / cell)), vec3<i32>(0), dims - vec3<i32>(1));
     let stepv = select(vec3<i32>(-1), vec3<i32>(1), d > vec3<f32>(0.0));
-    let inv = 1.0 / abs(d);
     let first = vec3<f32>(c + select(vec3<i32>(0), vec3<i32>(1), d > vec3<f32>(0.0))) * cell;
     var next = select((first - ol) / d, vec3<f32>(1.0e30), d == vec3<f32>(0.0));
-    let delta = select(cell * inv, vec3<f32>(1.0e30), d == vec3<f32>(0.0));
+    let delta = select(cell / abs(d), vec3<f32>(1.0e30), d == vec3<f32>(0.0));
     var b0 = span.x;
-    let n_cells = dims.x + dims.y + dims.z;
-    for (var visit = 0; visit < n_cells; visit++) {
-        let b1 = min(min(next.x, min(next.y, next.z)), span.y);
-        let ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
-        for (var q = cells[ci]; q < cells[ci + 1u]; q++) {
+    var b1 = min(min(next.x, min(next.y, next.z)), span.y);
+    var ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
+    var q = cells[ci];
+    var q_end = cells[ci + 1u];
+    var first_cell = true;
+    // Past the last cell: what is still active runs to its end.
+    var last = false;
+    // An instance waiting for a free slot: (id, entry, exit, axis, level).
+    var pending = false;
+    var p_id = 0u;
+    var p_t = 0.0;
+    var p_enter = 0.0;
+    var p_exit = 0.0;
+    var p_axis = 0u;
+    var p_level = 0u;
+    for (var turn = 0u; turn < 4u * MAX_STEPS; turn++) {
+        if (steps >= MAX_STEPS) {
+            break;
+        }
+        // The nearest active instance and the next nearest distance.
+        var jn = 0u;
+        var tn = 1.0e30;
+        var second = 1.0e30;
+        for (var i = 0u; i < n_active; i++) {
+            let ti = world_t(i);
+            if (ti < tn) {
+                second = tn;
+                jn = i;
+                tn = ti;
+            } else {
+                second = min(second, ti);
+            }
+        }
+        var j = ACTIVE;
+        var limit = 0.0;
+        if (pending) {
+            if (n_active < ACTIVE) {
+                add_active(p_id, p_t, p_exit, p_axis, p_level);
+                pending = false;
+                continue;
+            }
+            // Too many at once: what lies before the entry goes first (as it would anyway);
+            // when none does, the oldest is finished.
+            if (tn < p_enter) {
+                j = jn;
+                limit = min(second, p_enter);
+            } else {
+                j = 0u;
+                limit = 1.0e30;
+            }
+        } else if (q < q_end) {
             let id = cells[q];
+            q++;
             let ins = instances[id];
             let tx = bitcast<u32>(ins.eye.w);
             let sh = ins.rot0.w;
@@ -512,61 +532,72 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
             let enter = g.x * sh;
             // Each instance is entered in exactly one cell: the one whose [b0, b1) holds its
             // entry (the cells' lists are padded, so that cell lists it).
-            if (g.x >= g.y || enter >= b1 || (visit > 0 && enter < b0)) {
+            if (g.x >= g.y || enter >= b1 || (!first_cell && enter < b0)) {
                 continue;
             }
-            if (n_active == ACTIVE) {
-                // Too many at once: what lies before this entry goes first (as it would anyway),
-                // then, if none has ended, the oldest is finished.
-                if (advance(enter, ACTIVE, shade)) {
-                    m.t = 0.0;
-                    return;
-                }
-                if (n_active == ACTIVE && advance(1.0e30, 0u, shade)) {
-                    m.t = 0.0;
-                    return;
-                }
-            }
-            let j = n_active;
-            n_active++;
-            a_inst[j] = id;
-            a_o[j] = og;
-            a_d[j] = dg;
-            a_t[j] = g.x;
-            a_end[j] = g.y;
-            a_axis[j] = u32(g.z);
-            a_level[j] = AUTO_LEVEL;
+            var level = AUTO_LEVEL;
             if (beam > 0.0) {
                 let kb = round(log2(beam / sh));
-                a_level[j] = u32(clamp(kb, 0.0, f32(rp.textures[tx].info.x - 1u)));
+                level = u32(clamp(kb, 0.0, f32(rp.textures[tx].info.x - 1u)));
+            }
+            if (n_active < ACTIVE) {
+                add_active(id, g.x, g.y, u32(g.z), level);
+            } else {
+                pending = true;
+                p_id = id;
+                p_t = g.x;
+                p_enter = enter;
+                p_exit = g.y;
+                p_axis = u32(g.z);
+                p_level = level;
+            }
+            continue;
+        } else {
+            var until = b1;
+            if (last) {
+                until = 1.0e30;
+            }
+            if (n_active > 0u && tn < until) {
+                j = jn;
+                limit = min(second, until);
+            } else if (last) {
+                break;
+            } else if (b1 >= span.y) {
+                last = true;
+                continue;
+            } else {
+                // The next cell.
+                b0 = b1;
+                first_cell = false;
+                if (next.x <= next.y && next.x <= next.z) {
+                    c.x += stepv.x;
+                    next.x += delta.x;
+                } else if (next.y <= next.z) {
+                    c.y += stepv.y;
+                    next.y += delta.y;
+                } else {
+                    c.z += stepv.z;
+                    next.z += delta.z;
+                }
+                if (any(c < vec3<i32>(0)) || any(c >= dims)) {
+                    last = true;
+                    continue;
+                }
+                b1 = min(min(next.x, min(next.y, next.z)), span.y);
+                ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
+                q = cells[ci];
+                q_end = cells[ci + 1u];
+                continue;
             }
         }
-        if (advance(b1, ACTIVE, shade)) {
+        // The one run.
+        if (run(j, limit, shade)) {
             m.t = 0.0;
             return;
         }
-        if (b1 >= span.y) {
-            break;
+        if (a_t[j] >= a_end[j]) {
+            remove_active(j);
         }
-        b0 = b1;
-        if (next.x <= next.y && next.x <= next.z) {
-            c.x += stepv.x;
-            next.x += delta.x;
-        } else if (next.y <= next.z) {
-            c.y += stepv.y;
-            next.y += delta.y;
-        } else {
-            c.z += stepv.z;
-            next.z += delta.z;
-        }
-        if (any(c < vec3<i32>(0)) || any(c >= dims)) {
-            break;
-        }
-    }
-    // What is still active ends past the top grid's last cell (rounding): finish it.
-    if (advance(1.0e30, ACTIVE, shade)) {
-        m.t = 0.0;
-        return;
     }
     m.t = transmittance();
 }

@@ -142,8 +142,6 @@ const ACTIVE: usize = 8;
 #[derive(Clone, Copy)]
 struct Active {
     inst: u32,
-    o: Vec3,
-    d: Vec3,
     t: f32,
     end: f32,
     axis: u32,
@@ -168,6 +166,9 @@ struct Ray {
     st: State,
     steps: u32,
     active: Vec<Active>,
+    /// The ray (eye-relative world): each instance's grid-space ray is made from it per run.
+    o: Vec3,
+    d: Vec3,
 }
 
 fn v3(a: [f32; 4]) -> Vec3 {
@@ -239,7 +240,11 @@ impl Ctx<'_> {
         let ins = &self.inst[a_j.inst as usize];
         let tx = &self.tex[ins.eye[3].to_bits() as usize];
         let levels = tx.p.levels.len() as u32;
-        let (o, d, t) = (a_j.o, a_j.d, a_j.t);
+        let sh = ins.rot0[3];
+        let (r0, r1, r2) = (v3(ins.rot0), v3(ins.rot1), v3(ins.rot2));
+        let o = Vec3::new(r0.dot(r.o), r1.dot(r.o), r2.dot(r.o)) / sh + v3(ins.eye);
+        let d = Vec3::new(r0.dot(r.d), r1.dot(r.d), r2.dot(r.d));
+        let t = a_j.t;
         let k = if a_j.level == AUTO_LEVEL {
             self.level_for(t, levels)
         } else {
@@ -363,37 +368,8 @@ impl Ctx<'_> {
         r.active.swap_remove(j);
     }
 
-    fn advance(&self, r: &mut Ray, until: f32, shade: bool) -> bool {
-        loop {
-            if r.active.is_empty() || r.steps >= MAX_STEPS {
-                return false;
-            }
-            let mut j = 0;
-            let mut tj = self.world_t(&r.active[0]);
-            let mut second = until;
-            for i in 1..r.active.len() {
-                let ti = self.world_t(&r.active[i]);
-                if ti < tj {
-                    second = second.min(tj);
-                    j = i;
-                    tj = ti;
-                } else {
-                    second = second.min(ti);
-                }
-            }
-            if tj >= until {
-                return false;
-            }
-            if self.run(r, j, second, shade) {
-                return true;
-            }
-            if r.active[j].t >= r.active[j].end {
-                Self::remove(r, j);
-            }
-        }
-    }
-
-    /// The shader's `march`: from t = 0 through every instance the ray enters.
+    /// The shader's `march`: one event per turn (see there) — take the next instance listed in
+    /// the cell, or run the nearest active one, or move to the next cell.
     fn march(&self, o: Vec3, d: Vec3, beam: f32, shade: bool) -> March {
         let mut r = Ray {
             m: March {
@@ -408,6 +384,8 @@ impl Ctx<'_> {
             st: State::new(self.rp.flags[0] == 1),
             steps: 0,
             active: Vec::with_capacity(ACTIVE),
+            o,
+            d,
         };
         let dims = self.rp.top_dims.map(|x| x as i32);
         let cell = v3(self.rp.top_cell);
@@ -433,18 +411,52 @@ impl Ctx<'_> {
             delta[a] = if d[a] == 0.0 {
                 1.0e30
             } else {
-                cell[a] * (1.0 / d[a].abs())
+                cell[a] / d[a].abs()
             };
         }
-        let mut b0 = s0;
-        let n_cells = dims[0] + dims[1] + dims[2];
-        for visit in 0..n_cells {
-            let b1 = next[0].min(next[1].min(next[2])).min(s1);
-            let ci = c[0] as usize
+        let cell_index = |c: [i32; 3]| {
+            c[0] as usize
                 + self.rp.top_dims[0] as usize
-                    * (c[1] as usize + self.rp.top_dims[1] as usize * c[2] as usize);
-            for q in self.cells[ci]..self.cells[ci + 1] {
+                    * (c[1] as usize + self.rp.top_dims[1] as usize * c[2] as usize)
+        };
+        let mut b0 = s0;
+        let mut b1 = next[0].min(next[1].min(next[2])).min(s1);
+        let mut ci = cell_index(c);
+        let (mut q, mut q_end) = (self.cells[ci], self.cells[ci + 1]);
+        let mut first_cell = true;
+        let mut last = false;
+        // An instance waiting for a free slot, and its entry in world units.
+        let mut pending: Option<(Active, f32)> = None;
+        for _turn in 0..4 * MAX_STEPS {
+            if r.steps >= MAX_STEPS {
+                break;
+            }
+            let (mut jn, mut tn, mut second) = (0, 1.0e30f32, 1.0e30f32);
+            for i in 0..r.active.len() {
+                let ti = self.world_t(&r.active[i]);
+                if ti < tn {
+                    second = tn;
+                    jn = i;
+                    tn = ti;
+                } else {
+                    second = second.min(ti);
+                }
+            }
+            let (j, limit);
+            if let Some((p, p_enter)) = pending {
+                if r.active.len() < ACTIVE {
+                    r.active.push(p);
+                    pending = None;
+                    continue;
+                }
+                if tn < p_enter {
+                    (j, limit) = (jn, second.min(p_enter));
+                } else {
+                    (j, limit) = (0, 1.0e30);
+                }
+            } else if q < q_end {
                 let id = self.cells[q as usize];
+                q += 1;
                 let ins = &self.inst[id as usize];
                 let tx = &self.tex[ins.eye[3].to_bits() as usize];
                 let sh = ins.rot0[3];
@@ -455,16 +467,8 @@ impl Ctx<'_> {
                 let (g_in, g_out, g_axis) =
                     box_span(og, dg, Vec3::new(g0[0] as f32, g0[1] as f32, g0[2] as f32));
                 let enter = g_in * sh;
-                if g_in >= g_out || enter >= b1 || (visit > 0 && enter < b0) {
+                if g_in >= g_out || enter >= b1 || (!first_cell && enter < b0) {
                     continue;
-                }
-                if r.active.len() == ACTIVE {
-                    // Too many at once: finish the oldest (see the shader).
-                    if self.run(&mut r, 0, 1.0e30, shade) {
-                        r.m.t = 0.0;
-                        return r.m;
-                    }
-                    Self::remove(&mut r, 0);
                 }
                 let level = if beam > 0.0 {
                     let kb = (beam / sh).log2().round();
@@ -472,40 +476,57 @@ impl Ctx<'_> {
                 } else {
                     AUTO_LEVEL
                 };
-                r.active.push(Active {
+                let a = Active {
                     inst: id,
-                    o: og,
-                    d: dg,
                     t: g_in,
                     end: g_out,
                     axis: g_axis,
                     level,
-                });
+                };
+                if r.active.len() < ACTIVE {
+                    r.active.push(a);
+                } else {
+                    pending = Some((a, enter));
+                }
+                continue;
+            } else {
+                let until = if last { 1.0e30 } else { b1 };
+                if !r.active.is_empty() && tn < until {
+                    (j, limit) = (jn, second.min(until));
+                } else if last {
+                    break;
+                } else if b1 >= s1 {
+                    last = true;
+                    continue;
+                } else {
+                    b0 = b1;
+                    first_cell = false;
+                    let a = if next[0] <= next[1] && next[0] <= next[2] {
+                        0
+                    } else if next[1] <= next[2] {
+                        1
+                    } else {
+                        2
+                    };
+                    c[a] += stepv[a];
+                    next[a] += delta[a];
+                    if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
+                        last = true;
+                        continue;
+                    }
+                    b1 = next[0].min(next[1].min(next[2])).min(s1);
+                    ci = cell_index(c);
+                    (q, q_end) = (self.cells[ci], self.cells[ci + 1]);
+                    continue;
+                }
             }
-            if self.advance(&mut r, b1, shade) {
+            if self.run(&mut r, j, limit, shade) {
                 r.m.t = 0.0;
                 return r.m;
             }
-            if b1 >= s1 {
-                break;
+            if r.active[j].t >= r.active[j].end {
+                Self::remove(&mut r, j);
             }
-            b0 = b1;
-            let a = if next[0] <= next[1] && next[0] <= next[2] {
-                0
-            } else if next[1] <= next[2] {
-                1
-            } else {
-                2
-            };
-            c[a] += stepv[a];
-            next[a] += delta[a];
-            if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
-                break;
-            }
-        }
-        if self.advance(&mut r, 1.0e30, shade) {
-            r.m.t = 0.0;
-            return r.m;
         }
         r.m.t = r.st.transmittance();
         r.m
