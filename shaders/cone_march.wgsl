@@ -271,141 +271,161 @@ fn level_for(t: f32, levels: u32) -> u32 {
     return u32(clamp(k, 0.0, f32(levels - 1u)));
 }
 
-// Marches active instance j while its world distance stays below `limit` (and inside its box):
-// the slot's state lives in locals for the run, so the common case — one instance at a time —
-// costs what a single pyramid does. Returns true when the ray is opaque.
-fn run(j: u32, limit: f32, shade: bool) -> bool {
+// The run in progress: active slot r_j marched through its box until it would composite a voxel
+// at or past world distance r_limit (empty space it crosses regardless, so instances interleave
+// only where both have something to composite). Its state lives here, outside the slots, while
+// it runs.
+var<private> r_j: u32;
+var<private> r_o: vec3<f32>;
+var<private> r_d: vec3<f32>;
+var<private> r_t: f32;
+var<private> r_end: f32;
+var<private> r_limit: f32;
+var<private> r_axis: u32;
+var<private> r_fixed: u32;
+var<private> r_tx: u32;
+var<private> r_levels: u32;
+var<private> r_stride: u32;
+var<private> r_sh: f32;
+var<private> r_key0: u32;
+var<private> r_ins: Instance;
+
+// Steps of a run per turn of the march loop.
+const BURST: u32 = 16u;
+const GO: u32 = 0u;
+const WAIT: u32 = 1u;
+const OPAQUE: u32 = 2u;
+
+fn start_run(j: u32, limit: f32) {
     let ins = instances[a_inst[j]];
-    let key0 = a_inst[j] * 16u;
-    let tx = bitcast<u32>(ins.eye.w);
-    let levels = rp.textures[tx].info.x;
-    let stride = rp.textures[tx].info.y;
-    let sh = ins.rot0.w;
-    let o = vec3<f32>(dot(ins.rot0.xyz, ray_o), dot(ins.rot1.xyz, ray_o), dot(ins.rot2.xyz, ray_o)) / sh + ins.eye.xyz;
-    let d = vec3<f32>(dot(ins.rot0.xyz, ray_d), dot(ins.rot1.xyz, ray_d), dot(ins.rot2.xyz, ray_d));
-    let end = min(a_end[j], limit / sh);
-    let fixed = a_level[j];
-    var t = a_t[j];
-    var axis = a_axis[j];
-    var opaque = false;
-    // At least one step (a slot is never active at or past its end), then while below `end`.
-    loop {
-        if (steps >= MAX_STEPS) {
-            break;
-        }
-        steps++;
-        var k = fixed;
-        if (k == AUTO_LEVEL) {
-            k = level_for(t, levels);
-        }
-        let s = f32(1u << k);
-        let dims = vec3<i32>(rp.textures[tx].levels[k].dims.xyz);
-        // Probe just past t. The nudge grows with t: far from the eye a fixed 1e-4 voxel is below
-        // f32's step at t, and the march would stall on one face.
-        let nudge = max(1.0e-4 * s, t * 4.0e-6);
-        let p = o + d * (t + nudge);
-        let v = voxel_of(p, s, dims);
-        let gslot = slot_of(tx, k, v);
-        var lo = vec3<f32>(v) * s;
-        var hi = lo + vec3<f32>(s);
-        if (gslot == EMPTY) {
-            // An empty brick: skip it whole — or the largest empty brick above it (each level up
-            // doubles its side).
-            var bs = s * f32(BRICK);
-            var b = vec3<f32>(v / i32(BRICK)) * bs;
-            for (var k2 = k + 1u; k2 < levels; k2++) {
-                let s2 = f32(1u << k2);
-                let v2 = voxel_of(p, s2, vec3<i32>(rp.textures[tx].levels[k2].dims.xyz));
-                if (slot_of(tx, k2, v2) != EMPTY) {
-                    break;
-                }
-                bs = s2 * f32(BRICK);
-                b = vec3<f32>(v2 / i32(BRICK)) * bs;
+    r_ins = ins;
+    r_j = j;
+    r_key0 = a_inst[j] * 16u;
+    r_tx = bitcast<u32>(ins.eye.w);
+    r_levels = rp.textures[r_tx].info.x;
+    r_stride = rp.textures[r_tx].info.y;
+    r_sh = ins.rot0.w;
+    r_o = vec3<f32>(dot(ins.rot0.xyz, ray_o), dot(ins.rot1.xyz, ray_o), dot(ins.rot2.xyz, ray_o)) / r_sh + ins.eye.xyz;
+    r_d = vec3<f32>(dot(ins.rot0.xyz, ray_d), dot(ins.rot1.xyz, ray_d), dot(ins.rot2.xyz, ray_d));
+    r_end = a_end[j];
+    r_fixed = a_level[j];
+    r_t = a_t[j];
+    r_axis = a_axis[j];
+    r_limit = limit;
+}
+
+// One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
+fn run_step(shade: bool) -> u32 {
+    steps++;
+    let ins = r_ins;
+    var k = r_fixed;
+    if (k == AUTO_LEVEL) {
+        k = level_for(r_t, r_levels);
+    }
+    let s = f32(1u << k);
+    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    // Probe just past t. The nudge grows with t: far from the eye a fixed 1e-4 voxel is below
+    // f32's step at t, and the march would stall on one face.
+    let nudge = max(1.0e-4 * s, r_t * 4.0e-6);
+    let p = r_o + r_d * (r_t + nudge);
+    let v = voxel_of(p, s, dims);
+    let gslot = slot_of(r_tx, k, v);
+    var lo = vec3<f32>(v) * s;
+    var hi = lo + vec3<f32>(s);
+    if (gslot == EMPTY) {
+        // An empty brick: skip it whole — or the largest empty brick above it (each level up
+        // doubles its side).
+        var bs = s * f32(BRICK);
+        var b = vec3<f32>(v / i32(BRICK)) * bs;
+        for (var k2 = k + 1u; k2 < r_levels; k2++) {
+            let s2 = f32(1u << k2);
+            let v2 = voxel_of(p, s2, vec3<i32>(rp.textures[r_tx].levels[k2].dims.xyz));
+            if (slot_of(r_tx, k2, v2) != EMPTY) {
+                break;
             }
-            lo = b;
-            hi = b + vec3<f32>(bs);
-        } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
-            // An empty voxel in an occupied brick: skip the empty voxel one or two levels up (2 or
-            // 4 voxels a side) where that one is empty too — the walk spends most of its steps
-            // here otherwise.
-            for (var up = 1u; up <= 2u; up++) {
-                let kj = k + up;
-                if (kj >= levels) {
-                    break;
-                }
-                let sj = f32(1u << kj);
-                let vj = voxel_of(p, sj, vec3<i32>(rp.textures[tx].levels[kj].dims.xyz));
-                let gj = slot_of(tx, kj, vj);
-                if (gj != EMPTY && has_bit(masks_all[gj * BRICK_WORDS + (bit_of(vj) >> 5u)], bit_of(vj))) {
-                    break;
-                }
-                lo = vec3<f32>(vj) * sj;
-                hi = lo + vec3<f32>(sj);
+            bs = s2 * f32(BRICK);
+            b = vec3<f32>(v2 / i32(BRICK)) * bs;
+        }
+        lo = b;
+        hi = b + vec3<f32>(bs);
+    } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
+        // An empty voxel in an occupied brick: skip the empty voxel one or two levels up (2 or
+        // 4 voxels a side) where that one is empty too — the walk spends most of its steps
+        // here otherwise.
+        for (var up = 1u; up <= 2u; up++) {
+            let kj = k + up;
+            if (kj >= r_levels) {
+                break;
             }
-        }
-        let e = box_exit(o, d, lo, hi);
-        let t_step = t;
-        let axis_in = axis;
-        t = max(e.x, t + 0.1 * nudge);
-        axis = u32(e.y);
-        if (gslot == EMPTY) {
-            continue;
-        }
-        let bit = bit_of(v);
-        if (!has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) {
-            continue;
-        }
-        let o5 = payload_base(tx, gslot, bit);
-        // Only what this step uses is decoded (format.wgsl has the layout).
-        let w0 = payload_all[o5];
-        let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
-        // A step that turns (enters by one axis, leaves by another) crosses both faces: it takes
-        // the denser of the two axes, so a wall cannot be slipped through sideways (the rule
-        // hidden-voxel culling assumes).
-        let a = select(axis_in, axis, rhos[axis] > rhos[axis_in]);
-        var rho = rhos[a];
-        var mask = payload_all[o5 + 1u + a];
-        if (rp.flags.y == 1u) {
-            rho = dequantize_unit(w0 >> 24u);
-            mask = 0xffffu;
-        }
-        let before = transmittance();
-        composite(rho, mask, a, key0 + k);
-        let after = transmittance();
-        if (shade) {
-            let alpha = before - after;
-            let nw = payload_all[o5 + 4u + a / 2u];
-            var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
-            // The stored normal faces +a: flip it toward the viewer; then to world (R = (Rᵀ)ᵀ).
-            if (d[a] > 0.0) {
-                n = -n;
+            let sj = f32(1u << kj);
+            let vj = voxel_of(p, sj, vec3<i32>(rp.textures[r_tx].levels[kj].dims.xyz));
+            let gj = slot_of(r_tx, kj, vj);
+            if (gj != EMPTY && has_bit(masks_all[gj * BRICK_WORDS + (bit_of(vj) >> 5u)], bit_of(vj))) {
+                break;
             }
-            n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
-            var alb = rp.textures[tx].albedo.xyz;
-            if (stride > PAYLOAD_WORDS) {
-                alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
-            }
-            alb *= ins.tint.xyz;
-            m.sun += alpha * alb * rp.sun.w * max(0.0, dot(n, rp.sun.xyz));
-            m.amb += alpha * alb * rp.albedo.w;
-            if (m.hit_t < 0.0 && after <= 0.5) {
-                m.hit_t = t_step * sh;
-                m.hit_level = k;
-                m.hit_size = s * sh;
-                m.hit_n = n;
-            }
-        }
-        if (after < T_MIN) {
-            opaque = true;
-            break;
-        }
-        continuing {
-            break if t >= end;
+            lo = vec3<f32>(vj) * sj;
+            hi = lo + vec3<f32>(sj);
         }
     }
-    a_t[j] = t;
-    a_axis[j] = axis;
-    return opaque;
+    let bit = bit_of(v);
+    let kept = gslot != EMPTY && has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit);
+    // Empty space is crossed past the limit; a voxel to composite there waits for its turn
+    // (what another instance has in front must go first).
+    if (kept && r_t * r_sh >= r_limit) {
+        return WAIT;
+    }
+    let e = box_exit(r_o, r_d, lo, hi);
+    let t_step = r_t;
+    let axis_in = r_axis;
+    r_t = max(e.x, r_t + 0.1 * nudge);
+    r_axis = u32(e.y);
+    if (!kept) {
+        return GO;
+    }
+    let o5 = payload_base(r_tx, gslot, bit);
+    // Only what this step uses is decoded (format.wgsl has the layout).
+    let w0 = payload_all[o5];
+    let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+    // A step that turns (enters by one axis, leaves by another) crosses both faces: it takes
+    // the denser of the two axes, so a wall cannot be slipped through sideways (the rule
+    // hidden-voxel culling assumes).
+    let a = select(axis_in, r_axis, rhos[r_axis] > rhos[axis_in]);
+    var rho = rhos[a];
+    var mask = payload_all[o5 + 1u + a];
+    if (rp.flags.y == 1u) {
+        rho = dequantize_unit(w0 >> 24u);
+        mask = 0xffffu;
+    }
+    let before = transmittance();
+    composite(rho, mask, a, r_key0 + k);
+    let after = transmittance();
+    if (shade) {
+        let alpha = before - after;
+        let nw = payload_all[o5 + 4u + a / 2u];
+        var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
+        // The stored normal faces +a: flip it toward the viewer; then to world (R = (Rᵀ)ᵀ).
+        if (r_d[a] > 0.0) {
+            n = -n;
+        }
+        n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
+        var alb = rp.textures[r_tx].albedo.xyz;
+        if (r_stride > PAYLOAD_WORDS) {
+            alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
+        }
+        alb *= ins.tint.xyz;
+        m.sun += alpha * alb * rp.sun.w * max(0.0, dot(n, rp.sun.xyz));
+        m.amb += alpha * alb * rp.albedo.w;
+        if (m.hit_t < 0.0 && after <= 0.5) {
+            m.hit_t = t_step * r_sh;
+            m.hit_level = k;
+            m.hit_size = s * r_sh;
+            m.hit_n = n;
+        }
+    }
+    if (after < T_MIN) {
+        return OPAQUE;
+    }
+    return GO;
 }
 
 // World distance of active instance j.
@@ -485,118 +505,143 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     var p_exit = 0.0;
     var p_axis = 0u;
     var p_level = 0u;
+    var running = false;
     for (var turn = 0u; turn < 4u * MAX_STEPS; turn++) {
         if (steps >= MAX_STEPS) {
             break;
         }
-        // The nearest active instance and the next nearest distance.
-        var jn = 0u;
-        var tn = 1.0e30;
-        var second = 1.0e30;
-        for (var i = 0u; i < n_active; i++) {
-            let ti = world_t(i);
-            if (ti < tn) {
-                second = tn;
-                jn = i;
-                tn = ti;
-            } else {
-                second = min(second, ti);
-            }
-        }
-        var j = ACTIVE;
-        var limit = 0.0;
-        if (pending) {
-            if (n_active < ACTIVE) {
-                add_active(p_id, p_t, p_exit, p_axis, p_level);
-                pending = false;
-                continue;
-            }
-            // Too many at once: what lies before the entry goes first (as it would anyway);
-            // when none does, the oldest is finished.
-            if (tn < p_enter) {
-                j = jn;
-                limit = min(second, p_enter);
-            } else {
-                j = 0u;
-                limit = 1.0e30;
-            }
-        } else if (q < q_end) {
-            let id = cells[q];
-            q++;
-            let ins = instances[id];
-            let tx = bitcast<u32>(ins.eye.w);
-            let sh = ins.rot0.w;
-            let og = vec3<f32>(dot(ins.rot0.xyz, o), dot(ins.rot1.xyz, o), dot(ins.rot2.xyz, o)) / sh + ins.eye.xyz;
-            let dg = vec3<f32>(dot(ins.rot0.xyz, d), dot(ins.rot1.xyz, d), dot(ins.rot2.xyz, d));
-            let g = box_span(og, dg, vec3<f32>(rp.textures[tx].levels[0].dims.xyz));
-            let enter = g.x * sh;
-            // Each instance is entered in exactly one cell: the one whose [b0, b1) holds its
-            // entry (the cells' lists are padded, so that cell lists it).
-            if (g.x >= g.y || enter >= b1 || (!first_cell && enter < b0)) {
-                continue;
-            }
-            var level = AUTO_LEVEL;
-            if (beam > 0.0) {
-                let kb = round(log2(beam / sh));
-                level = u32(clamp(kb, 0.0, f32(rp.textures[tx].info.x - 1u)));
-            }
-            if (n_active < ACTIVE) {
-                add_active(id, g.x, g.y, u32(g.z), level);
-            } else {
-                pending = true;
-                p_id = id;
-                p_t = g.x;
-                p_enter = enter;
-                p_exit = g.y;
-                p_axis = u32(g.z);
-                p_level = level;
-            }
-            continue;
-        } else {
-            var until = b1;
-            if (last) {
-                until = 1.0e30;
-            }
-            if (n_active > 0u && tn < until) {
-                j = jn;
-                limit = min(second, until);
-            } else if (last) {
-                break;
-            } else if (b1 >= span.y) {
-                last = true;
-                continue;
-            } else {
-                // The next cell.
-                b0 = b1;
-                first_cell = false;
-                if (next.x <= next.y && next.x <= next.z) {
-                    c.x += stepv.x;
-                    next.x += delta.x;
-                } else if (next.y <= next.z) {
-                    c.y += stepv.y;
-                    next.y += delta.y;
-                } else {
-                    c.z += stepv.z;
-                    next.z += delta.z;
-                }
-                if (any(c < vec3<i32>(0)) || any(c >= dims)) {
-                    last = true;
+        if (!running) {
+            // The cell's listed instances, all in one turn: those the ray enters in this cell join
+            // the active ones (or wait, when the slots are full).
+            for (; q < q_end && !pending; q++) {
+                let id = cells[q];
+                let ins = instances[id];
+                let tx = bitcast<u32>(ins.eye.w);
+                let sh = ins.rot0.w;
+                let og = vec3<f32>(dot(ins.rot0.xyz, o), dot(ins.rot1.xyz, o), dot(ins.rot2.xyz, o)) / sh + ins.eye.xyz;
+                let dg = vec3<f32>(dot(ins.rot0.xyz, d), dot(ins.rot1.xyz, d), dot(ins.rot2.xyz, d));
+                let g = box_span(og, dg, vec3<f32>(rp.textures[tx].levels[0].dims.xyz));
+                let enter = g.x * sh;
+                // Each instance is entered in exactly one cell: the one whose [b0, b1) holds its
+                // entry (the cells' lists are padded, so that cell lists it).
+                if (g.x >= g.y || enter >= b1 || (!first_cell && enter < b0)) {
                     continue;
                 }
-                b1 = min(min(next.x, min(next.y, next.z)), span.y);
-                ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
-                q = cells[ci];
-                q_end = cells[ci + 1u];
-                continue;
+                var level = AUTO_LEVEL;
+                if (beam > 0.0) {
+                    let kb = round(log2(beam / sh));
+                    level = u32(clamp(kb, 0.0, f32(rp.textures[tx].info.x - 1u)));
+                }
+                if (n_active < ACTIVE) {
+                    add_active(id, g.x, g.y, u32(g.z), level);
+                } else {
+                    pending = true;
+                    p_id = id;
+                    p_t = g.x;
+                    p_enter = enter;
+                    p_exit = g.y;
+                    p_axis = u32(g.z);
+                    p_level = level;
+                }
+            }
+            // The nearest active instance and the next nearest distance.
+            var jn = 0u;
+            var tn = 1.0e30;
+            var second = 1.0e30;
+            for (var i = 0u; i < n_active; i++) {
+                let ti = world_t(i);
+                if (ti < tn) {
+                    second = tn;
+                    jn = i;
+                    tn = ti;
+                } else {
+                    second = min(second, ti);
+                }
+            }
+            var j = ACTIVE;
+            var limit = 0.0;
+            if (pending) {
+                if (n_active < ACTIVE) {
+                    add_active(p_id, p_t, p_exit, p_axis, p_level);
+                    pending = false;
+                    continue;
+                }
+                // Too many at once: what lies before the entry goes first (as it would anyway);
+                // when none does, the oldest is finished.
+                if (tn < p_enter) {
+                    j = jn;
+                    limit = min(second, p_enter);
+                } else {
+                    j = 0u;
+                    limit = 1.0e30;
+                }
+            } else {
+                var until = b1;
+                if (last) {
+                    until = 1.0e30;
+                }
+                if (n_active > 0u && tn < until) {
+                    j = jn;
+                    limit = min(second, until);
+                } else if (last) {
+                    break;
+                } else if (b1 >= span.y) {
+                    last = true;
+                    continue;
+                } else {
+                    // On to the next cell that lists something (or the last one).
+                    loop {
+                        b0 = b1;
+                        first_cell = false;
+                        if (next.x <= next.y && next.x <= next.z) {
+                            c.x += stepv.x;
+                            next.x += delta.x;
+                        } else if (next.y <= next.z) {
+                            c.y += stepv.y;
+                            next.y += delta.y;
+                        } else {
+                            c.z += stepv.z;
+                            next.z += delta.z;
+                        }
+                        if (any(c < vec3<i32>(0)) || any(c >= dims)) {
+                            last = true;
+                            break;
+                        }
+                        b1 = min(min(next.x, min(next.y, next.z)), span.y);
+                        ci = u32(c.x) + rp.top_dims.x * (u32(c.y) + rp.top_dims.y * u32(c.z));
+                        q = cells[ci];
+                        q_end = cells[ci + 1u];
+                        if (q < q_end || b1 >= span.y) {
+                            break;
+                        }
+                    }
+                    continue;
+                }
+            }
+            start_run(j, limit);
+            running = true;
+        }
+        // A few steps of the run in progress: every turn steps some run, so the pixels of a
+        // group move on together whatever each is doing; a short burst keeps the turn's own cost
+        // off most steps.
+        var st = GO;
+        for (var b = 0u; b < BURST; b++) {
+            st = run_step(shade);
+            if (st != GO || r_t >= r_end || steps >= MAX_STEPS) {
+                break;
             }
         }
-        // The one run.
-        if (run(j, limit, shade)) {
+        if (st == OPAQUE) {
             m.t = 0.0;
             return;
         }
-        if (a_t[j] >= a_end[j]) {
-            remove_active(j);
+        if (st == WAIT || r_t >= r_end) {
+            a_t[r_j] = r_t;
+            a_axis[r_j] = r_axis;
+            running = false;
+            if (r_t >= r_end) {
+                remove_active(r_j);
+            }
         }
     }
     m.t = transmittance();

@@ -138,6 +138,14 @@ struct March {
 
 const ACTIVE: usize = 8;
 
+/// What one step of a run did.
+enum Step {
+    Go,
+    /// Stopped before a voxel to composite past the run's limit.
+    Wait,
+    Opaque,
+}
+
 /// One instance being marched along the ray (the shader's a_* arrays).
 #[derive(Clone, Copy)]
 struct Active {
@@ -234,8 +242,8 @@ impl Ctx<'_> {
         self.inst[inst as usize].rot0[3]
     }
 
-    /// One step of active instance j (the shader's `step`); true when the ray is opaque.
-    fn step(&self, r: &mut Ray, j: usize, shade: bool) -> bool {
+    /// One step of active instance j (the body of the shader's `run` loop).
+    fn step(&self, r: &mut Ray, j: usize, limit: f32, shade: bool) -> Step {
         let a_j = r.active[j];
         let ins = &self.inst[a_j.inst as usize];
         let tx = &self.tex[ins.eye[3].to_bits() as usize];
@@ -294,12 +302,17 @@ impl Ctx<'_> {
                 hi = lo + Vec3::splat(sj);
             }
         }
+        let vx = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten();
+        // A voxel to composite at or past `limit` waits for its turn (see the shader).
+        if vx.is_some() && t * sh >= limit {
+            return Step::Wait;
+        }
         let (te, ae) = box_exit(o, d, lo, hi);
         let axis = a_j.axis;
         r.active[j].t = te.max(t + 0.1 * nudge);
         r.active[j].axis = ae;
-        let Some(vx) = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten() else {
-            return false;
+        let Some(vx) = vx else {
+            return Step::Go;
         };
         // A turning step takes the denser of its entry and exit axes (see the shader).
         let a = if vx.rho[ae as usize] > vx.rho[axis as usize] {
@@ -337,25 +350,30 @@ impl Ctx<'_> {
                 r.m.hit_n = n;
             }
         }
-        after < T_MIN
+        if after < T_MIN {
+            Step::Opaque
+        } else {
+            Step::Go
+        }
     }
 
     fn world_t(&self, a: &Active) -> f32 {
         a.t * self.sh(a.inst)
     }
 
-    /// The shader's `run`: steps of instance j while its world distance is below `limit` (at
-    /// least one); true when the ray is opaque.
+    /// The shader's `run`: steps of instance j until it would composite past `limit` or leaves
+    /// its box; true when the ray is opaque.
     fn run(&self, r: &mut Ray, j: usize, limit: f32, shade: bool) -> bool {
-        let a = r.active[j];
-        let end = a.end.min(limit / self.sh(a.inst));
+        let end = r.active[j].end;
         loop {
             if r.steps >= MAX_STEPS {
                 return false;
             }
             r.steps += 1;
-            if self.step(r, j, shade) {
-                return true;
+            match self.step(r, j, limit, shade) {
+                Step::Opaque => return true,
+                Step::Wait => return false,
+                Step::Go => {}
             }
             if r.active[j].t >= end {
                 return false;
@@ -431,30 +449,8 @@ impl Ctx<'_> {
             if r.steps >= MAX_STEPS {
                 break;
             }
-            let (mut jn, mut tn, mut second) = (0, 1.0e30f32, 1.0e30f32);
-            for i in 0..r.active.len() {
-                let ti = self.world_t(&r.active[i]);
-                if ti < tn {
-                    second = tn;
-                    jn = i;
-                    tn = ti;
-                } else {
-                    second = second.min(ti);
-                }
-            }
-            let (j, limit);
-            if let Some((p, p_enter)) = pending {
-                if r.active.len() < ACTIVE {
-                    r.active.push(p);
-                    pending = None;
-                    continue;
-                }
-                if tn < p_enter {
-                    (j, limit) = (jn, second.min(p_enter));
-                } else {
-                    (j, limit) = (0, 1.0e30);
-                }
-            } else if q < q_end {
+            // The cell's listed instances, all in one turn (see the shader).
+            while q < q_end && pending.is_none() {
                 let id = self.cells[q as usize];
                 q += 1;
                 let ins = &self.inst[id as usize];
@@ -488,7 +484,30 @@ impl Ctx<'_> {
                 } else {
                     pending = Some((a, enter));
                 }
-                continue;
+            }
+            let (mut jn, mut tn, mut second) = (0, 1.0e30f32, 1.0e30f32);
+            for i in 0..r.active.len() {
+                let ti = self.world_t(&r.active[i]);
+                if ti < tn {
+                    second = tn;
+                    jn = i;
+                    tn = ti;
+                } else {
+                    second = second.min(ti);
+                }
+            }
+            let (j, limit);
+            if let Some((p, p_enter)) = pending {
+                if r.active.len() < ACTIVE {
+                    r.active.push(p);
+                    pending = None;
+                    continue;
+                }
+                if tn < p_enter {
+                    (j, limit) = (jn, second.min(p_enter));
+                } else {
+                    (j, limit) = (0, 1.0e30);
+                }
             } else {
                 let until = if last { 1.0e30 } else { b1 };
                 if !r.active.is_empty() && tn < until {
@@ -499,24 +518,30 @@ impl Ctx<'_> {
                     last = true;
                     continue;
                 } else {
-                    b0 = b1;
-                    first_cell = false;
-                    let a = if next[0] <= next[1] && next[0] <= next[2] {
-                        0
-                    } else if next[1] <= next[2] {
-                        1
-                    } else {
-                        2
-                    };
-                    c[a] += stepv[a];
-                    next[a] += delta[a];
-                    if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
-                        last = true;
-                        continue;
+                    // On to the next cell that lists something (or the last one).
+                    loop {
+                        b0 = b1;
+                        first_cell = false;
+                        let a = if next[0] <= next[1] && next[0] <= next[2] {
+                            0
+                        } else if next[1] <= next[2] {
+                            1
+                        } else {
+                            2
+                        };
+                        c[a] += stepv[a];
+                        next[a] += delta[a];
+                        if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
+                            last = true;
+                            break;
+                        }
+                        b1 = next[0].min(next[1].min(next[2])).min(s1);
+                        ci = cell_index(c);
+                        (q, q_end) = (self.cells[ci], self.cells[ci + 1]);
+                        if q < q_end || b1 >= s1 {
+                            break;
+                        }
                     }
-                    b1 = next[0].min(next[1].min(next[2])).min(s1);
-                    ci = cell_index(c);
-                    (q, q_end) = (self.cells[ci], self.cells[ci + 1]);
                     continue;
                 }
             }

@@ -326,3 +326,70 @@ fn instanced_shader_matches_mirror() {
         }
     }
 }
+
+/// Instances whose boxes all overlap along the view, the nearest (green) listed last. Up to the
+/// number the march keeps active at once (8) the nearest plate shows; with 12, some wait for a
+/// slot and the oldest are finished first — an approximation (the order among them can be
+/// wrong), but shader and mirror agree, every pixel is finite and the stack is opaque.
+#[test]
+fn more_overlapping_instances_than_active_slots() {
+    let mesh = merge(&[
+        quad(
+            [-0.5, -0.5, -1.0],
+            [0.5, -0.5, -1.0],
+            [0.5, 0.5, -1.0],
+            [-0.5, 0.5, -1.0],
+        ),
+        quad(
+            [0.9, 0.9, 0.0],
+            [1.0, 0.9, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.9, 1.0, 0.0],
+        ),
+    ]);
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, 32).unwrap());
+    let cam = Camera {
+        eye: DVec3::new(0.0, 0.0, 4.0),
+        target: DVec3::new(0.0, 0.0, -1.0),
+        up: DVec3::Y,
+        fov_y: 10.0,
+        width: 32,
+        height: 32,
+    };
+    for count in [8, 12] {
+        // Instance i's plate at z = −1 − 0.05 i (all boxes overlap on [−1, −0.05 (count − 1)]);
+        // the nearest, i = 0, is green, the rest red.
+        let instances: Vec<Instance> = (0..count)
+            .map(|i| Instance {
+                translation: DVec3::new(0.0, 0.0, -0.05 * i as f64),
+                tint: if i == 0 {
+                    [0.0, 1.0, 0.0]
+                } else {
+                    [1.0, 0.0, 0.0]
+                },
+                ..Instance::identity(0)
+            })
+            .rev()
+            .collect();
+        let scene = Instanced {
+            pyramids: vec![&p],
+            instances,
+        };
+        let s = settings(cam);
+        let g = cone(&scene, &s);
+        let m = hitex::cpu::cone_march::render_instanced(&scene, &s);
+        let bad = g
+            .iter()
+            .zip(&m)
+            .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
+            .count();
+        assert!(bad <= 5, "{count}: {bad} pixels differ");
+        assert!(g.iter().flatten().all(|c| c.is_finite()));
+        let c = g[16 * 32 + 16];
+        eprintln!("{count} instances: centre {c:?}");
+        assert!(c[3] > 0.99, "{count}: centre {c:?}");
+        if count <= 8 {
+            assert!(c[1] > 5.0 * c[0], "{count}: centre {c:?}");
+        }
+    }
+}
