@@ -289,6 +289,7 @@ var<private> r_stride: u32;
 var<private> r_sh: f32;
 var<private> r_key0: u32;
 var<private> r_ins: Instance;
+var<private> r_first: bool;
 
 // Steps of a run per turn of the march loop.
 const BURST: u32 = 16u;
@@ -312,6 +313,7 @@ fn start_run(j: u32, limit: f32) {
     r_t = a_t[j];
     r_axis = a_axis[j];
     r_limit = limit;
+    r_first = true;
 }
 
 // One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
@@ -370,10 +372,13 @@ fn run_step(shade: bool) -> u32 {
     let bit = bit_of(v);
     let kept = gslot != EMPTY && has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit);
     // Empty space is crossed past the limit; a voxel to composite there waits for its turn
-    // (what another instance has in front must go first).
-    if (kept && r_t * r_sh >= r_limit) {
+    // (what another instance has in front must go first) — except on the run's first step: the
+    // run is the nearest, so a tie (two instances at one distance, as shadow rays starting inside
+    // two boxes are) must not stall it.
+    if (kept && !r_first && r_t * r_sh >= r_limit) {
         return WAIT;
     }
+    r_first = false;
     let e = box_exit(r_o, r_d, lo, hi);
     let t_step = r_t;
     let axis_in = r_axis;

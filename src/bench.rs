@@ -36,6 +36,8 @@ struct SceneDef {
     /// Relative to the shared mesh folder, or to the working directory when `local`.
     file: &'static str,
     local: bool,
+    /// A generated grove of this many bamboo instances (`file` unused).
+    grove: Option<u32>,
 }
 
 const SCENES: &[SceneDef] = &[
@@ -43,26 +45,58 @@ const SCENES: &[SceneDef] = &[
         name: "bunny",
         file: "stanford_bunny.obj",
         local: false,
+        grove: None,
     },
     SceneDef {
         name: "dragon",
         file: "stanford_dragon_100k.obj",
         local: false,
+        grove: None,
     },
     SceneDef {
         name: "armadillo",
         file: "stanford_armadillo_86k.obj",
         local: false,
+        grove: None,
     },
     SceneDef {
         name: "bamboo",
         file: "assets/bamboo.obj",
         local: true,
+        grove: None,
+    },
+    SceneDef {
+        name: "grove16",
+        file: "",
+        local: true,
+        grove: Some(16),
+    },
+    SceneDef {
+        name: "grove256",
+        file: "",
+        local: true,
+        grove: Some(256),
+    },
+    SceneDef {
+        name: "grove1024",
+        file: "",
+        local: true,
+        grove: Some(1024),
     },
 ];
 
+/// The full run's scenes (grove16 is the quick run's small stand-in for the groves).
+const FULL_SCENES: &[&str] = &[
+    "bunny",
+    "dragon",
+    "armadillo",
+    "bamboo",
+    "grove256",
+    "grove1024",
+];
+
 /// Scenes the quick run takes.
-const QUICK_SCENES: &[&str] = &["bunny", "bamboo"];
+const QUICK_SCENES: &[&str] = &["bunny", "bamboo", "grove16"];
 
 /// One row of the report.
 #[derive(Clone, Debug)]
@@ -280,7 +314,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
             s.iter().map(String::as_str).collect()
         }
         None if opts.quick => QUICK_SCENES.to_vec(),
-        None => SCENES.iter().map(|d| d.name).collect(),
+        None => FULL_SCENES.to_vec(),
     };
     let out = &opts.out;
     for d in [out.clone(), out.join("images"), out.join("cache")] {
@@ -303,8 +337,20 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     let raster = crate::raster::Raster::new(&ctx)?;
     let mut rows = Vec::new();
     let mut notes = Vec::new();
+    let bench = Bench {
+        ctx: &ctx,
+        cone: &cone,
+        raster: &raster,
+        out,
+        size,
+        quick: opts.quick,
+    };
     for name in names {
         let def = SCENES.iter().find(|d| d.name == name).unwrap();
+        if let Some(count) = def.grove {
+            grove(&bench, &pipes, name, count, &mut rows, &mut notes)?;
+            continue;
+        }
         let path = if def.local {
             PathBuf::from(def.file)
         } else {
@@ -395,71 +441,21 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                 size,
                 size,
             )?;
-            let gmesh = raster.upload(&ctx, &mesh, cam.eye)?;
-            for m in methods(opts.quick) {
-                let (method, variant) = m.names();
-                let (img, times, levels) = match m {
-                    Method::Raster(s) => {
-                        let sh = crate::raster::Shading {
-                            sun: sun(),
-                            irradiance: IRRADIANCE,
-                            ambient: AMBIENT,
-                            shadows: true,
-                            samples: s,
-                        };
-                        let (img, t) = raster.render(&ctx, &gmesh, &cam, &sh, RUNS)?;
-                        (img, t, String::new())
-                    }
-                    Method::Cone {
-                        bias,
-                        level,
-                        isotropic,
-                        exponential,
-                        shadows,
-                    } => {
-                        let s = Settings {
-                            camera: cam,
-                            level,
-                            lod_bias: bias,
-                            model: if exponential {
-                                Model::Exponential
-                            } else {
-                                Model::Correlated
-                            },
-                            isotropic,
-                            shadows,
-                            sun: sun().into(),
-                            irradiance: IRRADIANCE,
-                            ambient: AMBIENT,
-                        };
-                        let (img, t) = cone.render(&ctx, &scene, &s, RUNS)?;
-                        let (k0, k1) = crate::cone_march::levels_used(&scene, &s);
-                        (img, t, format!("{k0}-{k1}"))
-                    }
-                };
-                // Warm: the first run is left out.
-                let ms = median(times.into_iter().skip(1).collect());
-                let err = crate::metrics::compare(&reference, &img, size, size)?;
-                let file = format!("{name}_{cam_name}_{method}_{variant}.png")
-                    .replace([' ', '+'], "_")
-                    .replace("__", "_");
-                crate::image_out::save(&out.join("images").join(file), &img, size, size)?;
-                eprintln!(
-                    "hitex: bench: {name}/{cam_name} {method} {variant}: {ms:.1} ms, FLIP {:.4}",
-                    err.flip
-                );
-                rows.push(Row {
-                    scene: name.into(),
-                    camera: cam_name.into(),
-                    method,
-                    variant,
-                    gpu_ms: ms,
-                    levels,
-                    err,
-                });
-            }
+            bench.measure(
+                &scene,
+                &[&mesh],
+                &[crate::scene::Instance::identity(0)],
+                name,
+                cam_name,
+                &cam,
+                &reference,
+                &methods(opts.quick),
+                RUNS,
+                &mut rows,
+            )?;
         }
     }
+    notes.extend(growth(&rows, "grove256", "grove1024"));
     if rows.is_empty() {
         bail!("no scene could be run ({})", notes.join("; "));
     }
@@ -478,6 +474,296 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     )?;
     crate::plot::speed_error(&out.join("speed_error.png"), &rows)?;
     Ok(rows)
+}
+
+/// What every measurement shares: the device, the renderers, where images go.
+struct Bench<'a> {
+    ctx: &'a GpuContext,
+    cone: &'a Renderer,
+    raster: &'a crate::raster::Raster,
+    out: &'a Path,
+    size: u32,
+    quick: bool,
+}
+
+impl Bench<'_> {
+    /// Renders every method from one camera, times each (median of the warm runs) and compares
+    /// it with the reference.
+    #[allow(clippy::too_many_arguments)]
+    fn measure(
+        &self,
+        scene: &crate::cone_march::GpuScene,
+        meshes: &[&Mesh],
+        instances: &[crate::scene::Instance],
+        name: &str,
+        cam_name: &str,
+        cam: &Camera,
+        reference: &[[f32; 4]],
+        methods: &[Method],
+        runs: u32,
+        rows: &mut Vec<Row>,
+    ) -> Result<()> {
+        let (ctx, size) = (self.ctx, self.size);
+        let gmesh = self
+            .raster
+            .upload_instanced(ctx, meshes, instances, cam.eye)?;
+        for m in methods {
+            let (method, variant) = m.names();
+            let (img, times, levels) = match *m {
+                Method::Raster(s) => {
+                    let sh = crate::raster::Shading {
+                        sun: sun(),
+                        irradiance: IRRADIANCE,
+                        ambient: AMBIENT,
+                        shadows: true,
+                        samples: s,
+                    };
+                    let (img, t) = self.raster.render(ctx, &gmesh, cam, &sh, runs)?;
+                    (img, t, String::new())
+                }
+                Method::Cone {
+                    bias,
+                    level,
+                    isotropic,
+                    exponential,
+                    shadows,
+                } => {
+                    let s = Settings {
+                        camera: *cam,
+                        level,
+                        lod_bias: bias,
+                        model: if exponential {
+                            Model::Exponential
+                        } else {
+                            Model::Correlated
+                        },
+                        isotropic,
+                        shadows,
+                        sun: sun().into(),
+                        irradiance: IRRADIANCE,
+                        ambient: AMBIENT,
+                    };
+                    let (img, t) = self.cone.render(ctx, scene, &s, runs)?;
+                    let (k0, k1) = crate::cone_march::levels_used(scene, &s);
+                    (img, t, format!("{k0}-{k1}"))
+                }
+            };
+            // Warm: the first run is left out.
+            let ms = median(times.into_iter().skip(1).collect());
+            let err = crate::metrics::compare(reference, &img, size, size)?;
+            let file = format!("{name}_{cam_name}_{method}_{variant}.png")
+                .replace([' ', '+'], "_")
+                .replace("__", "_");
+            crate::image_out::save(&self.out.join("images").join(file), &img, size, size)?;
+            eprintln!(
+                "hitex: bench: {name}/{cam_name} {method} {variant}: {ms:.1} ms, FLIP {:.4}",
+                err.flip
+            );
+            rows.push(Row {
+                scene: name.into(),
+                camera: cam_name.into(),
+                method,
+                variant,
+                gpu_ms: ms,
+                levels,
+                err,
+            });
+        }
+        Ok(())
+    }
+
+    /// The reference from the cache, or rendered and cached.
+    fn reference(
+        &self,
+        key: u64,
+        label: &str,
+        samples: u32,
+        render: impl FnOnce(&crate::reference::Shading) -> Vec<[f32; 4]>,
+    ) -> Result<Vec<[f32; 4]>> {
+        let size = self.size;
+        let rpath = self.out.join("cache").join(format!("ref-{key:016x}.bin"));
+        if let Some(r) = load_reference(&rpath, key, size, size) {
+            return Ok(r);
+        }
+        if rpath.exists() {
+            eprintln!(
+                "hitex: bench: {} is stale or damaged; recomputing",
+                rpath.display()
+            );
+        }
+        let t = Instant::now();
+        let sh = crate::reference::Shading {
+            sun: sun(),
+            irradiance: IRRADIANCE,
+            ambient: AMBIENT,
+            shadows: true,
+            samples,
+        };
+        let r = render(&sh);
+        eprintln!(
+            "hitex: bench: reference {label} at {samples}×{samples} in {:.1} s",
+            t.elapsed().as_secs_f64()
+        );
+        save_reference(&rpath, key, size, size, &r)?;
+        Ok(r)
+    }
+}
+
+/// The grove of `count` bamboo instances (`hitex gen grove`, seed 1), written into the cache
+/// folder and rendered by every method from inside the grove and from far above.
+fn grove(
+    b: &Bench,
+    pipes: &crate::voxelize::Pipelines,
+    name: &str,
+    count: u32,
+    rows: &mut Vec<Row>,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let dir = b.out.join("cache");
+    let stem = format!("grove{count}");
+    let (text, ground, ground_mtl) = crate::scene::grove(count, 1, &stem);
+    let (bamboo, bamboo_mtl) = crate::bamboo::generate(1, &format!("{stem}.bamboo.mtl"));
+    for (file, body) in [
+        (format!("{stem}.bamboo.mtl"), &bamboo_mtl),
+        (format!("{stem}.bamboo.obj"), &bamboo),
+        (format!("{stem}.ground.mtl"), &ground_mtl),
+        (format!("{stem}.ground.obj"), &ground),
+        (format!("{stem}.toml"), &text),
+    ] {
+        crate::output::write_atomic(&dir.join(file), body.as_bytes())?;
+    }
+    let sf = crate::scene::SceneFile::load(&dir.join(format!("{stem}.toml")))?;
+    let t = Instant::now();
+    let mut meshes = Vec::new();
+    let mut pyramids = Vec::new();
+    let mut hash = crate::htex::fnv1a(text.as_bytes());
+    for tex in &sf.textures {
+        let crate::scene::Source::Mesh(path) = &tex.source else {
+            bail!("the grove's textures are meshes");
+        };
+        let bytes = std::fs::read(path)?;
+        hash = crate::htex::fnv1a_extend(hash, &bytes);
+        let mesh = Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?;
+        let gm = GridMesh::fit(&mesh, tex.resolution)?;
+        pyramids.push(crate::pyramid::build(b.ctx, pipes, &gm)?.download(b.ctx)?);
+        meshes.push(mesh);
+    }
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let inst = crate::cone_march::Instanced {
+        pyramids: pyramids.iter().collect(),
+        instances: sf.instances.clone(),
+    };
+    let scene = b.cone.upload_instanced(b.ctx, &inst)?;
+    let triangles: u64 = sf
+        .instances
+        .iter()
+        .map(|i| meshes[i.texture as usize].triangles.len() as u64)
+        .sum();
+    notes.push(format!(
+        "{name}: {count} bamboo instances + ground = {triangles} triangles; textures bamboo at 256, ground at 512, built in {build_ms:.0} ms; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
+        scene.bytes >> 20,
+        scene.top.dims
+    ));
+    eprintln!("hitex: bench: {name} ({triangles} triangles), pyramids ready in {build_ms:.0} ms");
+    let (lo, hi) = inst.world_box();
+    let c = (lo + hi) * 0.5;
+    let width = hi.x - lo.x;
+    let size = b.size;
+    // Inside: eye height 1.7 above the ground near the middle, looking uphill and a little up.
+    let (ex, ez) = (0.37, 0.5 + width * 0.12);
+    let ey = crate::scene::grove_height(ex, ez, (count as f64).sqrt().ceil() * 2.0) + 1.7;
+    let eye = DVec3::new(ex, ey, ez);
+    let inside = Camera {
+        eye,
+        target: eye + DVec3::new(0.15, 0.3, -1.0),
+        up: DVec3::Y,
+        fov_y: 60.0,
+        width: size,
+        height: size,
+    };
+    let above = Camera {
+        eye: c + DVec3::new(0.3, 1.5, 0.6).normalize() * (width * 1.4),
+        target: c,
+        up: DVec3::Y,
+        fov_y: 40.0,
+        width: size,
+        height: size,
+    };
+    let mesh_refs: Vec<&Mesh> = meshes.iter().collect();
+    let samples = if b.quick { 4 } else { 8 };
+    let mut methods: Vec<Method> = [-1.0, 0.0, 1.0].map(Method::cone).to_vec();
+    if b.quick {
+        methods = vec![Method::cone(0.0), Method::Raster(1), Method::Raster(16)];
+    } else {
+        methods.extend([1, 4, 16, 64].map(Method::Raster));
+    }
+    let cams: Vec<(&str, Camera)> = if b.quick {
+        vec![("above", above)]
+    } else {
+        vec![("inside", inside), ("above", above)]
+    };
+    for (cam_name, cam) in cams {
+        let key = reference_key(hash, &cam, samples);
+        let reference = b.reference(key, &format!("{name}/{cam_name}"), samples, |sh| {
+            crate::reference::render_instanced(&mesh_refs, &sf.instances, &cam, sh)
+        })?;
+        crate::image_out::save(
+            &b.out
+                .join("images")
+                .join(format!("{name}_{cam_name}_reference.png")),
+            &reference,
+            size,
+            size,
+        )?;
+        // Fewer runs: a raster of 10⁷ triangles takes seconds here.
+        b.measure(
+            &scene,
+            &mesh_refs,
+            &sf.instances,
+            name,
+            cam_name,
+            &cam,
+            &reference,
+            &methods,
+            3,
+            rows,
+        )?;
+    }
+    Ok(())
+}
+
+/// How each method's time grows from the smaller grove to the larger, per camera.
+pub fn growth(rows: &[Row], small: &str, large: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for cam in ["inside", "above"] {
+        let at = |scene: &str, method: &str, variant: &str| {
+            rows.iter()
+                .find(|r| {
+                    r.scene == scene
+                        && r.camera == cam
+                        && r.method == method
+                        && r.variant == variant
+                })
+                .map(|r| r.gpu_ms)
+        };
+        let mut parts = Vec::new();
+        for (method, variant) in [
+            ("cone", "bias +0"),
+            ("raster", "1 spp"),
+            ("raster", "16 spp"),
+        ] {
+            if let (Some(a), Some(b)) = (at(small, method, variant), at(large, method, variant)) {
+                parts.push(format!(
+                    "{method} {variant} {a:.0} → {b:.0} ms (×{:.2})",
+                    b / a
+                ));
+            }
+        }
+        if !parts.is_empty() {
+            out.push(format!("{small} → {large}, {cam}: {}", parts.join("; ")));
+        }
+    }
+    out
 }
 
 fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {

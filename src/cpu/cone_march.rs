@@ -243,7 +243,7 @@ impl Ctx<'_> {
     }
 
     /// One step of active instance j (the body of the shader's `run` loop).
-    fn step(&self, r: &mut Ray, j: usize, limit: f32, shade: bool) -> Step {
+    fn step(&self, r: &mut Ray, j: usize, limit: f32, first: bool, shade: bool) -> Step {
         let a_j = r.active[j];
         let ins = &self.inst[a_j.inst as usize];
         let tx = &self.tex[ins.eye[3].to_bits() as usize];
@@ -303,8 +303,9 @@ impl Ctx<'_> {
             }
         }
         let vx = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten();
-        // A voxel to composite at or past `limit` waits for its turn (see the shader).
-        if vx.is_some() && t * sh >= limit {
+        // A voxel to composite at or past `limit` waits for its turn, but never on a run's
+        // first step (see the shader).
+        if vx.is_some() && !first && t * sh >= limit {
             return Step::Wait;
         }
         let (te, ae) = box_exit(o, d, lo, hi);
@@ -365,12 +366,14 @@ impl Ctx<'_> {
     /// its box; true when the ray is opaque.
     fn run(&self, r: &mut Ray, j: usize, limit: f32, shade: bool) -> bool {
         let end = r.active[j].end;
+        let mut first = true;
         loop {
             if r.steps >= MAX_STEPS {
                 return false;
             }
             r.steps += 1;
-            match self.step(r, j, limit, shade) {
+            let was_first = std::mem::replace(&mut first, false);
+            match self.step(r, j, limit, was_first, shade) {
                 Step::Opaque => return true,
                 Step::Wait => return false,
                 Step::Go => {}

@@ -249,6 +249,20 @@ fn overlapping_instances_composite_in_depth_order() {
             );
         }
     }
+    // The same instance twice: the two tie at every distance, and neither may wait for the other
+    // forever (a stalled march leaves the plates transparent).
+    let img = cone(
+        &Instanced {
+            pyramids: vec![&p],
+            instances: vec![b, b],
+        },
+        &settings(cam),
+    );
+    let c = img[16 * 32 + 16];
+    assert!(
+        c[3] > 0.99 && c[1] > 0.1,
+        "twice the same instance: centre {c:?}"
+    );
     // The front plate alone is what shows: without B, A's red does.
     let img = cone(
         &Instanced {
@@ -392,4 +406,68 @@ fn more_overlapping_instances_than_active_slots() {
             assert!(c[1] > 5.0 * c[0], "{count}: centre {c:?}");
         }
     }
+}
+
+/// Shadows in a small grove: shadow rays from the ground start inside the ground's box and often
+/// inside a clump's too (two instances at distance 0). The darkening the shadows bring (image
+/// without minus image with) must match the reference's — a march that stalled on that tie
+/// dropped most shadows.
+#[test]
+fn grove_shadows_match_the_reference() {
+    let (text, ground, _) = hitex::scene::grove(4, 2, "g");
+    let sf = hitex::scene::SceneFile::parse("g.toml", &text, std::path::Path::new(".")).unwrap();
+    let (bamboo, _) = hitex::bamboo::generate(2, "none.mtl");
+    let meshes = [
+        Mesh::parse_obj("bamboo", bamboo.as_bytes(), None).unwrap(),
+        Mesh::parse_obj("ground", ground.as_bytes(), None).unwrap(),
+    ];
+    let pyramids: Vec<_> = [(0, 96), (1, 64)]
+        .map(|(i, n)| gpu_pyramid(&GridMesh::fit(&meshes[i], n).unwrap()))
+        .into_iter()
+        .collect();
+    let scene = Instanced {
+        pyramids: pyramids.iter().collect(),
+        instances: sf.instances.clone(),
+    };
+    let (lo, hi) = scene.world_box();
+    let c = (lo + hi) * 0.5;
+    let cam = Camera {
+        eye: c + DVec3::new(0.3, 1.5, 0.6).normalize() * ((hi - lo).x * 1.6),
+        target: c,
+        up: DVec3::Y,
+        fov_y: 40.0,
+        width: 96,
+        height: 96,
+    };
+    let refs: Vec<&Mesh> = meshes.iter().collect();
+    let sum = |img: &[[f32; 4]]| img.iter().map(|p| (p[0] + p[1] + p[2]) as f64).sum::<f64>();
+    let mut dark = Vec::new();
+    for (what, on, off) in [
+        (
+            "cone",
+            cone(
+                &scene,
+                &Settings {
+                    shadows: true,
+                    ..settings(cam)
+                },
+            ),
+            cone(&scene, &settings(cam)),
+        ),
+        (
+            "reference",
+            hitex::reference::render_instanced(&refs, &sf.instances, &cam, &light(true, 2).1),
+            hitex::reference::render_instanced(&refs, &sf.instances, &cam, &light(false, 2).1),
+        ),
+    ] {
+        let d = sum(&off) - sum(&on);
+        eprintln!("{what}: shadows darken the image by {d:.1}");
+        dark.push(d);
+    }
+    assert!(dark[1] > 50.0, "the scene has shadows: {}", dark[1]);
+    let ratio = dark[0] / dark[1];
+    assert!(
+        (0.75..1.33).contains(&ratio),
+        "cone / reference darkening {ratio:.3}"
+    );
 }
