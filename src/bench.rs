@@ -633,9 +633,7 @@ fn grove(
         crate::output::write_atomic(&dir.join(file), body.as_bytes())?;
     }
     let sf = crate::scene::SceneFile::load(&dir.join(format!("{stem}.toml")))?;
-    let t = Instant::now();
     let mut meshes = Vec::new();
-    let mut pyramids = Vec::new();
     let mut hash = crate::htex::fnv1a(text.as_bytes());
     for tex in &sf.textures {
         let crate::scene::Source::Mesh(path) = &tex.source else {
@@ -643,29 +641,29 @@ fn grove(
         };
         let bytes = std::fs::read(path)?;
         hash = crate::htex::fnv1a_extend(hash, &bytes);
-        let mesh = Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?;
-        let gm = GridMesh::fit(&mesh, tex.resolution)?;
-        pyramids.push(crate::pyramid::build(b.ctx, pipes, &gm)?.download(b.ctx)?);
-        meshes.push(mesh);
+        meshes.push(Mesh::parse_obj(
+            &path.display().to_string(),
+            &bytes,
+            path.parent(),
+        )?);
     }
-    let build_ms = t.elapsed().as_secs_f64() * 1e3;
-    let inst = crate::cone_march::Instanced {
-        pyramids: pyramids.iter().collect(),
-        instances: sf.instances.clone(),
-    };
-    let scene = b.cone.upload_instanced(b.ctx, &inst)?;
     let triangles: u64 = sf
         .instances
         .iter()
         .map(|i| meshes[i.texture as usize].triangles.len() as u64)
         .sum();
-    notes.push(format!(
-        "{name}: {count} bamboo instances + ground = {triangles} triangles; textures bamboo at 256, ground at 512, built in {build_ms:.0} ms; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
-        scene.bytes >> 20,
-        scene.top.dims
-    ));
-    eprintln!("hitex: bench: {name} ({triangles} triangles), pyramids ready in {build_ms:.0} ms");
-    let (lo, hi) = inst.world_box();
+    let world = {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for i in &sf.instances {
+            let (a, c) = meshes[i.texture as usize].bbox().unwrap();
+            let (a, c) = i.world_box(a.into(), c.into());
+            lo = lo.min(a);
+            hi = hi.max(c);
+        }
+        (lo, hi)
+    };
+    let (lo, hi) = world;
     let c = (lo + hi) * 0.5;
     let width = hi.x - lo.x;
     let size = b.size;
@@ -702,7 +700,50 @@ fn grove(
     } else {
         vec![("inside", inside), ("above", above)]
     };
+    // Pyramids by (texture, resolution): each camera gets what `--resolution auto` picks for it.
+    let mut built: Vec<((usize, u32), crate::pyramid::Pyramid, f64)> = Vec::new();
     for (cam_name, cam) in cams {
+        let max = if b.quick { 256 } else { 1024 };
+        let mut chosen = Vec::new();
+        for (ti, mesh) in meshes.iter().enumerate() {
+            let placed: Vec<&crate::scene::Instance> = sf
+                .instances
+                .iter()
+                .filter(|i| i.texture as usize == ti)
+                .collect();
+            let (n, _) = crate::scene::auto_resolution(mesh, &placed, &cam, max);
+            if !built.iter().any(|(k, _, _)| *k == (ti, n)) {
+                let t = Instant::now();
+                let gm = GridMesh::fit(mesh, n)?;
+                let p = crate::pyramid::build(b.ctx, pipes, &gm)?.download(b.ctx)?;
+                built.push(((ti, n), p, t.elapsed().as_secs_f64() * 1e3));
+            }
+            chosen.push(n);
+        }
+        let pyramids: Vec<&crate::pyramid::Pyramid> = chosen
+            .iter()
+            .enumerate()
+            .map(|(ti, n)| &built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().1)
+            .collect();
+        let inst = crate::cone_march::Instanced {
+            pyramids,
+            instances: sf.instances.clone(),
+        };
+        let scene = b.cone.upload_instanced(b.ctx, &inst)?;
+        let build_ms: Vec<String> = chosen
+            .iter()
+            .enumerate()
+            .map(|(ti, n)| {
+                let ms = built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().2;
+                format!("{} at {n} ({ms:.0} ms)", sf.textures[ti].name)
+            })
+            .collect();
+        notes.push(format!(
+            "{name}/{cam_name}: {count} bamboo instances + ground = {triangles} triangles; textures (auto resolution for this camera) {}; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
+            build_ms.join(", "),
+            scene.bytes >> 20,
+            scene.top.dims
+        ));
         let key = reference_key(hash, &cam, samples);
         let reference = b.reference(key, &format!("{name}/{cam_name}"), samples, |sh| {
             crate::reference::render_instanced(&mesh_refs, &sf.instances, &cam, sh)

@@ -399,8 +399,17 @@ fn view(a: ViewArgs) -> Result<()> {
                 hitex::grid::check_resolution(n)?;
             }
             let (ctx, pipes) = gpu()?;
-            // The viewer never culls: its camera can go anywhere.
-            t.build(&ctx, &pipes, resolution, None)?;
+            // Resolution auto: from the view the window opens with. The viewer never culls: its
+            // camera can go anywhere.
+            let (lo, hi) = t.world_box();
+            let cam = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+            t.build(
+                &ctx,
+                &pipes,
+                resolution,
+                Some((&cam, a.look.max_resolution)),
+                None,
+            )?;
             let instances = t.instances.clone();
             let pyramids = t.items.into_iter().map(|x| x.pyramid.unwrap()).collect();
             (None, pyramids, instances, None)
@@ -474,7 +483,8 @@ struct Texture {
     mesh: Option<Mesh>,
     /// A `.htex` as saved, or a mesh's pyramid once built.
     pyramid: Option<hitex::pyramid::Pyramid>,
-    resolution: u32,
+    /// The file's (None: auto), then what the build used.
+    resolution: Option<u32>,
 }
 
 impl Textures {
@@ -570,12 +580,29 @@ impl Textures {
         ctx: &GpuContext,
         pipes: &hitex::voxelize::Pipelines,
         resolution: Option<u32>,
+        auto: Option<(&hitex::camera::Camera, u32)>,
         cull_from: Option<glam::DVec3>,
     ) -> Result<serde_json::Value> {
         let mut report = serde_json::Map::new();
         for (ti, t) in self.items.iter_mut().enumerate() {
             if let Some(mesh) = &t.mesh {
-                let res = resolution.unwrap_or(t.resolution);
+                // --resolution N, else the file's, else from the camera (else 256).
+                let placed: Vec<&hitex::scene::Instance> = self
+                    .instances
+                    .iter()
+                    .filter(|i| i.texture as usize == ti)
+                    .collect();
+                let res = resolution.or(t.resolution).unwrap_or_else(|| match auto {
+                    Some((cam, max)) => {
+                        let (n, d) = hitex::scene::auto_resolution(mesh, &placed, cam, max);
+                        eprintln!(
+                            "hitex: texture \"{}\": --resolution auto chose {n} (nearest point at {d:.4}, max {max})",
+                            t.name
+                        );
+                        n
+                    }
+                    None => 256,
+                });
                 let gm = grid_mesh(mesh, &t.name, res)?;
                 let gp = hitex::pyramid::build(ctx, pipes, &gm)?;
                 report_build(&gp);
@@ -589,7 +616,7 @@ impl Textures {
                     serde_json::json!({"resolution": res, "build_ms": wall}),
                 );
                 t.pyramid = Some(gp.download(ctx)?);
-                t.resolution = res;
+                t.resolution = Some(res);
             }
             let p = t.pyramid.as_mut().unwrap();
             let g = p.levels[0].grid();
@@ -750,7 +777,7 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
 /// the triangles they stand for, and the bytes of everything the renderer keeps.
 fn stats_file(mut t: Textures, name: &str, load_ms: f64) -> Result<serde_json::Value> {
     let (ctx, pipes) = gpu()?;
-    t.build(&ctx, &pipes, None, None)?;
+    t.build(&ctx, &pipes, None, None, None)?;
     let mut textures = Vec::new();
     let mut bytes = 0u64;
     for x in &t.items {
@@ -1057,7 +1084,13 @@ fn render_file(
         Cull::Off => None,
         _ => Some(camera.eye),
     };
-    let build = t.build(&ctx, &pipes, resolution, cull_from)?;
+    let build = t.build(
+        &ctx,
+        &pipes,
+        resolution,
+        Some((&camera, a.look.max_resolution)),
+        cull_from,
+    )?;
     let levels = t
         .items
         .iter()
@@ -1071,7 +1104,10 @@ fn render_file(
         t.items.len(),
         t.items
             .iter()
-            .map(|x| format!("{} at {}", x.name, x.resolution))
+            .map(|x| match x.resolution {
+                Some(r) => format!("{} at {r}", x.name),
+                None => format!("{} (saved)", x.name),
+            })
             .collect::<Vec<_>>()
             .join(", "),
         t.instances.len(),
@@ -1109,24 +1145,10 @@ fn render_file(
     Ok(())
 }
 
-/// `--resolution auto`: the voxel that matches the pixel footprint at the nearest point of the
-/// mesh, capped. Returns (resolution, distance to that point).
+/// `--resolution auto` for one mesh as it is (`hitex::scene::auto_resolution` with the identity).
 fn auto_resolution(mesh: &Mesh, cam: &hitex::camera::Camera, max: u32) -> (u32, f64) {
-    let d = mesh
-        .triangles
-        .iter()
-        .flatten()
-        .map(|&i| (glam::DVec3::from(mesh.positions[i as usize]) - cam.eye).length())
-        .fold(f64::INFINITY, f64::min);
-    let (lo, hi) = mesh.bbox().unwrap_or(([0.0; 3], [1.0; 3]));
-    let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
-    let footprint = d * cam.pixel_angle();
-    let n = if footprint > 0.0 {
-        (longest / footprint).ceil()
-    } else {
-        f64::INFINITY
-    };
-    (n.clamp(8.0, max as f64) as u32, d)
+    let one = hitex::scene::Instance::identity(0);
+    hitex::scene::auto_resolution(mesh, &[&one], cam, max)
 }
 
 fn check_level(level: Option<u32>, levels: usize) -> Result<()> {

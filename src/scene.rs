@@ -7,7 +7,7 @@
 //! [[texture]]
 //! name = "bamboo"
 //! mesh = "bamboo.obj"        # or: htex = "bamboo.htex"; paths are relative to this file
-//! resolution = 256           # voxels along the longest side (default 256)
+//! resolution = 256           # voxels along the longest side (default: from the camera)
 //!
 //! [[instance]]
 //! texture = "bamboo"
@@ -78,7 +78,8 @@ pub enum Source {
 pub struct TextureSpec {
     pub name: String,
     pub source: Source,
-    pub resolution: u32,
+    /// None: chosen from the camera (`--resolution auto`), 256 where there is none.
+    pub resolution: Option<u32>,
 }
 
 /// A parsed scene file: paths resolved against its folder, instances checked.
@@ -164,8 +165,10 @@ impl SceneFile {
                 (None, Some(h)) => Source::Htex(dir.join(h)),
                 _ => return Err(at("give exactly one of mesh = \"…\" or htex = \"…\"".into())),
             };
-            let resolution = t.resolution.unwrap_or(256);
-            crate::grid::check_resolution(resolution).map_err(|e| at(e.to_string()))?;
+            let resolution = t.resolution;
+            if let Some(n) = resolution {
+                crate::grid::check_resolution(n).map_err(|e| at(e.to_string()))?;
+            }
             textures.push(TextureSpec {
                 name: t.name.clone(),
                 source,
@@ -212,6 +215,53 @@ impl SceneFile {
     }
 }
 
+/// `--resolution auto` for a texture placed by `instances`: the voxel that matches the pixel
+/// footprint at the nearest point of any instance (in the texture's own units: the footprint
+/// over the instance's scale), capped at `max`. Returns (resolution, world distance to that
+/// point). Instances whose box is farther than the best so far are not searched.
+pub fn auto_resolution(
+    mesh: &crate::mesh::Mesh,
+    instances: &[&Instance],
+    cam: &crate::camera::Camera,
+    max: u32,
+) -> (u32, f64) {
+    let Some((lo, hi)) = mesh.bbox() else {
+        return (8, f64::INFINITY);
+    };
+    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+    let longest = (hi - lo).max_element();
+    // The finest need over the instances: longest / (distance · pixel angle / scale).
+    let (mut best_need, mut best_d) = (0.0f64, f64::INFINITY);
+    for i in instances {
+        let rt = i.rotation.transpose();
+        let eye = rt * (cam.eye - i.translation) / i.scale;
+        let box_d = (eye.clamp(lo, hi) - eye).length() * i.scale;
+        let bound = longest * i.scale / (box_d * cam.pixel_angle());
+        if bound <= best_need {
+            continue;
+        }
+        let d = mesh
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| (DVec3::from(mesh.positions[v as usize]) - eye).length_squared())
+            .fold(f64::INFINITY, f64::min)
+            .sqrt()
+            * i.scale;
+        let need = longest * i.scale / (d * cam.pixel_angle());
+        if need > best_need {
+            best_need = need;
+            best_d = d;
+        }
+    }
+    let n = if best_need.is_finite() {
+        best_need.ceil()
+    } else {
+        f64::INFINITY
+    };
+    (n.clamp(8.0, max as f64) as u32, best_d)
+}
+
 /// Is this path a scene file (by extension)?
 pub fn is_scene_file(path: &Path) -> bool {
     path.extension()
@@ -241,13 +291,14 @@ pub fn grove(count: u32, seed: u64, stem: &str) -> (String, String, String) {
         scene,
         "# hitex grove: {count} bamboo clumps on a hillside, seed {seed}\n"
     );
+    // No resolutions: each texture's is chosen from the camera (`--resolution auto`).
     let _ = writeln!(
         scene,
-        "[[texture]]\nname = \"bamboo\"\nmesh = \"{stem}.bamboo.obj\"\nresolution = 256\n"
+        "[[texture]]\nname = \"bamboo\"\nmesh = \"{stem}.bamboo.obj\"\n"
     );
     let _ = writeln!(
         scene,
-        "[[texture]]\nname = \"ground\"\nmesh = \"{stem}.ground.obj\"\nresolution = 512\n"
+        "[[texture]]\nname = \"ground\"\nmesh = \"{stem}.ground.obj\"\n"
     );
     let _ = writeln!(scene, "[[instance]]\ntexture = \"ground\"\n");
     // Cells in a random order, the first `count` planted: the grove thins out evenly when count
@@ -318,7 +369,7 @@ mod tests {
             s.textures[0].source,
             Source::Mesh(PathBuf::from("/d/a.obj"))
         );
-        assert_eq!(s.textures[0].resolution, 256);
+        assert_eq!(s.textures[0].resolution, None);
         let i = s.instances[0];
         let p = i.to_world(DVec3::X);
         assert!((p - DVec3::new(0.0, 0.0, -2.0)).length() < 1e-12, "{p}");
