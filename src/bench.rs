@@ -304,9 +304,13 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     let names: Vec<&str> = match &opts.scenes {
         Some(s) => {
             for n in s {
-                if !SCENES.iter().any(|d| d.name == n) {
+                let file = crate::scene::is_scene_file(Path::new(n));
+                if file && !Path::new(n).exists() {
+                    bail!("--scenes {n}: no such scene file");
+                }
+                if !file && !SCENES.iter().any(|d| d.name == n) {
                     bail!(
-                        "unknown scene '{n}' (the bench has {})",
+                        "unknown scene '{n}' (the bench has {}, or give a .toml scene file)",
                         SCENES.iter().map(|d| d.name).collect::<Vec<_>>().join(", ")
                     );
                 }
@@ -346,6 +350,25 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         quick: opts.quick,
     };
     for name in names {
+        if crate::scene::is_scene_file(Path::new(name)) {
+            // A user's scene file: the DESIGN default camera on its world box.
+            let path = PathBuf::from(name);
+            let label = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("scene")
+                .to_string();
+            let default = |lo: DVec3, hi: DVec3, size: u32, _quick: bool| {
+                vec![(
+                    "default".to_string(),
+                    Camera::default_for(lo.into(), hi.into(), false, 40.0, size, size),
+                )]
+            };
+            scene_file(
+                &bench, &pipes, &label, &path, &default, &mut rows, &mut notes,
+            )?;
+            continue;
+        }
         let def = SCENES.iter().find(|d| d.name == name).unwrap();
         if let Some(count) = def.grove {
             grove(&bench, &pipes, name, count, &mut rows, &mut notes)?;
@@ -632,61 +655,93 @@ fn grove(
     ] {
         crate::output::write_atomic(&dir.join(file), body.as_bytes())?;
     }
-    let sf = crate::scene::SceneFile::load(&dir.join(format!("{stem}.toml")))?;
+    let cameras = move |lo: DVec3, hi: DVec3, size: u32, quick: bool| {
+        let c = (lo + hi) * 0.5;
+        let width = hi.x - lo.x;
+        // Inside: eye height 1.7 above the ground near the middle, looking uphill, a little up.
+        let (ex, ez) = (0.37, 0.5 + width * 0.12);
+        let ey = crate::scene::grove_height(ex, ez, (count as f64).sqrt().ceil() * 2.0) + 1.7;
+        let eye = DVec3::new(ex, ey, ez);
+        let inside = Camera {
+            eye,
+            target: eye + DVec3::new(0.15, 0.3, -1.0),
+            up: DVec3::Y,
+            fov_y: 60.0,
+            width: size,
+            height: size,
+        };
+        let above = Camera {
+            eye: c + DVec3::new(0.3, 1.5, 0.6).normalize() * (width * 1.4),
+            target: c,
+            up: DVec3::Y,
+            fov_y: 40.0,
+            width: size,
+            height: size,
+        };
+        if quick {
+            vec![("above".to_string(), above)]
+        } else {
+            vec![("inside".to_string(), inside), ("above".to_string(), above)]
+        }
+    };
+    scene_file(
+        b,
+        pipes,
+        name,
+        &dir.join(format!("{stem}.toml")),
+        &cameras,
+        rows,
+        notes,
+    )
+}
+
+type Cameras<'a> = &'a dyn Fn(DVec3, DVec3, u32, bool) -> Vec<(String, Camera)>;
+
+/// A scene file of instances (every texture a mesh), each camera's pyramids built at what
+/// `--resolution auto` picks for it, every method measured.
+fn scene_file(
+    b: &Bench,
+    pipes: &crate::voxelize::Pipelines,
+    name: &str,
+    path: &Path,
+    cameras: Cameras,
+    rows: &mut Vec<Row>,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let sf = crate::scene::SceneFile::load(path)?;
     let mut meshes = Vec::new();
-    let mut hash = crate::htex::fnv1a(text.as_bytes());
+    let mut hash = crate::htex::fnv1a(&text);
     for tex in &sf.textures {
         let crate::scene::Source::Mesh(path) = &tex.source else {
-            bail!("the grove's textures are meshes");
+            bail!(
+                "{name}: texture \"{}\" is a .htex; the bench needs every texture's mesh",
+                tex.name
+            );
         };
-        let bytes = std::fs::read(path)?;
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         hash = crate::htex::fnv1a_extend(hash, &bytes);
-        meshes.push(Mesh::parse_obj(
-            &path.display().to_string(),
-            &bytes,
-            path.parent(),
-        )?);
+        let mesh = Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?;
+        mesh.validate()?;
+        if mesh.bbox().is_none() {
+            bail!("{name}: texture \"{}\" has no triangles", tex.name);
+        }
+        meshes.push(mesh);
     }
     let triangles: u64 = sf
         .instances
         .iter()
         .map(|i| meshes[i.texture as usize].triangles.len() as u64)
         .sum();
-    let world = {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for i in &sf.instances {
-            let (a, c) = meshes[i.texture as usize].bbox().unwrap();
-            let (a, c) = i.world_box(a.into(), c.into());
-            lo = lo.min(a);
-            hi = hi.max(c);
-        }
-        (lo, hi)
-    };
-    let (lo, hi) = world;
-    let c = (lo + hi) * 0.5;
-    let width = hi.x - lo.x;
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for i in &sf.instances {
+        let (a, c) = meshes[i.texture as usize].bbox().unwrap();
+        let (a, c) = i.world_box(a.into(), c.into());
+        lo = lo.min(a);
+        hi = hi.max(c);
+    }
     let size = b.size;
-    // Inside: eye height 1.7 above the ground near the middle, looking uphill and a little up.
-    let (ex, ez) = (0.37, 0.5 + width * 0.12);
-    let ey = crate::scene::grove_height(ex, ez, (count as f64).sqrt().ceil() * 2.0) + 1.7;
-    let eye = DVec3::new(ex, ey, ez);
-    let inside = Camera {
-        eye,
-        target: eye + DVec3::new(0.15, 0.3, -1.0),
-        up: DVec3::Y,
-        fov_y: 60.0,
-        width: size,
-        height: size,
-    };
-    let above = Camera {
-        eye: c + DVec3::new(0.3, 1.5, 0.6).normalize() * (width * 1.4),
-        target: c,
-        up: DVec3::Y,
-        fov_y: 40.0,
-        width: size,
-        height: size,
-    };
     let mesh_refs: Vec<&Mesh> = meshes.iter().collect();
     let samples = if b.quick { 4 } else { 8 };
     let mut methods: Vec<Method> = [-1.0, 0.0, 1.0].map(Method::cone).to_vec();
@@ -695,14 +750,11 @@ fn grove(
     } else {
         methods.extend([1, 4, 16, 64].map(Method::Raster));
     }
-    let cams: Vec<(&str, Camera)> = if b.quick {
-        vec![("above", above)]
-    } else {
-        vec![("inside", inside), ("above", above)]
-    };
+    let cams = cameras(lo, hi, size, b.quick);
     // Pyramids by (texture, resolution): each camera gets what `--resolution auto` picks for it.
     let mut built: Vec<((usize, u32), crate::pyramid::Pyramid, f64)> = Vec::new();
     for (cam_name, cam) in cams {
+        let cam_name = cam_name.as_str();
         let max = if b.quick { 256 } else { 1024 };
         let mut chosen = Vec::new();
         for (ti, mesh) in meshes.iter().enumerate() {
@@ -711,7 +763,9 @@ fn grove(
                 .iter()
                 .filter(|i| i.texture as usize == ti)
                 .collect();
-            let (n, _) = crate::scene::auto_resolution(mesh, &placed, &cam, max);
+            let n = sf.textures[ti]
+                .resolution
+                .unwrap_or_else(|| crate::scene::auto_resolution(mesh, &placed, &cam, max).0);
             if !built.iter().any(|(k, _, _)| *k == (ti, n)) {
                 let t = Instant::now();
                 let gm = GridMesh::fit(mesh, n)?;
@@ -739,7 +793,8 @@ fn grove(
             })
             .collect();
         notes.push(format!(
-            "{name}/{cam_name}: {count} bamboo instances + ground = {triangles} triangles; textures (auto resolution for this camera) {}; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
+            "{name}/{cam_name}: {} instances = {triangles} triangles; textures (auto resolution for this camera) {}; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
+            sf.instances.len(),
             build_ms.join(", "),
             scene.bytes >> 20,
             scene.top.dims

@@ -389,9 +389,27 @@ fn quick_bench_writes_a_report() {
         md.contains("bamboo: 61776 triangles, built at 256 in"),
         "{md}"
     );
+    // The quick run's grove: the cone and the raster on the same instances.
+    assert!(
+        rows.iter().any(|r| r[0] == "grove16" && r[2] == "cone")
+            && rows.iter().any(|r| r[0] == "grove16" && r[2] == "raster"),
+        "{csv}"
+    );
+    // A scene file of the user's.
+    let scene = out_path(&d, "two.toml");
+    let (code, _, err) = hitex(&["gen", "grove", "--count", "2", "-o", &scene]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = hitex(&["bench", "--quick", "--scenes", &scene, "--out", o]);
+    assert_eq!(code, 0, "{err}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.contains("two,default,cone"), "{csv}");
     expect_error(
         &["bench", "--quick", "--scenes", "teapot", "--out", o],
         "unknown scene 'teapot'",
+    );
+    expect_error(
+        &["bench", "--quick", "--scenes", "nope.toml", "--out", o],
+        "no such scene file",
     );
     expect_error(
         &["bench", "--quick", "--out", "/proc/hitex-bench"],

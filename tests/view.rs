@@ -17,8 +17,13 @@ fn have_xvfb() -> bool {
 
 /// Screenshot of the bamboo at `bias`; the RGBA pixels and width.
 fn shot(dir: &std::path::Path, bias: &str) -> (Vec<u8>, u32, u32) {
-    let out = dir.join(format!("view{bias}.png"));
     let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    shot_of(dir, &bamboo, bias)
+}
+
+fn shot_of(dir: &std::path::Path, scene: &std::path::Path, bias: &str) -> (Vec<u8>, u32, u32) {
+    let out = dir.join(format!("view{bias}.png"));
+    let bamboo = scene;
     let o = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1024x768x24"])
         .arg(env!("CARGO_BIN_EXE_hitex"))
@@ -94,6 +99,50 @@ fn the_viewer_shows_the_scene_and_its_lod_slider_works() {
         differ > 50,
         "LOD bias 0 and 3 look the same ({differ} pixels differ)"
     );
+}
+
+/// A scene file of instances (a small grove) in the viewer: the screenshot shows it.
+#[test]
+fn the_viewer_takes_a_scene_file() {
+    if !have_xvfb() {
+        eprintln!(
+            "skipping: xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)"
+        );
+        return;
+    }
+    let d = std::env::temp_dir().join(format!("hitex-view-grove-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let scene = d.join("grove.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_hitex"))
+        .args([
+            "gen",
+            "grove",
+            "--count",
+            "4",
+            "-o",
+            scene.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, w, h) = shot_of(&d, &scene, "0");
+    let bg = [
+        a[4 * (w - 1) as usize],
+        a[4 * (w - 1) as usize + 1],
+        a[4 * (w - 1) as usize + 2],
+    ];
+    let mut scene_px = 0;
+    for y in 0..h {
+        for x in w / 2..w {
+            let i = 4 * (y * w + x) as usize;
+            if (0..3).any(|c| (a[i + c] as i32 - bg[c] as i32).abs() > 12) {
+                scene_px += 1;
+            }
+        }
+    }
+    let frac = scene_px as f64 / (h * w / 2) as f64;
+    eprintln!("the grove covers {:.1}% of the right half", 100.0 * frac);
+    assert!(frac > 0.05, "the screenshot shows no grove ({frac})");
 }
 
 #[test]
