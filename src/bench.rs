@@ -430,33 +430,10 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         let scene = cone.upload(&ctx, &p)?;
         for (cam_name, cam) in cameras(&mesh, gm.grid.h, size, opts.quick) {
             let key = reference_key(mesh_hash, &cam, ref_samples);
-            let rpath = out.join("cache").join(format!("ref-{key:016x}.bin"));
-            let reference = match load_reference(&rpath, key, size, size) {
-                Some(r) => r,
-                None => {
-                    if rpath.exists() {
-                        eprintln!(
-                            "hitex: bench: {} is stale or damaged; recomputing",
-                            rpath.display()
-                        );
-                    }
-                    let t = Instant::now();
-                    let sh = crate::reference::Shading {
-                        sun: sun(),
-                        irradiance: IRRADIANCE,
-                        ambient: AMBIENT,
-                        shadows: true,
-                        samples: ref_samples,
-                    };
-                    let r = crate::reference::render(&mesh, &cam, &sh);
-                    eprintln!(
-                        "hitex: bench: reference {name}/{cam_name} at {ref_samples}×{ref_samples} in {:.1} s",
-                        t.elapsed().as_secs_f64()
-                    );
-                    save_reference(&rpath, key, size, size, &r)?;
-                    r
-                }
-            };
+            let reference =
+                bench.reference(key, &format!("{name}/{cam_name}"), ref_samples, |sh| {
+                    crate::reference::render(&mesh, &cam, sh)
+                })?;
             crate::image_out::save(
                 &out.join("images")
                     .join(format!("{name}_{cam_name}_reference.png")),

@@ -40,6 +40,50 @@ pub struct Bvh<'a> {
 
 const LEAF: usize = 4;
 
+/// A median-split BVH over `order` (items `bounds` and `centre` describe): nodes into `nodes`,
+/// leaves of at most `leaf` items; returns the node's index. Both BVHs (triangles, instances)
+/// are built by it.
+fn build_nodes(
+    nodes: &mut Vec<Node>,
+    order: &mut [u32],
+    start: usize,
+    leaf: usize,
+    bounds: &dyn Fn(u32) -> (DVec3, DVec3),
+    centre: &dyn Fn(u32, usize) -> f64,
+) -> u32 {
+    let end = start + order.len();
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for &i in order.iter() {
+        let (a, b) = bounds(i);
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    let id = nodes.len() as u32;
+    nodes.push(Node {
+        lo,
+        hi,
+        start: start as u32,
+        count: (end - start) as u32,
+        left: 0,
+        right: 0,
+    });
+    if end - start <= leaf {
+        return id;
+    }
+    let axis = (hi - lo).max_position();
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |a, b| centre(*a, axis).total_cmp(&centre(*b, axis)));
+    let (l, r) = order.split_at_mut(mid);
+    let left = build_nodes(nodes, l, start, leaf, bounds, centre);
+    let right = build_nodes(nodes, r, start + mid, leaf, bounds, centre);
+    let n = &mut nodes[id as usize];
+    n.count = 0;
+    n.left = left;
+    n.right = right;
+    id
+}
+
 impl<'a> Bvh<'a> {
     pub fn new(mesh: &'a Mesh) -> Self {
         let tris: Vec<[DVec3; 3]> = mesh
@@ -48,64 +92,31 @@ impl<'a> Bvh<'a> {
             .map(|t| t.map(|i| DVec3::from(mesh.positions[i as usize])))
             .collect();
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
-        let mut b = Self {
+        let mut nodes = Vec::new();
+        if !order.is_empty() {
+            let t = &tris;
+            build_nodes(
+                &mut nodes,
+                &mut order,
+                0,
+                LEAF,
+                &|i| {
+                    let v = t[i as usize];
+                    (v[0].min(v[1]).min(v[2]), v[0].max(v[1]).max(v[2]))
+                },
+                &|i, axis| {
+                    let v = t[i as usize];
+                    (v[0][axis] + v[1][axis] + v[2][axis]) / 3.0
+                },
+            );
+        }
+        Self {
             mesh,
             tris,
-            order: Vec::new(),
-            nodes: Vec::new(),
-        };
-        if !order.is_empty() {
-            let n = order.len();
-            b.build(&mut order, 0, n);
+            order,
+            nodes,
         }
-        b.order = order;
-        b
     }
-
-    fn bounds(&self, ids: &[u32]) -> (DVec3, DVec3) {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for &i in ids {
-            for v in self.tris[i as usize] {
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-        }
-        (lo, hi)
-    }
-
-    fn build(&mut self, order: &mut [u32], start: usize, end: usize) -> u32 {
-        let (lo, hi) = self.bounds(&order[start..end]);
-        let id = self.nodes.len() as u32;
-        self.nodes.push(Node {
-            lo,
-            hi,
-            start: start as u32,
-            count: (end - start) as u32,
-            left: 0,
-            right: 0,
-        });
-        if end - start <= LEAF {
-            return id;
-        }
-        let axis = (hi - lo).max_position();
-        let tris = &self.tris;
-        let centre = |i: &u32| {
-            let t = tris[*i as usize];
-            (t[0][axis] + t[1][axis] + t[2][axis]) / 3.0
-        };
-        let mid = (start + end) / 2;
-        order[start..end]
-            .select_nth_unstable_by(mid - start, |a, b| centre(a).total_cmp(&centre(b)));
-        let left = self.build(order, start, mid);
-        let right = self.build(order, mid, end);
-        let n = &mut self.nodes[id as usize];
-        n.count = 0;
-        n.left = left;
-        n.right = right;
-        id
-    }
-
     /// Closest hit: (t, triangle) with t in (tmin, tmax).
     pub fn hit(
         &self,
@@ -115,41 +126,59 @@ impl<'a> Bvh<'a> {
         mut tmax: f64,
         any: bool,
     ) -> Option<(f64, u32)> {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let inv = d.recip();
         let mut best = None;
-        let mut stack = vec![0u32];
-        while let Some(n) = stack.pop() {
-            let node = &self.nodes[n as usize];
-            let t0 = (node.lo - o) * inv;
-            let t1 = (node.hi - o) * inv;
-            let (tn, tf) = (t0.min(t1), t0.max(t1));
-            let near = tn.max_element().max(tmin);
-            let far = tf.min_element().min(tmax);
-            // NaN (0 · ∞ for rays in a slab's plane) keeps the node: never miss a hit.
-            if near > far {
-                continue;
-            }
-            if node.count > 0 {
-                for &i in &self.order[node.start as usize..(node.start + node.count) as usize] {
-                    if let Some(t) = intersect(self.tris[i as usize], o, d) {
-                        if t > tmin && t < tmax {
-                            tmax = t;
-                            best = Some((t, i));
-                            if any {
-                                return best;
-                            }
+        walk(&self.nodes, o, d, tmin, &mut tmax, |start, count, tmax| {
+            for &i in &self.order[start as usize..(start + count) as usize] {
+                if let Some(t) = intersect(self.tris[i as usize], o, d) {
+                    if t > tmin && t < *tmax {
+                        *tmax = t;
+                        best = Some((t, i));
+                        if any {
+                            return true;
                         }
                     }
                 }
-            } else {
-                stack.push(node.left);
-                stack.push(node.right);
             }
-        }
+            false
+        });
         best
+    }
+}
+
+/// Visits the leaves of `nodes` the ray o + t·d may hit within (tmin, tmax): `leaf(start, count,
+/// tmax)` tests a leaf's items, may shrink tmax, and returns true to stop.
+fn walk(
+    nodes: &[Node],
+    o: DVec3,
+    d: DVec3,
+    tmin: f64,
+    tmax: &mut f64,
+    mut leaf: impl FnMut(u32, u32, &mut f64) -> bool,
+) {
+    if nodes.is_empty() {
+        return;
+    }
+    let inv = d.recip();
+    let mut stack = vec![0u32];
+    while let Some(n) = stack.pop() {
+        let node = &nodes[n as usize];
+        let t0 = (node.lo - o) * inv;
+        let t1 = (node.hi - o) * inv;
+        let (tn, tf) = (t0.min(t1), t0.max(t1));
+        let near = tn.max_element().max(tmin);
+        let far = tf.min_element().min(*tmax);
+        // NaN (0 · ∞ for rays in a slab's plane) keeps the node: never miss a hit.
+        if near > far {
+            continue;
+        }
+        if node.count > 0 {
+            if leaf(node.start, node.count, tmax) {
+                return;
+            }
+        } else {
+            stack.push(node.left);
+            stack.push(node.right);
+        }
     }
 }
 
@@ -200,57 +229,24 @@ impl<'a> SceneBvh<'a> {
             })
             .collect();
         let mut order: Vec<u32> = (0..instances.len() as u32).collect();
-        let mut b = Self {
+        let mut nodes = Vec::new();
+        if !order.is_empty() {
+            let bx = &boxes;
+            build_nodes(
+                &mut nodes,
+                &mut order,
+                0,
+                1,
+                &|i| bx[i as usize],
+                &|i, axis| bx[i as usize].0[axis] + bx[i as usize].1[axis],
+            );
+        }
+        Self {
             meshes,
             instances,
-            nodes: Vec::new(),
-            order: Vec::new(),
-        };
-        if !order.is_empty() {
-            let n = order.len();
-            b.build(&boxes, &mut order, 0, n);
+            nodes,
+            order,
         }
-        b.order = order;
-        b
-    }
-
-    fn build(
-        &mut self,
-        boxes: &[(DVec3, DVec3)],
-        order: &mut [u32],
-        start: usize,
-        end: usize,
-    ) -> u32 {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for &i in &order[start..end] {
-            lo = lo.min(boxes[i as usize].0);
-            hi = hi.max(boxes[i as usize].1);
-        }
-        let id = self.nodes.len() as u32;
-        self.nodes.push(Node {
-            lo,
-            hi,
-            start: start as u32,
-            count: (end - start) as u32,
-            left: 0,
-            right: 0,
-        });
-        if end - start <= 1 {
-            return id;
-        }
-        let axis = (hi - lo).max_position();
-        let centre = |i: &u32| boxes[*i as usize].0[axis] + boxes[*i as usize].1[axis];
-        let mid = (start + end) / 2;
-        order[start..end]
-            .select_nth_unstable_by(mid - start, |a, b| centre(a).total_cmp(&centre(b)));
-        let left = self.build(boxes, order, start, mid);
-        let right = self.build(boxes, order, mid, end);
-        let n = &mut self.nodes[id as usize];
-        n.count = 0;
-        n.left = left;
-        n.right = right;
-        id
     }
 
     /// Closest hit: (t, instance, triangle) with t in (tmin, tmax); `any` stops at the first.
@@ -262,40 +258,25 @@ impl<'a> SceneBvh<'a> {
         mut tmax: f64,
         any: bool,
     ) -> Option<(f64, u32, u32)> {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let inv = d.recip();
         let mut best = None;
-        let mut stack = vec![0u32];
-        while let Some(n) = stack.pop() {
-            let node = &self.nodes[n as usize];
-            let t0 = (node.lo - o) * inv;
-            let t1 = (node.hi - o) * inv;
-            let (tn, tf) = (t0.min(t1), t0.max(t1));
-            if tn.max_element().max(tmin) > tf.min_element().min(tmax) {
-                continue;
-            }
-            if node.count == 0 {
-                stack.push(node.left);
-                stack.push(node.right);
-                continue;
-            }
-            for &ii in &self.order[node.start as usize..(node.start + node.count) as usize] {
+        walk(&self.nodes, o, d, tmin, &mut tmax, |start, count, tmax| {
+            for &ii in &self.order[start as usize..(start + count) as usize] {
                 let i = &self.instances[ii as usize];
                 let rt = i.rotation.transpose();
                 let ol = rt * (o - i.translation) / i.scale;
                 let dl = rt * d / i.scale;
-                if let Some((t, tri)) = self.meshes[i.texture as usize].hit(ol, dl, tmin, tmax, any)
+                if let Some((t, tri)) =
+                    self.meshes[i.texture as usize].hit(ol, dl, tmin, *tmax, any)
                 {
-                    tmax = t;
+                    *tmax = t;
                     best = Some((t, ii, tri));
                     if any {
-                        return best;
+                        return true;
                     }
                 }
             }
-        }
+            false
+        });
         best
     }
 }
