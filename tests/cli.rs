@@ -605,6 +605,32 @@ fn grove_and_scene_file_errors() {
         ]);
         assert_eq!(code, 0, "{method}: {err}");
     }
+    // A texture from a saved pyramid: the cone renders it; the raster needs the mesh.
+    let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let htex = out_path(&d, "b.htex");
+    let (code, _, err) = hitex(&[
+        "build",
+        bamboo.to_str().unwrap(),
+        "--resolution",
+        "48",
+        "-o",
+        &htex,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let saved = write(
+        &d,
+        "saved.toml",
+        b"[[texture]]\nname = \"b\"\nhtex = \"b.htex\"\n\n[[instance]]\ntexture = \"b\"\nscale = 2\n",
+    );
+    let (code, _, err) = hitex(&["render", &saved, "--size", "32x32", "-o", &png]);
+    assert_eq!(code, 0, "{err}");
+    let rpng = out_path(&d, "r.png");
+    expect_error(
+        &[
+            "render", &saved, "--method", "raster", "--size", "32x32", "-o", &rpng,
+        ],
+        "is a .htex; --method raster needs every texture's mesh",
+    );
     let bad = write(
         &d,
         "bad.toml",
