@@ -542,7 +542,11 @@ impl App {
                 });
             }
         } else {
-            ui.label("(a saved pyramid: its resolution is fixed)");
+            ui.label(if self.opts.instances.len() > 1 || self.opts.pyramids.len() > 1 {
+                "(a scene file: its textures are built once, at their resolutions)"
+            } else {
+                "(a saved pyramid: its resolution is fixed)"
+            });
         }
         if ui.button("reset view").clicked() {
             *reset = true;
