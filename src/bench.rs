@@ -231,6 +231,15 @@ fn sun() -> DVec3 {
     DVec3::from(SUN).normalize()
 }
 
+fn light(shadows: bool) -> crate::light::Light {
+    crate::light::Light {
+        sun: sun(),
+        irradiance: IRRADIANCE,
+        ambient: AMBIENT,
+        shadows,
+    }
+}
+
 fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32) -> u64 {
     use crate::htex::fnv1a_extend as fnv;
     let mut h = crate::htex::fnv1a(&mesh_hash.to_le_bytes());
@@ -512,10 +521,7 @@ impl Bench<'_> {
             let (img, times, levels) = match *m {
                 Method::Raster(s) => {
                     let sh = crate::raster::Shading {
-                        sun: sun(),
-                        irradiance: IRRADIANCE,
-                        ambient: AMBIENT,
-                        shadows: true,
+                        light: light(true),
                         samples: s,
                     };
                     let (img, t) = self.raster.render(ctx, &gmesh, cam, &sh, runs)?;
@@ -538,10 +544,7 @@ impl Bench<'_> {
                             Model::Correlated
                         },
                         isotropic,
-                        shadows,
-                        sun: sun().into(),
-                        irradiance: IRRADIANCE,
-                        ambient: AMBIENT,
+                        light: light(shadows),
                     };
                     let (img, t) = self.cone.render(ctx, scene, &s, runs)?;
                     let (k0, k1) = crate::cone_march::levels_used(scene, &s);
@@ -593,10 +596,7 @@ impl Bench<'_> {
         }
         let t = Instant::now();
         let sh = crate::reference::Shading {
-            sun: sun(),
-            irradiance: IRRADIANCE,
-            ambient: AMBIENT,
-            shadows: true,
+            light: light(true),
             samples,
         };
         let r = render(&sh);

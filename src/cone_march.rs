@@ -6,6 +6,7 @@ use crate::camera::Camera;
 use crate::cpu::composite::Model;
 use crate::gpu::GpuContext;
 use crate::grid::Grid;
+use crate::light::Light;
 use crate::pyramid::Pyramid;
 use crate::scene::Instance;
 use anyhow::{bail, Result};
@@ -27,11 +28,7 @@ pub struct Settings {
     pub lod_bias: f64,
     pub model: Model,
     pub isotropic: bool,
-    pub shadows: bool,
-    /// Unit vector toward the sun.
-    pub sun: [f64; 3],
-    pub irradiance: f64,
-    pub ambient: f64,
+    pub light: Light,
 }
 
 #[repr(C)]
@@ -297,14 +294,15 @@ pub fn params(
     let f = cam.frame();
     let aspect = cam.width as f64 / cam.height as f64;
     let v4 = |v: glam::DVec3, w: f64| [v.x as f32, v.y as f32, v.z as f32, w as f32];
-    let sun = glam::DVec3::from(st.sun).normalize();
+    let l = &st.light;
+    let sun = l.sun.normalize();
     RenderParams {
         eye: [0.0, 0.0, 0.0, cam.pixel_angle() as f32],
         right: v4(f.right, f.tan_half * aspect),
         up: v4(f.up, f.tan_half),
         fwd: v4(f.fwd, st.lod_bias),
-        sun: v4(sun, st.irradiance / std::f64::consts::PI),
-        albedo: [0.0, 0.0, 0.0, st.ambient as f32],
+        sun: v4(sun, l.irradiance / std::f64::consts::PI),
+        albedo: [0.0, 0.0, 0.0, l.ambient as f32],
         size: [
             cam.width,
             cam.height,
@@ -314,7 +312,7 @@ pub fn params(
         flags: [
             (st.model == Model::Exponential) as u32,
             st.isotropic as u32,
-            st.shadows as u32,
+            l.shadows as u32,
             0,
         ],
         top_lo: v4(top.lo - cam.eye, 0.0),

@@ -17,6 +17,7 @@ pub mod gpu;
 pub mod grid;
 pub mod htex;
 pub mod image_out;
+pub mod light;
 pub mod mesh;
 pub mod metrics;
 pub mod output;

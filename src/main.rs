@@ -126,10 +126,17 @@ impl Look {
                 hitex::cpu::composite::Model::Correlated
             },
             isotropic: self.density == Density::Isotropic,
-            shadows: self.shadows,
-            sun: self.sun.normalize().into(),
+            light: self.light(irradiance, ambient),
+        }
+    }
+
+    /// The light of every method: `--sun`, `--shadows` and the given E and A.
+    fn light(&self, irradiance: f64, ambient: f64) -> hitex::light::Light {
+        hitex::light::Light {
+            sun: self.sun.normalize(),
             irradiance,
             ambient,
+            shadows: self.shadows,
         }
     }
 }
@@ -1203,10 +1210,7 @@ fn render_raster(
     let samples = a.samples.unwrap_or(4);
     hitex::raster::supersampling(samples)?;
     let sh = hitex::raster::Shading {
-        sun: a.look.sun.normalize(),
-        irradiance: a.sun_irradiance,
-        ambient: a.ambient,
-        shadows: a.look.shadows,
+        light: a.look.light(a.sun_irradiance, a.ambient),
         samples,
     };
     let ctx = GpuContext::new()?;
@@ -1256,10 +1260,7 @@ fn render_reference(
         bail!("--samples {samples}: the reference takes 1..=64 (S×S per pixel)");
     }
     let sh = hitex::reference::Shading {
-        sun: a.look.sun.normalize(),
-        irradiance: a.sun_irradiance,
-        ambient: a.ambient,
-        shadows: a.look.shadows,
+        light: a.look.light(a.sun_irradiance, a.ambient),
         samples,
     };
     let t = Instant::now();

@@ -35,10 +35,7 @@ pub struct RasterParams {
 #[derive(Clone, Copy, Debug)]
 pub struct Shading {
     /// Unit vector toward the sun.
-    pub sun: DVec3,
-    pub irradiance: f64,
-    pub ambient: f64,
-    pub shadows: bool,
+    pub light: crate::light::Light,
     /// Samples per pixel: 1 or 4·n².
     pub samples: u32,
 }
@@ -432,7 +429,7 @@ impl Raster {
             let mut prof = crate::gpu::Profiler::new(ctx, 2 * runs);
             for run in 0..runs {
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
-                if sh.shadows {
+                if sh.light.shadows {
                     let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                         label: Some("shadow map"),
                         color_attachments: &[],
@@ -555,7 +552,7 @@ pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams 
     let view = DMat4::look_to_rh(DVec3::ZERO, f.fwd, f.up);
     let proj = DMat4::perspective_rh(cam.fov_y.to_radians(), aspect, near, far);
     // The sun looks along −l at the sphere, from r beyond it.
-    let l = sh.sun.normalize();
+    let l = sh.light.sun.normalize();
     let up = if l.y.abs() > 0.9 { DVec3::X } else { DVec3::Y };
     let lview = DMat4::look_to_rh(c + l * (2.0 * r), -l, up);
     let lproj = DMat4::orthographic_rh(-r, r, -r, r, 0.0, 4.0 * r);
@@ -568,11 +565,11 @@ pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams 
             l.x as f32,
             l.y as f32,
             l.z as f32,
-            (sh.irradiance / std::f64::consts::PI) as f32,
+            (sh.light.irradiance / std::f64::consts::PI) as f32,
         ],
         shade: [
-            sh.ambient as f32,
-            if sh.shadows { 1.0 } else { 0.0 },
+            sh.light.ambient as f32,
+            if sh.light.shadows { 1.0 } else { 0.0 },
             1.0e-4,
             (1.5 * texel) as f32,
         ],

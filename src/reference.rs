@@ -13,10 +13,7 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug)]
 pub struct Shading {
     /// Unit vector toward the sun.
-    pub sun: DVec3,
-    pub irradiance: f64,
-    pub ambient: f64,
-    pub shadows: bool,
+    pub light: crate::light::Light,
     /// Samples per pixel edge (S×S per pixel).
     pub samples: u32,
 }
@@ -323,10 +320,11 @@ pub fn render_instanced(
                         n = -n;
                     }
                     let p = cam.eye + d * t;
-                    let lit = n.dot(sh.sun).max(0.0);
-                    let vis = if sh.shadows && lit > 0.0 {
+                    let lt = &sh.light;
+                    let lit = n.dot(lt.sun).max(0.0);
+                    let vis = if lt.shadows && lit > 0.0 {
                         let o = p + n * eps;
-                        if bvh.hit(o, sh.sun, 0.0, f64::INFINITY, true).is_some() {
+                        if bvh.hit(o, lt.sun, 0.0, f64::INFINITY, true).is_some() {
                             0.0
                         } else {
                             1.0
@@ -335,7 +333,7 @@ pub fn render_instanced(
                         1.0
                     };
                     let alb = mb.mesh.face_albedo[tri as usize];
-                    let k = sh.irradiance / std::f64::consts::PI * lit * vis + sh.ambient;
+                    let k = lt.irradiance / std::f64::consts::PI * lit * vis + lt.ambient;
                     for c in 0..3 {
                         acc[c] += (alb[c] * inst.tint[c]) as f64 * k;
                     }

@@ -154,14 +154,14 @@ pub fn run(opts: Options) -> Result<()> {
     let (lo, hi) = opts.instanced().world_box();
     let home = Orbit::framing(lo.into(), hi.into());
     let s = opts.settings;
-    let l = DVec3::from(s.sun);
+    let l = s.light.sun;
     let mut app = App {
         resolution: opts.resolution.unwrap_or(256),
         orbit: home,
         home,
         lod_bias: s.lod_bias as f32,
         level: s.level,
-        shadows: s.shadows,
+        shadows: s.light.shadows,
         exponential: s.model == Model::Exponential,
         isotropic: s.isotropic,
         sun_azimuth: l.x.atan2(l.z).to_degrees() as f32,
@@ -224,9 +224,11 @@ impl App {
                 Model::Correlated
             },
             isotropic: self.isotropic,
-            shadows: self.shadows,
-            sun: [el.cos() * az.sin(), el.sin(), el.cos() * az.cos()],
-            ..self.opts.settings
+            light: crate::light::Light {
+                shadows: self.shadows,
+                sun: DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos()),
+                ..self.opts.settings.light
+            },
         }
     }
 
@@ -542,11 +544,13 @@ impl App {
                 });
             }
         } else {
-            ui.label(if self.opts.instances.len() > 1 || self.opts.pyramids.len() > 1 {
-                "(a scene file: its textures are built once, at their resolutions)"
-            } else {
-                "(a saved pyramid: its resolution is fixed)"
-            });
+            ui.label(
+                if self.opts.instances.len() > 1 || self.opts.pyramids.len() > 1 {
+                    "(a scene file: its textures are built once, at their resolutions)"
+                } else {
+                    "(a saved pyramid: its resolution is fixed)"
+                },
+            );
         }
         if ui.button("reset view").clicked() {
             *reset = true;

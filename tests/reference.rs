@@ -9,10 +9,10 @@ use hitex::reference::{render, Shading};
 
 fn shading(sun: DVec3, shadows: bool, samples: u32) -> Shading {
     Shading {
-        sun: sun.normalize(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
-        shadows,
+        light: hitex::light::Light {
+            sun: sun.normalize(),
+            ..hitex::light::Light::shadows(shadows)
+        },
         samples,
     }
 }

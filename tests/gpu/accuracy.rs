@@ -38,10 +38,7 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
     let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;
     let dir = (base.eye - c).normalize();
     let sh = hitex::reference::Shading {
-        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
-        shadows: true,
+        light: hitex::light::Light::shadows(true),
         samples: 8,
     };
     for k in 0..4usize {
@@ -57,7 +54,7 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
             let s = hitex::cone_march::Settings {
                 model,
                 isotropic,
-                shadows: true,
+                light: hitex::light::Light::shadows(true),
                 ..settings(cam)
             };
             let img = gpu_render(&p, &s);

@@ -182,7 +182,7 @@ fn every_hard_case_renders_finite_images() {
             for shadows in [false, true] {
                 let what = format!("{name}, view {i}, shadows {shadows}");
                 let s = Settings {
-                    shadows,
+                    light: hitex::light::Light::shadows(shadows),
                     ..settings(cam)
                 };
                 finite(&format!("cone: {what}"), &gpu_render(&p, &s));
@@ -198,10 +198,7 @@ fn every_hard_case_renders_finite_images() {
                     &raster_render(&mesh, &cam, shadows, 4),
                 );
                 let sh = hitex::reference::Shading {
-                    sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-                    irradiance: std::f64::consts::PI,
-                    ambient: 0.1,
-                    shadows,
+                    light: hitex::light::Light::shadows(shadows),
                     samples: 2,
                 };
                 finite(

@@ -34,22 +34,10 @@ fn cone(s: &Instanced, st: &Settings) -> Vec<[f32; 4]> {
 }
 
 fn light(shadows: bool, samples: u32) -> (hitex::raster::Shading, hitex::reference::Shading) {
-    let sun = DVec3::new(0.3, 1.0, 0.5).normalize();
+    let light = hitex::light::Light::shadows(shadows);
     (
-        hitex::raster::Shading {
-            sun,
-            irradiance: std::f64::consts::PI,
-            ambient: 0.1,
-            shadows,
-            samples,
-        },
-        hitex::reference::Shading {
-            sun,
-            irradiance: std::f64::consts::PI,
-            ambient: 0.1,
-            shadows,
-            samples: 4,
-        },
+        hitex::raster::Shading { light, samples },
+        hitex::reference::Shading { light, samples: 4 },
     )
 }
 
@@ -112,7 +100,7 @@ fn transformed_instance_matches_the_transformed_mesh() {
     let q = gpu_pyramid(&GridMesh::fit(&moved, (longest / h).round() as u32).unwrap());
     for shadows in [false, true] {
         let st = Settings {
-            shadows,
+            light: hitex::light::Light::shadows(shadows),
             ..settings(cam)
         };
         let (_, sh) = light(shadows, 4);
@@ -320,7 +308,7 @@ fn instanced_shader_matches_mirror() {
         for shadows in [false, true] {
             let s = Settings {
                 level,
-                shadows,
+                light: hitex::light::Light::shadows(shadows),
                 ..settings(cam)
             };
             let g = cone(&scene, &s);
@@ -448,7 +436,7 @@ fn grove_shadows_match_the_reference() {
             cone(
                 &scene,
                 &Settings {
-                    shadows: true,
+                    light: hitex::light::Light::shadows(true),
                     ..settings(cam)
                 },
             ),

@@ -22,10 +22,7 @@ pub fn raster_render(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> 
     let g = gpu();
     let gm = r.upload(&g.ctx, mesh, cam.eye).unwrap();
     let sh = Shading {
-        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
-        shadows,
+        light: hitex::light::Light::shadows(shadows),
         samples,
     };
     r.render(&g.ctx, &gm, cam, &sh, 1).unwrap().0
@@ -33,10 +30,7 @@ pub fn raster_render(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> 
 
 fn reference(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> Vec<[f32; 4]> {
     let sh = hitex::reference::Shading {
-        sun: DVec3::new(0.3, 1.0, 0.5).normalize(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
-        shadows,
+        light: hitex::light::Light::shadows(shadows),
         samples,
     };
     hitex::reference::render(mesh, cam, &sh)

@@ -24,10 +24,7 @@ pub fn settings(camera: Camera) -> Settings {
         lod_bias: 0.0,
         model: Model::Correlated,
         isotropic: false,
-        shadows: false,
-        sun: DVec3::new(0.3, 1.0, 0.5).normalize().into(),
-        irradiance: std::f64::consts::PI,
-        ambient: 0.1,
+        light: hitex::light::Light::default(),
     }
 }
 
@@ -60,7 +57,7 @@ fn shader_matches_mirror_on_every_pixel() {
                 let s = Settings {
                     level,
                     model,
-                    shadows,
+                    light: hitex::light::Light::shadows(shadows),
                     ..settings(cam)
                 };
                 let g = gpu_render(&p, &s);
@@ -94,7 +91,7 @@ fn renders_are_deterministic_and_finite() {
     let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
     let (lo, hi) = mesh.bbox().unwrap();
     let s = Settings {
-        shadows: true,
+        light: hitex::light::Light::shadows(true),
         ..settings(Camera::default_for(lo, hi, false, 40.0, 96, 64))
     };
     let a = gpu_render(&p, &s);
@@ -259,7 +256,10 @@ fn culling_changes_no_image_from_outside() {
     }));
     for s in cases {
         for shadows in [false, true] {
-            let s = Settings { shadows, ..s };
+            let s = Settings {
+                light: hitex::light::Light::shadows(shadows),
+                ..s
+            };
             let (a, b) = (gpu_render(&full, &s), gpu_render(&culled, &s));
             assert_eq!(
                 bytemuck::cast_slice::<[f32; 4], u8>(&a),
@@ -322,7 +322,7 @@ fn hard_views_give_finite_images() {
             let img = gpu_render(
                 &p,
                 &Settings {
-                    shadows,
+                    light: hitex::light::Light::shadows(shadows),
                     ..settings(cam)
                 },
             );
@@ -330,7 +330,7 @@ fn hard_views_give_finite_images() {
             let cpu = hitex::cpu::cone_march::render(
                 &p,
                 &Settings {
-                    shadows,
+                    light: hitex::light::Light::shadows(shadows),
                     ..settings(cam)
                 },
             );
