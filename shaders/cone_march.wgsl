@@ -297,6 +297,16 @@ const GO: u32 = 0u;
 const WAIT: u32 = 1u;
 const OPAQUE: u32 = 2u;
 
+// An eye-relative world point / direction in instance `ins`'s grid space (directions stay unit:
+// the scale goes into t).
+fn grid_point(ins: Instance, p: vec3<f32>) -> vec3<f32> {
+    return grid_dir(ins, p) / ins.rot0.w + ins.eye.xyz;
+}
+
+fn grid_dir(ins: Instance, d: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(dot(ins.rot0.xyz, d), dot(ins.rot1.xyz, d), dot(ins.rot2.xyz, d));
+}
+
 fn start_run(j: u32, limit: f32) {
     let ins = instances[a_inst[j]];
     r_ins = ins;
@@ -306,8 +316,8 @@ fn start_run(j: u32, limit: f32) {
     r_levels = rp.textures[r_tx].info.x;
     r_stride = rp.textures[r_tx].info.y;
     r_sh = ins.rot0.w;
-    r_o = vec3<f32>(dot(ins.rot0.xyz, ray_o), dot(ins.rot1.xyz, ray_o), dot(ins.rot2.xyz, ray_o)) / r_sh + ins.eye.xyz;
-    r_d = vec3<f32>(dot(ins.rot0.xyz, ray_d), dot(ins.rot1.xyz, ray_d), dot(ins.rot2.xyz, ray_d));
+    r_o = grid_point(ins, ray_o);
+    r_d = grid_dir(ins, ray_d);
     r_end = a_end[j];
     r_fixed = a_level[j];
     r_t = a_t[j];
@@ -523,8 +533,8 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
                 let ins = instances[id];
                 let tx = bitcast<u32>(ins.eye.w);
                 let sh = ins.rot0.w;
-                let og = vec3<f32>(dot(ins.rot0.xyz, o), dot(ins.rot1.xyz, o), dot(ins.rot2.xyz, o)) / sh + ins.eye.xyz;
-                let dg = vec3<f32>(dot(ins.rot0.xyz, d), dot(ins.rot1.xyz, d), dot(ins.rot2.xyz, d));
+                let og = grid_point(ins, o);
+                let dg = grid_dir(ins, d);
                 let g = box_span(og, dg, vec3<f32>(rp.textures[tx].levels[0].dims.xyz));
                 let enter = g.x * sh;
                 // Each instance is entered in exactly one cell: the one whose [b0, b1) holds its

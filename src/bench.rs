@@ -710,14 +710,10 @@ fn scene_file(
         .iter()
         .map(|i| meshes[i.texture as usize].triangles.len() as u64)
         .sum();
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for i in &sf.instances {
-        let (a, c) = meshes[i.texture as usize].bbox().unwrap();
-        let (a, c) = i.world_box(a.into(), c.into());
-        lo = lo.min(a);
-        hi = hi.max(c);
-    }
+    let (lo, hi) = crate::scene::world_box(&sf.instances, |t| {
+        let (a, c) = meshes[t as usize].bbox().unwrap();
+        (a.into(), c.into())
+    });
     let size = b.size;
     let mesh_refs: Vec<&Mesh> = meshes.iter().collect();
     let samples = if b.quick { 4 } else { 8 };

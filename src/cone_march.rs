@@ -104,15 +104,7 @@ impl<'a> Instanced<'a> {
 
     /// The world box around every instance.
     pub fn world_box(&self) -> (DVec3, DVec3) {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for i in &self.instances {
-            let (a, b) = self.local_box(i.texture);
-            let (a, b) = i.world_box(a, b);
-            lo = lo.min(a);
-            hi = hi.max(b);
-        }
-        (lo, hi)
+        crate::scene::world_box(&self.instances, |t| self.local_box(t))
     }
 
     pub fn grids(&self) -> Vec<Grid> {
@@ -128,8 +120,7 @@ pub fn records(grids: &[Grid], instances: &[Instance], eye: DVec3) -> Vec<Instan
         .map(|i| {
             let g = grids[i.texture as usize];
             let sh = i.scale * g.h;
-            let rt = i.rotation.transpose();
-            let e = (rt * (eye - i.translation) / i.scale - DVec3::from(g.origin)) / g.h;
+            let e = (i.to_local(eye) - DVec3::from(g.origin)) / g.h;
             let r = i.rotation;
             let v4 = |v: DVec3, w: f32| [v.x as f32, v.y as f32, v.z as f32, w];
             InstanceGpu {
@@ -231,21 +222,17 @@ pub struct SceneArrays {
     pub textures: Vec<TextureInfo>,
 }
 
-pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
-    let mut a = SceneArrays {
-        index: Vec::new(),
-        masks: Vec::new(),
-        kept: Vec::new(),
-        ranks: Vec::new(),
-        payload: Vec::new(),
-        textures: Vec::new(),
-    };
+/// Per texture: its level table into the concatenated arrays (`scene_arrays` lays them out in
+/// this order), from the arrays' lengths alone — the CPU mirror needs the table, not the copies.
+pub fn texture_table(s: &Instanced) -> Result<Vec<TextureInfo>> {
     if s.pyramids.len() > MAX_TEXTURES {
         bail!(
             "the scene has {} textures; the renderer takes at most {MAX_TEXTURES}",
             s.pyramids.len()
         );
     }
+    let (mut index, mut slots, mut words) = (0u32, 0u32, 0u32);
+    let mut table = Vec::new();
     for p in &s.pyramids {
         if p.levels.len() > MAX_LEVELS {
             bail!(
@@ -253,16 +240,39 @@ pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
                 p.levels.len()
             );
         }
-        let stride = p.levels[0].stride;
         let mut levels = [LevelInfo::default(); MAX_LEVELS];
-        let first_word = a.payload.len() as u32;
-        let mut voxel_base = 0u32;
+        let first_word = words;
         for (k, l) in p.levels.iter().enumerate() {
             let (g, bd) = (l.grid(), l.grid().brick_dims());
             levels[k] = LevelInfo {
-                dims: [g.dims[0], g.dims[1], g.dims[2], a.index.len() as u32],
-                bricks: [bd[0], bd[1], bd[2], (a.masks.len() / 16) as u32],
+                dims: [g.dims[0], g.dims[1], g.dims[2], index],
+                bricks: [bd[0], bd[1], bd[2], slots],
             };
+            index += l.pool.index.len() as u32;
+            slots += (l.pool.masks.len() / 16) as u32;
+            words += l.payload.len() as u32;
+        }
+        table.push(TextureInfo {
+            info: [p.levels.len() as u32, p.levels[0].stride, first_word, 0],
+            albedo: [p.albedo[0], p.albedo[1], p.albedo[2], 0.0],
+            levels,
+        });
+    }
+    Ok(table)
+}
+
+pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
+    let mut a = SceneArrays {
+        index: Vec::new(),
+        masks: Vec::new(),
+        kept: Vec::new(),
+        ranks: Vec::new(),
+        payload: Vec::new(),
+        textures: texture_table(s)?,
+    };
+    for p in &s.pyramids {
+        let mut voxel_base = 0u32;
+        for l in &p.levels {
             a.index.extend_from_slice(&l.pool.index);
             a.masks.extend_from_slice(&l.pool.masks);
             a.kept.extend_from_slice(l.payload_masks());
@@ -272,11 +282,6 @@ pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
             }
             a.payload.extend_from_slice(&l.payload);
         }
-        a.textures.push(TextureInfo {
-            info: [p.levels.len() as u32, stride, first_word, 0],
-            albedo: [p.albedo[0], p.albedo[1], p.albedo[2], 0.0],
-            levels,
-        });
     }
     Ok(a)
 }
@@ -510,15 +515,13 @@ impl Renderer {
             ("payload", bytemuck::cast_slice(&a.payload)),
             ("top grid", bytemuck::cast_slice(&top.cells)),
         ];
-        let mut bytes = (s.instances.len() * std::mem::size_of::<InstanceGpu>()) as u64;
+        let records = (s.instances.len() * std::mem::size_of::<InstanceGpu>()) as u64;
+        ctx.check_binding("the scene's instances", records)?;
+        let mut bytes = records;
         for (what, v) in &arrays {
             ctx.check_binding(&format!("the scene's {what}"), v.len() as u64)?;
             bytes += v.len() as u64;
         }
-        ctx.check_binding(
-            "the scene's instances",
-            (s.instances.len() * std::mem::size_of::<InstanceGpu>()) as u64,
-        )?;
         let buffers = arrays.map(|(what, v)| ctx.storage_init(what, v));
         Ok(GpuScene {
             buffers,

@@ -499,16 +499,17 @@ impl Textures {
         let sf = hitex::scene::SceneFile::load(path)?;
         let mut items = Vec::new();
         for t in &sf.textures {
+            let (hitex::scene::Source::Mesh(file) | hitex::scene::Source::Htex(file)) = &t.source;
+            if !file.exists() {
+                bail!(
+                    "{}: texture \"{}\": {}: no such file",
+                    path.display(),
+                    t.name,
+                    file.display()
+                );
+            }
             let (mesh, pyramid) = match &t.source {
                 hitex::scene::Source::Mesh(p) => {
-                    if !p.exists() {
-                        bail!(
-                            "{}: texture \"{}\": {}: no such file",
-                            path.display(),
-                            t.name,
-                            p.display()
-                        );
-                    }
                     let m = Mesh::load_obj(p)?;
                     m.validate()?;
                     if m.bbox().is_none() {
@@ -520,17 +521,7 @@ impl Textures {
                     }
                     (Some(m), None)
                 }
-                hitex::scene::Source::Htex(p) => {
-                    if !p.exists() {
-                        bail!(
-                            "{}: texture \"{}\": {}: no such file",
-                            path.display(),
-                            t.name,
-                            p.display()
-                        );
-                    }
-                    (None, Some(hitex::htex::load(p)?))
-                }
+                hitex::scene::Source::Htex(p) => (None, Some(hitex::htex::load(p)?)),
             };
             items.push(Texture {
                 name: t.name.clone(),
@@ -557,14 +548,7 @@ impl Textures {
     }
 
     fn world_box(&self) -> ([f64; 3], [f64; 3]) {
-        let mut lo = glam::DVec3::splat(f64::INFINITY);
-        let mut hi = glam::DVec3::splat(f64::NEG_INFINITY);
-        for i in &self.instances {
-            let (a, b) = self.local_box(i.texture);
-            let (a, b) = i.world_box(a, b);
-            lo = lo.min(a);
-            hi = hi.max(b);
-        }
+        let (lo, hi) = hitex::scene::world_box(&self.instances, |t| self.local_box(t));
         (lo.into(), hi.into())
     }
 
@@ -633,8 +617,7 @@ impl Textures {
                     .iter()
                     .filter(|i| i.texture as usize == ti)
                     .all(|i| {
-                        let rt = i.rotation.transpose();
-                        let l = rt * (eye - i.translation) / i.scale;
+                        let l = i.to_local(eye);
                         (0..3).any(|a| {
                             l[a] < g.origin[a] || l[a] > g.origin[a] + g.dims[a] as f64 * g.h
                         })

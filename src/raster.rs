@@ -71,6 +71,17 @@ pub struct GpuMesh {
     pub triangles: u64,
 }
 
+impl GpuMesh {
+    /// Every mesh with its instances (the shadow pass and the main pass draw the same).
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
+        for (v, n, i, k) in &self.draws {
+            pass.set_vertex_buffer(0, v.slice(..));
+            pass.set_vertex_buffer(1, i.slice(..));
+            pass.draw(0..*n, 0..*k);
+        }
+    }
+}
+
 fn vertex_layouts() -> [Option<wgpu::VertexBufferLayout<'static>>; 2] {
     const ATTRS: [wgpu::VertexAttribute; 3] =
         wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x3];
@@ -447,11 +458,7 @@ impl Raster {
                     });
                     pass.set_pipeline(&self.shadow_pipeline);
                     pass.set_bind_group(0, &sbg, &[]);
-                    for (v, n, i, k) in &gm.draws {
-                        pass.set_vertex_buffer(0, v.slice(..));
-                        pass.set_vertex_buffer(1, i.slice(..));
-                        pass.draw(0..*n, 0..*k);
-                    }
+                    gm.draw(&mut pass);
                 }
                 {
                     let (view, resolve) = match &msaa_view {
@@ -483,11 +490,7 @@ impl Raster {
                     });
                     pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &bg, &[]);
-                    for (v, n, i, k) in &gm.draws {
-                        pass.set_vertex_buffer(0, v.slice(..));
-                        pass.set_vertex_buffer(1, i.slice(..));
-                        pass.draw(0..*n, 0..*k);
-                    }
+                    gm.draw(&mut pass);
                 }
                 ctx.queue.submit([enc.finish()]);
                 ctx.wait()?;

@@ -50,6 +50,11 @@ impl Instance {
         self.rotation * p * self.scale + self.translation
     }
 
+    /// The inverse of `to_world`: a world point in the texture's own coordinates.
+    pub fn to_local(&self, p: DVec3) -> DVec3 {
+        self.rotation.transpose() * (p - self.translation) / self.scale
+    }
+
     /// The world box around the transformed local box [lo, hi].
     pub fn world_box(&self, lo: DVec3, hi: DVec3) -> (DVec3, DVec3) {
         let mut a = DVec3::splat(f64::INFINITY);
@@ -233,8 +238,7 @@ pub fn auto_resolution(
     // The finest need over the instances: longest / (distance · pixel angle / scale).
     let (mut best_need, mut best_d) = (0.0f64, f64::INFINITY);
     for i in instances {
-        let rt = i.rotation.transpose();
-        let eye = rt * (cam.eye - i.translation) / i.scale;
+        let eye = i.to_local(cam.eye);
         let box_d = (eye.clamp(lo, hi) - eye).length() * i.scale;
         let bound = longest * i.scale / (box_d * cam.pixel_angle());
         if bound <= best_need {
@@ -260,6 +264,22 @@ pub fn auto_resolution(
         f64::INFINITY
     };
     (n.clamp(8.0, max as f64) as u32, best_d)
+}
+
+/// The world box around every instance, given each texture's own box.
+pub fn world_box(
+    instances: &[Instance],
+    local_box: impl Fn(u32) -> (DVec3, DVec3),
+) -> (DVec3, DVec3) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for i in instances {
+        let (a, b) = local_box(i.texture);
+        let (a, b) = i.world_box(a, b);
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    (lo, hi)
 }
 
 /// Is this path a scene file (by extension)?

@@ -201,13 +201,6 @@ impl Options {
     }
 }
 
-/// World-space bounds of a pyramid's level-0 grid.
-pub fn pyramid_bbox(p: &Pyramid) -> ([f64; 3], [f64; 3]) {
-    let g = p.levels[0].grid();
-    let hi = [0, 1, 2].map(|a| g.origin[a] + g.dims[a] as f64 * g.h);
-    (g.origin, hi)
-}
-
 impl App {
     fn settings(&self, w: u32, h: u32) -> Settings {
         let (az, el) = (

@@ -503,24 +503,20 @@ fn three_runs_are_byte_identical() {
 fn one_identity_instance_is_the_plain_mesh() {
     let d = tmpdir("identity");
     let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
-    let scene = write(
-        &d,
-        "one.toml",
-        format!(
-            "[[texture]]\nname = \"b\"\nmesh = \"{}\"\nresolution = 80\n\n[[instance]]\ntexture = \"b\"\n",
-            bamboo.display()
+    // One instance of the bamboo: as it is, or with `placement` added to the instance.
+    let one = |file: &str, placement: &str| {
+        write(
+            &d,
+            file,
+            format!(
+                "[[texture]]\nname = \"b\"\nmesh = \"{}\"\nresolution = 80\n\n[[instance]]\ntexture = \"b\"\n{placement}",
+                bamboo.display()
+            )
+            .as_bytes(),
         )
-        .as_bytes(),
-    );
-    let moved = write(
-        &d,
-        "moved.toml",
-        format!(
-            "[[texture]]\nname = \"b\"\nmesh = \"{}\"\nresolution = 80\n\n[[instance]]\ntexture = \"b\"\ntranslate = [0.05, 0, 0]\n",
-            bamboo.display()
-        )
-        .as_bytes(),
-    );
+    };
+    let scene = one("one.toml", "");
+    let moved = one("moved.toml", "translate = [0.05, 0, 0]\n");
     let mesh = bamboo.to_str().unwrap();
     let out = |n: &str| d.join(n).to_str().unwrap().to_string();
     let cases: [&[&str]; 5] = [

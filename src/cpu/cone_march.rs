@@ -3,7 +3,7 @@
 
 use crate::cone_march::Settings;
 use crate::cone_march::{
-    params, records, scene_arrays, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
+    params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
 };
 use crate::cpu::format::partial_fill;
 use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
@@ -183,6 +183,19 @@ fn v3(a: [f32; 4]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])
 }
 
+/// The shader's grid_point / grid_dir: eye-relative world into the instance's grid space.
+fn grid_point(ins: &InstanceGpu, p: Vec3) -> Vec3 {
+    grid_dir(ins, p) / ins.rot0[3] + v3(ins.eye)
+}
+
+fn grid_dir(ins: &InstanceGpu, d: Vec3) -> Vec3 {
+    Vec3::new(
+        v3(ins.rot0).dot(d),
+        v3(ins.rot1).dot(d),
+        v3(ins.rot2).dot(d),
+    )
+}
+
 fn voxel_of(p: Vec3, s: f32, dims: [i32; 3]) -> [i32; 3] {
     [0, 1, 2].map(|a| ((p[a] / s).floor() as i32).clamp(0, dims[a] - 1))
 }
@@ -249,9 +262,7 @@ impl Ctx<'_> {
         let tx = &self.tex[ins.eye[3].to_bits() as usize];
         let levels = tx.p.levels.len() as u32;
         let sh = ins.rot0[3];
-        let (r0, r1, r2) = (v3(ins.rot0), v3(ins.rot1), v3(ins.rot2));
-        let o = Vec3::new(r0.dot(r.o), r1.dot(r.o), r2.dot(r.o)) / sh + v3(ins.eye);
-        let d = Vec3::new(r0.dot(r.d), r1.dot(r.d), r2.dot(r.d));
+        let (o, d) = (grid_point(ins, r.o), grid_dir(ins, r.d));
         let t = a_j.t;
         let k = if a_j.level == AUTO_LEVEL {
             self.level_for(t, levels)
@@ -459,9 +470,7 @@ impl Ctx<'_> {
                 let ins = &self.inst[id as usize];
                 let tx = &self.tex[ins.eye[3].to_bits() as usize];
                 let sh = ins.rot0[3];
-                let (r0, r1, r2) = (v3(ins.rot0), v3(ins.rot1), v3(ins.rot2));
-                let og = Vec3::new(r0.dot(o), r1.dot(o), r2.dot(o)) / sh + v3(ins.eye);
-                let dg = Vec3::new(r0.dot(d), r1.dot(d), r2.dot(d));
+                let (og, dg) = (grid_point(ins, o), grid_dir(ins, d));
                 let g0 = tx.p.levels[0].grid().dims;
                 let (g_in, g_out, g_axis) =
                     box_span(og, dg, Vec3::new(g0[0] as f32, g0[1] as f32, g0[2] as f32));
@@ -599,8 +608,8 @@ pub fn render(p: &Pyramid, s: &Settings) -> Vec<[f32; 4]> {
 pub fn render_instanced(scene: &Instanced, s: &Settings) -> Vec<[f32; 4]> {
     use rayon::prelude::*;
     let top = top_grid(scene);
-    // Only the texture table is used from these (the mirror reads the pyramids themselves).
-    let textures = scene_arrays(scene).map(|a| a.textures).unwrap_or_default();
+    // The mirror reads the pyramids themselves; the shader's texture table is all it needs.
+    let textures = texture_table(scene).unwrap_or_default();
     let ctx = Ctx {
         tex: scene
             .pyramids

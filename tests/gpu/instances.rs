@@ -159,13 +159,9 @@ fn transformed_instance_matches_the_transformed_mesh() {
     );
 }
 
-/// Two plates whose boxes overlap along the view: the instance entered first (A, red) lies
-/// behind the other (B, green, turned 180° so its plate is at the front of its box). Depth order
-/// shows green; compositing in order of entry would show red.
-#[test]
-fn overlapping_instances_composite_in_depth_order() {
-    // A plate at z = −1 and a marker at z = 0 off to the side, so the box is a unit deep.
-    let mesh = merge(&[
+/// A plate at z = −1 and a marker at z = 0 off to the side, so its box is a unit deep.
+fn plate_in_deep_box() -> Mesh {
+    merge(&[
         quad(
             [-0.5, -0.5, -1.0],
             [0.5, -0.5, -1.0],
@@ -178,7 +174,27 @@ fn overlapping_instances_composite_in_depth_order() {
             [1.0, 1.0, 0.0],
             [0.9, 1.0, 0.0],
         ),
-    ]);
+    ])
+}
+
+/// 32², looking down −z at the plates' centres.
+fn head_on() -> Camera {
+    Camera {
+        eye: DVec3::new(0.0, 0.0, 4.0),
+        target: DVec3::new(0.0, 0.0, -1.0),
+        up: DVec3::Y,
+        fov_y: 10.0,
+        width: 32,
+        height: 32,
+    }
+}
+
+/// Two plates whose boxes overlap along the view: the instance entered first (A, red) lies
+/// behind the other (B, green, turned 180° so its plate is at the front of its box). Depth order
+/// shows green; compositing in order of entry would show red.
+#[test]
+fn overlapping_instances_composite_in_depth_order() {
+    let mesh = plate_in_deep_box();
     let a = Instance {
         tint: [1.0, 0.0, 0.0],
         ..Instance::identity(0)
@@ -189,14 +205,7 @@ fn overlapping_instances_composite_in_depth_order() {
         tint: [0.0, 1.0, 0.0],
         ..Instance::identity(0)
     };
-    let cam = Camera {
-        eye: DVec3::new(0.0, 0.0, 4.0),
-        target: DVec3::new(0.0, 0.0, -1.0),
-        up: DVec3::Y,
-        fov_y: 10.0,
-        width: 32,
-        height: 32,
-    };
+    let cam = head_on();
     let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
     let centre = |img: &[[f32; 4]]| {
         let (mut r, mut g) = (0.0, 0.0);
@@ -335,29 +344,9 @@ fn instanced_shader_matches_mirror() {
 /// wrong), but shader and mirror agree, every pixel is finite and the stack is opaque.
 #[test]
 fn more_overlapping_instances_than_active_slots() {
-    let mesh = merge(&[
-        quad(
-            [-0.5, -0.5, -1.0],
-            [0.5, -0.5, -1.0],
-            [0.5, 0.5, -1.0],
-            [-0.5, 0.5, -1.0],
-        ),
-        quad(
-            [0.9, 0.9, 0.0],
-            [1.0, 0.9, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.9, 1.0, 0.0],
-        ),
-    ]);
+    let mesh = plate_in_deep_box();
     let p = gpu_pyramid(&GridMesh::fit(&mesh, 32).unwrap());
-    let cam = Camera {
-        eye: DVec3::new(0.0, 0.0, 4.0),
-        target: DVec3::new(0.0, 0.0, -1.0),
-        up: DVec3::Y,
-        fov_y: 10.0,
-        width: 32,
-        height: 32,
-    };
+    let cam = head_on();
     for count in [8, 12] {
         // Instance i's plate at z = −1 − 0.05 i (all boxes overlap on [−1, −0.05 (count − 1)]);
         // the nearest, i = 0, is green, the rest red.
