@@ -105,9 +105,11 @@ fn renders_are_deterministic_and_finite() {
 
 /// The renderer issue asks for the alpha sum within 1% (level 0) or 2^k % (forced level k) of
 /// the silhouette; we measure +1.7%, +3.4%, +6.7%, +13.2% (correlated) and +1.3%, +3.0%, +6.4%,
-/// +12.8% (exponential): the silhouette grows — the front and back pieces of a rim column are
-/// nested, not independent, and the coarse levels' union overestimates a curved surface. Until that is fixed this guards the measured
-/// state at 2.5 times the issue's tolerance (the issue stays open; see its note).
+/// +12.8% (exponential): the silhouette grows by about a voxel. Two measured causes (README,
+/// "Known gaps"): grazing rays that leave rim voxels sideways take the side axis's density, and
+/// the beam's cells are the voxel's, so a slanted ray unions the slivers of every rim column it
+/// crosses. Until that is fixed this guards the measured state at 2.5 times the issue's tolerance
+/// (the issue stays open; see its note).
 #[test]
 fn sphere_coverage_within_the_measured_bound() {
     let mesh = sphere([0.0; 3], 1.0, 160, 80); // 25,280 triangles
