@@ -84,6 +84,9 @@ const ACTIVE: u32 = 8u;
 // Mirror: src/cpu/reduce.rs EDGE_CLOSE, EDGE_OVERLAP.
 const EDGE_CLOSE: f32 = 0.97;
 const EDGE_OVERLAP: f32 = 1.9;
+// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
+// Mirror: src/cpu/cone_march.rs BEAM_HALF.
+const BEAM_HALF: f32 = 0.1;
 
 // ---- transmittance state (src/cpu/composite.rs): one 4×4 cell state per axis (the cells are
 // that axis's cross-section), all restarted when the instance or the level changes ----
@@ -95,6 +98,8 @@ var<private> edge: vec3<u32>;
 var<private> cur_key: u32;
 // cells_mean of each axis, kept current (only the axis composited changes).
 var<private> means: vec3<f32>;
+// The partial fills of the voxel being composited, per cell (see `composite`).
+var<private> fill: array<vec4<f32>, 4>;
 
 fn lanes(bits: u32, q: u32) -> vec4<bool> {
     let b = bits >> (4u * q);
@@ -131,7 +136,9 @@ fn reset_cells() {
     means = vec3<f32>(1.0);
 }
 
-fn composite(rho: f32, mask: u32, axis: u32, key: u32) {
+// Composites one voxel along `axis`: the beam's `full` and `partial` cells, fill[q][lane] the
+// fill of partial cell 4q + lane (uniform for a voxel's own mask, per source for a gathered one).
+fn composite(rho: f32, full: u32, partial: u32, axis: u32, key: u32) {
     if (rp.flags.x == 1u) {
         t_base *= 1.0 - rho;
         return;
@@ -143,12 +150,9 @@ fn composite(rho: f32, mask: u32, axis: u32, key: u32) {
         reset_cells();
         cur_key = key;
     }
-    if (rho <= 0.0) {
+    if ((full | partial) == 0u) {
         return;
     }
-    let full = mask >> 16u;
-    let partial = (mask & 0xffffu) & ~full;
-    let p = partial_fill(rho, mask);
     closed[axis] |= full;
     if (full != 0u) {
         edge[axis] |= partial;
@@ -156,8 +160,8 @@ fn composite(rho: f32, mask: u32, axis: u32, key: u32) {
     for (var q = 0u; q < 4u; q++) {
         let l = lanes(partial, q);
         let i = 4u * axis + q;
-        cells_t[i] = select(cells_t[i], cells_t[i] * (1.0 - p), l);
-        sums[i] = select(sums[i], sums[i] + vec4<f32>(p), l);
+        cells_t[i] = select(cells_t[i], cells_t[i] * (vec4<f32>(1.0) - fill[q]), l);
+        sums[i] = select(sums[i], sums[i] + fill[q], l);
     }
     means[axis] = cells_mean(axis);
 }
@@ -190,6 +194,94 @@ fn payload_base(tx: u32, gslot: u32, bit: u32) -> u32 {
 
 fn voxel_of(p: vec3<f32>, s: f32, dims: vec3<i32>) -> vec3<i32> {
     return clamp(vec3<i32>(floor(p / s)), vec3<i32>(0), dims - vec3<i32>(1));
+}
+
+// The visible normal facing +a of the voxel whose payload starts at o5.
+fn normal_at(o5: u32, a: u32) -> vec3<f32> {
+    let nw = payload_all[o5 + 4u + a / 2u];
+    return oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
+}
+
+// What `gather` read: the beam's full and partial cells (the fills go to `fill`).
+var<private> g_full: u32;
+var<private> g_partial: u32;
+
+// The beam's 4×4 cells across axis `a`, `bw` voxels wide, centred on `pm` (voxel-local) in
+// voxel `v` of level k of the running texture: each cell reads the mask cell under it, from the
+// voxel or the neighbour across a side (at most 2×2 voxels: the beam is at most a voxel wide).
+// Returns the normal of what it read, weighted by coverage. Mirror: Ctx::gather.
+fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
+    let u = (a + 1u) % 3u;
+    let wa = (a + 2u) % 3u;
+    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    g_full = 0u;
+    g_partial = 0u;
+    for (var q = 0u; q < 4u; q++) {
+        fill[q] = vec4<f32>(0.0);
+    }
+    var n = vec3<f32>(0.0);
+    // The neighbour offsets the beam's extreme cells fall in, per lateral axis.
+    let u0 = i32(floor(4.0 * pm[u] - 1.5 * bw));
+    let u1 = i32(floor(4.0 * pm[u] + 1.5 * bw));
+    let w0 = i32(floor(4.0 * pm[wa] - 1.5 * bw));
+    let w1 = i32(floor(4.0 * pm[wa] + 1.5 * bw));
+    let nu0 = div_floor4(u0);
+    let nw0 = div_floor4(w0);
+    for (var src = 0u; src < 4u; src++) {
+        let nu = nu0 + i32(src & 1u);
+        let nw = nw0 + i32(src >> 1u);
+        if (nu > div_floor4(u1) || nw > div_floor4(w1)) {
+            continue;
+        }
+        var v2 = v;
+        v2[u] += nu;
+        v2[wa] += nw;
+        if (any(v2 < vec3<i32>(0)) || any(v2 >= dims)) {
+            continue;
+        }
+        let gs = slot_of(r_tx, k, v2);
+        if (gs == EMPTY) {
+            continue;
+        }
+        let b2 = bit_of(v2);
+        if (!has_bit(kept_all[gs * BRICK_WORDS + (b2 >> 5u)], b2)) {
+            continue;
+        }
+        let o2 = payload_base(r_tx, gs, b2);
+        let m2 = payload_all[o2 + 1u + a];
+        let p2 = partial_fill(dequantize_unit(payload_all[o2] >> (8u * a)), m2);
+        var cover = 0.0;
+        for (var cv = 0u; cv < 4u; cv++) {
+            let gw = i32(floor(4.0 * pm[wa] + bw * (f32(cv) - 1.5)));
+            if (div_floor4(gw) != nw) {
+                continue;
+            }
+            for (var cu = 0u; cu < 4u; cu++) {
+                let gu = i32(floor(4.0 * pm[u] + bw * (f32(cu) - 1.5)));
+                if (div_floor4(gu) != nu) {
+                    continue;
+                }
+                let c = u32(gu - 4 * nu) + 4u * u32(gw - 4 * nw);
+                let to = cu + 4u * cv;
+                if (((m2 >> (16u + c)) & 1u) != 0u) {
+                    g_full |= 1u << to;
+                    cover += 1.0;
+                } else if (((m2 >> c) & 1u) != 0u) {
+                    g_partial |= 1u << to;
+                    fill[cv][cu] = p2;
+                    cover += p2;
+                }
+            }
+        }
+        if (cover > 0.0) {
+            n += cover * normal_at(o2, a);
+        }
+    }
+    return n;
+}
+
+fn div_floor4(x: i32) -> i32 {
+    return select((x - 3) / 4, x / 4, x >= 0);
 }
 
 // Exit of the ray from the box [lo, hi]: (t, axis).
@@ -249,6 +341,8 @@ struct March {
 
 var<private> m: March;
 var<private> steps: u32;
+// The beam has met a voxel's surface slab (this march; see run_step).
+var<private> engaged: bool;
 
 // ---- the instances being marched along the current ray ----
 var<private> n_active: u32;
@@ -401,26 +495,100 @@ fn run_step(shade: bool) -> u32 {
     // Only what this step uses is decoded (format.wgsl has the layout).
     let w0 = payload_all[o5];
     let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
-    // A step that turns (enters by one axis, leaves by another) crosses both faces: it takes
-    // the denser of the two axes, so a wall cannot be slipped through sideways (the rule
-    // hidden-voxel culling assumes).
-    let a = select(axis_in, r_axis, rhos[r_axis] > rhos[axis_in]);
-    var rho = rhos[a];
-    var mask = payload_all[o5 + 1u + a];
-    if (rp.flags.y == 1u) {
-        rho = dequantize_unit(w0 >> 24u);
-        mask = 0xffffu;
+    // Which axis's density to composite. The entry axis always (the beam crosses that face).
+    // A step that leaves by another face may have crossed the voxel's surface sideways (a wall
+    // slipped through, a curved surface the ray runs into): where the beam meets the voxel's
+    // surface slab, the densest of the entry, exit and slab axes; and once the beam has met a
+    // slab it is among surfaces, and every step takes the denser of entry and exit (the rule
+    // hidden-voxel culling assumes). A beam that has met none passes beside every surface so
+    // far — a grazing ray outside a rim — and takes the entry axis only, so a silhouette does
+    // not grow by the voxels it grazes.
+    let sb = slab_axis(rhos);
+    let w5 = payload_all[o5 + 5u];
+    let n_s = normal_at(o5, sb);
+    let lo_v = vec3<f32>(v) * s;
+    let ca = (r_o + r_d * t_step - lo_v) / s - vec3<f32>(0.5);
+    let cb = (r_o + r_d * r_t - lo_v) / s - vec3<f32>(0.5);
+    let da = dot(n_s, ca);
+    let db = dot(n_s, cb);
+    var w = 1.0;
+    if (r_fixed == AUTO_LEVEL) {
+        w = t_step * rp.eye.w / s;
     }
+    let nd = dot(n_s, r_d);
+    let rb = BEAM_HALF * w * sqrt(max(0.0, 1.0 - nd * nd));
+    let slo = slab_dequantize(w5 >> 16u);
+    let shi = slab_dequantize(w5 >> 24u);
+    let meets = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
+    var a = axis_in;
+    if ((meets || engaged) && rhos[r_axis] > rhos[a]) {
+        a = r_axis;
+    }
+    if (meets) {
+        if (rhos[sb] > rhos[a]) {
+            a = sb;
+        }
+        engaged = true;
+    }
+    let ad = abs(r_d);
+    let dom = select(select(2u, 1u, ad.y >= ad.z), 0u, ad.x >= ad.y && ad.x >= ad.z);
     let before = transmittance();
-    composite(rho, mask, a, r_key0 + k);
+    let key = r_key0 + k;
+    var gathered = vec3<f32>(0.0);
+    if (rp.flags.y == 1u) {
+        let iso = dequantize_unit(w0 >> 24u);
+        for (var q = 0u; q < 4u; q++) {
+            fill[q] = vec4<f32>(iso);
+        }
+        composite(iso, 0u, 0xffffu, a, key);
+    } else if (rp.flags.x == 0u && a == dom && a == axis_in && rhos[a] < 1.0) {
+        // The beam's cells read where the beam is: at the ray's crossing of the slab's mid
+        // plane (within this voxel), a cone wide (at most a voxel), from this voxel and the
+        // neighbours across its sides.
+        var tc = 0.5 * (t_step + r_t);
+        if (abs(nd) > 1.0e-6) {
+            let mid = 0.5 * (slo + shi);
+            let p0 = (r_o - lo_v) / s - vec3<f32>(0.5);
+            tc = clamp((mid - dot(n_s, p0)) / (nd / s), min(t_step, r_t), max(t_step, r_t));
+        }
+        let pm = (r_o + r_d * tc - lo_v) / s;
+        gathered = gather(v, k, a, pm, min(w, 1.0));
+        composite(rhos[a], g_full, g_partial, a, key);
+    } else {
+        var rho = rhos[a];
+        let mask = payload_all[o5 + 1u + a];
+        let full = mask >> 16u;
+        let pf = partial_fill(rho, mask);
+        for (var q = 0u; q < 4u; q++) {
+            fill[q] = vec4<f32>(pf);
+        }
+        composite(rho, full, (mask & 0xffffu) & ~full, a, key);
+    }
     let after = transmittance();
     if (shade) {
         let alpha = before - after;
-        let nw = payload_all[o5 + 4u + a / 2u];
-        var n = oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
-        // The stored normal faces +a: flip it toward the viewer; then to world (R = (Rᵀ)ᵀ).
-        if (r_d[a] > 0.0) {
-            n = -n;
+        // Shade by what the viewer sees: the visible normals of the three axes, each turned
+        // toward the viewer (the stored one faces +a) and weighted by its projected share
+        // |d_a|·ρ_a — or the gathered normal where the beam read its neighbours. Then to world
+        // (R = (Rᵀ)ᵀ).
+        var n = gathered;
+        if (dot(n, n) > 0.0) {
+            if (r_d[a] > 0.0) {
+                n = -n;
+            }
+        } else {
+            for (var ax = 0u; ax < 3u; ax++) {
+                let na = normal_at(o5, ax);
+                n += abs(r_d[ax]) * rhos[ax] * select(na, -na, r_d[ax] > 0.0);
+            }
+        }
+        if (dot(n, n) > 0.0) {
+            n = normalize(n);
+        } else {
+            n = normal_at(o5, a);
+            if (r_d[a] > 0.0) {
+                n = -n;
+            }
         }
         n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
         var alb = rp.textures[r_tx].albedo.xyz;
@@ -484,6 +652,7 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     m.hit_level = 0u;
     m.hit_size = 0.0;
     m.hit_n = vec3<f32>(0.0);
+    engaged = false;
     t_base = 1.0;
     let dims = vec3<i32>(rp.top_dims.xyz);
     let cell = rp.top_cell.xyz;

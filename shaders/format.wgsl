@@ -11,6 +11,11 @@
 //   w4: oct(n_x) | oct(n_y) << 16      per-axis visible normal: the surface normal flipped toward
 //   w5: oct(n_z)                       +a, weighted by projected area (−n for a viewer on −a),
 //                                      octahedral u8×2
+//       | lo << 16 | hi << 24          the surface slab: every surface point p of the voxel has
+//                                      n*·(p − ½) in [lo, hi] (voxel-local units; u8 steps of
+//                                      2/255 over [−1, 1], rounded outward), n* the visible
+//                                      normal of the densest axis (slab_axis); it tells a ray
+//                                      that passes the voxel's surface from one that crosses it
 
 const PAYLOAD_WORDS: u32 = 6u;
 
@@ -45,6 +50,30 @@ fn oct_decode(e: u32) -> vec3<f32> {
     return normalize(n);
 }
 
+// The densest axis (the first on a tie): its visible normal orients the slab.
+fn slab_axis(rho: vec3<f32>) -> u32 {
+    var b = 0u;
+    if (rho.y > rho.x) {
+        b = 1u;
+    }
+    if (rho.z > rho[b]) {
+        b = 2u;
+    }
+    return b;
+}
+
+fn slab_dequantize(q: u32) -> f32 {
+    return f32(q & 255u) / 255.0 * 2.0 - 1.0;
+}
+
+fn slab_lo_q(d: f32) -> u32 {
+    return u32(clamp(floor((d + 1.0) * 0.5 * 255.0), 0.0, 255.0));
+}
+
+fn slab_hi_q(d: f32) -> u32 {
+    return u32(clamp(ceil((d + 1.0) * 0.5 * 255.0), 0.0, 255.0));
+}
+
 struct Voxel {
     rho: vec3<f32>,
     iso: f32,
@@ -75,7 +104,7 @@ fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: ve
     let w0 = quantize_unit(rho.x) | (quantize_unit(rho.y) << 8u) | (quantize_unit(rho.z) << 16u)
         | (quantize_unit(iso) << 24u);
     let w4 = oct_encode(nx) | (oct_encode(ny) << 16u);
-    return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz)));
+    return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz) | (255u << 24u)));
 }
 
 

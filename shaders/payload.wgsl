@@ -180,28 +180,44 @@ fn pair_hit(l: vec3<i32>) -> bool {
     return false;
 }
 
+// One recorded overlap: the triangle, its voxel in the window, and the triangle's vertices
+// relative to the brick corner (the same arithmetic as the walk) and to the voxel.
+struct Hit {
+    t: u32,
+    vi: u32,
+    r: array<vec3<f32>, 3>,
+    lf: vec3<f32>,
+}
+
+fn hit_at(h: u32) -> Hit {
+    var hit: Hit;
+    hit.t = atomicLoad(&hits[1u + 3u * h]);
+    hit.vi = atomicLoad(&hits[2u + 3u * h]);
+    let sb = atomicLoad(&hits[3u + 3u * h]);
+    let bd = params.brick_dims.xyz;
+    let b = slot_brick[sb >> 9u];
+    let origin = vec3<i32>(vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y)) * BRICK);
+    let bit = sb & 511u;
+    hit.lf = vec3<f32>(vec3<u32>(bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK)));
+    for (var k = 0u; k < 3u; k++) {
+        let gv = vertices[indices[3u * hit.t + k]];
+        hit.r[k] = vec3<f32>(gv.cell.xyz - origin) + gv.frac.xyz;
+    }
+    return hit;
+}
+
 @compute @workgroup_size(64)
 fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     let h = invocation_index(gid);
     if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
         return;
     }
-    let t = atomicLoad(&hits[1u + 3u * h]);
-    let vi = atomicLoad(&hits[2u + 3u * h]);
-    let sb = atomicLoad(&hits[3u + 3u * h]);
-    let bd = params.brick_dims.xyz;
-    let b = slot_brick[sb >> 9u];
-    let origin = vec3<i32>(vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y)) * BRICK);
-    let bit = sb & 511u;
-    let l = vec3<u32>(bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK));
-    // The same arithmetic as the walk: vertices relative to the brick corner, then to the voxel.
-    var r: array<vec3<f32>, 3>;
-    for (var k = 0u; k < 3u; k++) {
-        let gv = vertices[indices[3u * t + k]];
-        r[k] = vec3<f32>(gv.cell.xyz - origin) + gv.frac.xyz;
-    }
+    let hit = hit_at(h);
+    let t = hit.t;
+    let vi = hit.vi;
+    let r = hit.r;
     let n = cross(r[1] - r[0], r[2] - r[1]);
-    let lf = vec3<f32>(l);
+    let lf = hit.lf;
     let p0 = r[0] - lf;
     let p1 = r[1] - lf;
     let p2 = r[2] - lf;
@@ -325,4 +341,91 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb);
     }
+    // The sums are spent: their first two words gather the slab next (payload_slab).
+    atomicStore(&sums[s], 0x7fffffff);
+    atomicStore(&sums[s + 1u], -0x7fffffff);
+}
+
+// Triangle p0 p1 p2 (voxel-local) clipped to the unit box (Sutherland–Hodgman, ≤ 9 vertices):
+// the extreme values of n·(p − ½) over what is left; x > y when nothing is.
+fn clipped_extent(p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
+    var poly: array<vec3<f32>, 9>;
+    var next: array<vec3<f32>, 9>;
+    poly[0] = p0;
+    poly[1] = p1;
+    poly[2] = p2;
+    var count = 3u;
+    for (var plane = 0u; plane < 6u; plane++) {
+        let a = plane / 2u;
+        let side = f32(plane & 1u);
+        var m = 0u;
+        for (var i = 0u; i < count; i++) {
+            let p = poly[i];
+            let q = poly[(i + 1u) % count];
+            let pin = select(p[a] <= 1.0, p[a] >= 0.0, side == 0.0);
+            let qin = select(q[a] <= 1.0, q[a] >= 0.0, side == 0.0);
+            if (pin && m < 9u) {
+                next[m] = p;
+                m++;
+            }
+            if (pin != qin && m < 9u) {
+                let t = (side - p[a]) / (q[a] - p[a]);
+                next[m] = p + t * (q - p);
+                m++;
+            }
+        }
+        count = m;
+        for (var i = 0u; i < count; i++) {
+            poly[i] = next[i];
+        }
+    }
+    var e = vec2<f32>(1.0e30, -1.0e30);
+    for (var i = 0u; i < count; i++) {
+        let d = dot(n, poly[i] - vec3<f32>(0.5));
+        e = vec2<f32>(min(e.x, d), max(e.y, d));
+    }
+    return e;
+}
+
+// Per overlap, after payload_finalize: the piece's extent along the voxel's slab normal (the
+// stored visible normal of its densest axis), gathered with integer min/max (order-free).
+@compute @workgroup_size(64)
+fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let h = invocation_index(gid);
+    if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
+        return;
+    }
+    let hit = hit_at(h);
+    let vi = hit.vi;
+    let o = (wp.voxel_lo + vi) * wp.stride;
+    let w0 = payload_out[o];
+    let rho = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+    let ax = slab_axis(rho);
+    let nw = select(payload_out[o + 4u] >> (16u * ax), payload_out[o + 5u], ax == 2u);
+    let e = clipped_extent(hit.r[0] - hit.lf, hit.r[1] - hit.lf, hit.r[2] - hit.lf, oct_decode(nw & 0xffffu));
+    if (e.x > e.y) {
+        return;
+    }
+    let s = vi * SUM_WORDS;
+    atomicMin(&sums[s], i32(floor(e.x * FIX)));
+    atomicMax(&sums[s + 1u], i32(ceil(e.y * FIX)));
+}
+
+// Per voxel: the gathered extent into the free half of word 5 (the whole voxel when no piece
+// survived clipping).
+@compute @workgroup_size(64)
+fn payload_slab_pack(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let v = invocation_index(gid);
+    if (v >= wp.voxel_count) {
+        return;
+    }
+    let s = v * SUM_WORDS;
+    let lo = atomicLoad(&sums[s]);
+    let hi = atomicLoad(&sums[s + 1u]);
+    var q = 0u | (255u << 8u);
+    if (lo <= hi) {
+        q = slab_lo_q(f32(lo) / FIX) | (slab_hi_q(f32(hi) / FIX) << 8u);
+    }
+    let o = (wp.voxel_lo + v) * wp.stride + 5u;
+    payload_out[o] = (payload_out[o] & 0xffffu) | (q << 16u);
 }

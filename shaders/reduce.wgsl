@@ -189,12 +189,63 @@ fn parent_rank(ps: u32, bit: u32) -> u32 {
     return r + countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + words]) & ((1u << (bit & 31u)) - 1u));
 }
 
+// Payload offset of child j (= dx + 2dy + 4dz) of parent voxel pv, or EMPTY when it has none.
+fn child_payload_offset(pv: vec3<u32>, j: u32) -> u32 {
+    let c = pv * 2u + vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
+    if (any(c >= rp.child_dims.xyz)) {
+        return EMPTY;
+    }
+    let cs = child_index[brick_linear(c / BRICK, rp.child_bricks.xyz)];
+    if (cs == EMPTY) {
+        return EMPTY;
+    }
+    let lc = c % BRICK;
+    let cbit = lc.x + BRICK * (lc.y + BRICK * lc.z);
+    if ((child_masks[cs * BRICK_WORDS + (cbit >> 5u)] & (1u << (cbit & 31u))) == 0u) {
+        return EMPTY;
+    }
+    return (child_offsets[cs] + child_rank(cs, cbit)) * rp.child_dims.w;
+}
+
 fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
     if (dot(n, n) > 0.0) {
         return n;
     }
     var e = vec3<f32>(0.0);
     e[a] = 1.0;
+    return e;
+}
+
+// A child's slab as its parent sees it: the extreme values of n_p·(q − ½) over the child box ∩
+// the child slab (vertices: the box corners inside the slab, the box edges' crossings of its two
+// planes), q in parent-local coordinates, the child at `off` ∈ {0, 1}³ halves. Mirror:
+// src/cpu/slab.rs child_extent.
+fn child_extent(nc: vec3<f32>, slab: vec2<f32>, off: vec3<f32>, np: vec3<f32>) -> vec2<f32> {
+    var e = vec2<f32>(1.0e30, -1.0e30);
+    for (var i = 0u; i < 8u; i++) {
+        let p = vec3<f32>(vec3<u32>(i & 1u, (i >> 1u) & 1u, i >> 2u));
+        let dp = dot(nc, p - vec3<f32>(0.5));
+        if (dp >= slab.x && dp <= slab.y) {
+            let v = dot(np, (p + off) * 0.5 - vec3<f32>(0.5));
+            e = vec2<f32>(min(e.x, v), max(e.y, v));
+        }
+        for (var a = 0u; a < 3u; a++) {
+            let jb = i | (1u << a);
+            if (jb == i) {
+                continue;
+            }
+            let q = vec3<f32>(vec3<u32>(jb & 1u, (jb >> 1u) & 1u, jb >> 2u));
+            let dq = dot(nc, q - vec3<f32>(0.5));
+            for (var k = 0u; k < 2u; k++) {
+                let plane = slab[k];
+                if (dp != dq && (dp - plane) * (dq - plane) <= 0.0) {
+                    let x = p + (plane - dp) / (dq - dp) * (q - p);
+                    let v = dot(np, (x + off) * 0.5 - vec3<f32>(0.5));
+                    e = vec2<f32>(min(e.x, v), max(e.y, v));
+                }
+            }
+        }
+    }
     return e;
 }
 
@@ -236,20 +287,10 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     var iso = 0.0;
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
-        let c = pv * 2u + d;
-        if (any(c >= rp.child_dims.xyz)) {
+        let o = child_payload_offset(pv, j);
+        if (o == EMPTY) {
             continue;
         }
-        let cs = child_index[brick_linear(c / BRICK, rp.child_bricks.xyz)];
-        if (cs == EMPTY) {
-            continue;
-        }
-        let lc = c % BRICK;
-        let cbit = lc.x + BRICK * (lc.y + BRICK * lc.z);
-        if ((child_masks[cs * BRICK_WORDS + (cbit >> 5u)] & (1u << (cbit & 31u))) == 0u) {
-            continue;
-        }
-        let o = (child_offsets[cs] + child_rank(cs, cbit)) * stride;
         let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u], child_payload[o + 4u], child_payload[o + 5u]);
         let qx = d.y + 2u * d.z;
         let qy = d.z + 2u * d.x;
@@ -291,7 +332,30 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
-    store_voxel(encode_voxel(prho, iso, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u)), o);
+    let words = encode_voxel(prho, iso, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u));
+    store_voxel(words, o);
+    // The slab: each child's box ∩ slab, bounded along the parent's own stored normal.
+    let pax = slab_axis(vec3<f32>(dequantize_unit(words.a.x), dequantize_unit(words.a.x >> 8u), dequantize_unit(words.a.x >> 16u)));
+    let np = oct_decode(select(words.b.y >> (16u * pax), words.b.z, pax == 2u) & 0xffffu);
+    var e = vec2<f32>(1.0e30, -1.0e30);
+    for (var j = 0u; j < 8u; j++) {
+        let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
+        let co = child_payload_offset(pv, j);
+        if (co == EMPTY) {
+            continue;
+        }
+        let w0 = child_payload[co];
+        let cax = slab_axis(vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u)));
+        let w5 = child_payload[co + 5u];
+        let nc = oct_decode(select(child_payload[co + 4u] >> (16u * cax), w5, cax == 2u) & 0xffffu);
+        let ce = child_extent(nc, vec2<f32>(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u)), vec3<f32>(d), np);
+        e = vec2<f32>(min(e.x, ce.x), max(e.y, ce.y));
+    }
+    var q = 0u | (255u << 8u);
+    if (e.x <= e.y) {
+        q = slab_lo_q(e.x) | (slab_hi_q(e.y) << 8u);
+    }
+    payload_out[o + 5u] = (words.b.z & 0xffffu) | (q << 16u);
     if (rp.flags.x != 0u) {
         payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb / wsum);
     }

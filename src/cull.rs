@@ -4,10 +4,14 @@
 //!
 //! The flood follows (voxel, entry axis) states. A step crosses one face; the voxel left behind
 //! passes light on only if it is not opaque (ρ < 1) both along the axis the light entered by and
-//! along the axis it leaves by — an opaque axis gives T = 0 under both compositing models, so
-//! this is conservative: it keeps every voxel the renderer could reach, and possibly more. Since
-//! a ray may switch to a coarser level mid-flight, every level-k voxel above a voxel reached at
-//! level k − 1 is seeded as reached from anywhere. Culled voxels keep their occupancy (empty-space
+//! along the axis it leaves by — an opaque axis gives T = 0 under both compositing models. The
+//! renderer skips the exit axis only for a beam that has not yet met any voxel's surface slab:
+//! such a beam has crossed no surface, so it is outside every closed one and what it reaches
+//! past an opaque face is reached from outside anyway. This is conservative: it keeps every
+//! voxel the renderer could reach, and possibly more. Since a ray may switch to a coarser level
+//! mid-flight, every level-k voxel above a voxel reached at level k − 1 is seeded as reached from
+//! anywhere. A reached voxel's 26 neighbours keep their payload too (the beam reads its
+//! neighbours' masks where it overlaps them). Culled voxels keep their occupancy (empty-space
 //! skipping still sees them) and drop their payload, so images from outside the grid do not change.
 
 use crate::pyramid::Pyramid;
@@ -135,7 +139,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                         bc[1] * 8 + (bit / 8) % 8,
                         bc[2] * 8 + bit / 64,
                     ];
-                    if state[c[0] + d[0] * (c[1] + d[1] * c[2])] != 0 {
+                    if near_reached(&state, d, c) {
                         kept[slot as usize * w + word] |= 1 << (bit % 32);
                     } else {
                         count += 1;
@@ -167,6 +171,14 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
     }
     p.culled = true;
     Ok(culled)
+}
+
+/// Whether voxel `c` or one of its 26 neighbours was reached: a beam marching a reached voxel
+/// reads its neighbours' masks where it overlaps them (the cone march's gather), so they keep
+/// their payload too.
+fn near_reached(state: &[u8], d: [usize; 3], c: [usize; 3]) -> bool {
+    let r = |a: usize| c[a].saturating_sub(1)..=(c[a] + 1).min(d[a] - 1);
+    r(2).any(|z| r(1).any(|y| r(0).any(|x| state[x + d[0] * (y + d[1] * z)] != 0)))
 }
 
 /// Voxels per level that lost their payload to culling (0 for an unculled pyramid).

@@ -13,7 +13,8 @@ use crate::pyramid::{level_count, Level, Pyramid};
 use anyhow::{bail, Result};
 
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
-pub const VERSION: u32 = 1;
+/// 2: payload word 5 carries the surface slab (version-1 files lack it: rebuild them).
+pub const VERSION: u32 = 2;
 
 /// FNV-1a 64 of `bytes`: the checksum of saved pyramids (and the bench's cache keys).
 pub fn fnv1a(bytes: &[u8]) -> u64 {

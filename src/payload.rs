@@ -34,7 +34,13 @@ pub fn stage(ctx: &GpuContext) -> Stage {
             Uniform, Read, Read, ReadWrite, // pair walk
             Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform, ReadWrite, Read,
         ],
-        &["payload_pairs", "payload_raster", "payload_finalize"],
+        &[
+            "payload_pairs",
+            "payload_raster",
+            "payload_finalize",
+            "payload_slab",
+            "payload_slab_pack",
+        ],
     )
 }
 
@@ -127,6 +133,8 @@ pub fn compute(
             pipes.payload.dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
             pipes.payload.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
             pipes.payload.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
+            pipes.payload.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);
+            pipes.payload.dispatch(&mut enc, prof, "payload_slab_pack", &bg, count);
             ctx.queue.submit([enc.finish()]);
         }
         level.payload = payload;

@@ -46,9 +46,10 @@ fn damaged_and_foreign_files_are_refused() {
             "flip at {pos} accepted"
         );
     }
-    let mut v2 = bytes.clone();
-    v2[8] = 2;
-    refused(&v2, "version 2");
+    let mut other = bytes.clone();
+    let next = hitex::htex::VERSION + 1;
+    other[8..12].copy_from_slice(&next.to_le_bytes());
+    refused(&other, &format!("version {next}"));
     refused(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "not a .htex");
     refused(&[0u8; 64], "not a .htex");
 }

@@ -12,6 +12,9 @@ use glam::Vec3;
 
 const MAX_STEPS: u32 = 4096;
 const T_MIN: f32 = 1.0e-3;
+/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab (see the
+/// shader).
+const BEAM_HALF: f32 = 0.1;
 
 struct State {
     exponential: bool,
@@ -72,7 +75,9 @@ impl State {
         }
     }
 
-    fn composite(&mut self, rho: f32, mask: u32, axis: u32, key: u32) {
+    /// Composites one voxel along `axis`: `full` and `partial` cells of the beam, `p[c]` the fill
+    /// of partial cell c (uniform for a voxel's own mask, per source voxel for a gathered one).
+    fn composite(&mut self, rho: f32, full: u32, partial: u32, p: &[f32; 16], axis: u32, key: u32) {
         if self.exponential {
             self.t_base *= 1.0 - rho;
             return;
@@ -85,21 +90,18 @@ impl State {
                 ..Self::new(false)
             };
         }
-        if rho <= 0.0 {
+        if full | partial == 0 {
             return;
         }
         let a = axis as usize;
-        let full = mask >> 16;
-        let partial = (mask & 0xffff) & !full;
-        let p = partial_fill(rho as f64, mask) as f32;
         self.closed[a] |= full;
         if full != 0 {
             self.edge[a] |= partial;
         }
         for c in 0..16 {
             if partial & (1 << c) != 0 {
-                self.cells[a][c] *= 1.0 - p;
-                self.sums[a][c] += p;
+                self.cells[a][c] *= 1.0 - p[c];
+                self.sums[a][c] += p[c];
             }
         }
         self.means[a] = self.cells_mean(a);
@@ -177,6 +179,24 @@ struct Ray {
     /// The ray (eye-relative world): each instance's grid-space ray is made from it per run.
     o: Vec3,
     d: Vec3,
+    /// The beam has met a voxel's surface slab (see the shader).
+    engaged: bool,
+}
+
+fn f3(n: [f64; 3]) -> Vec3 {
+    Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32)
+}
+
+/// The axis the ray travels along most (the first on a tie), as the shader picks it.
+fn dominant_axis(d: Vec3) -> u32 {
+    let ad = d.abs();
+    if ad.x >= ad.y && ad.x >= ad.z {
+        0
+    } else if ad.y >= ad.z {
+        1
+    } else {
+        2
+    }
 }
 
 fn v3(a: [f32; 4]) -> Vec3 {
@@ -249,6 +269,57 @@ impl Ctx<'_> {
         let w = (t * self.rp.eye[3]).max(1.0e-6);
         let k = (w.log2() + self.rp.fwd[3]).floor();
         k.clamp(0.0, (levels - 1) as f32) as u32
+    }
+
+    /// The shader's `gather`: the beam's 4×4 cells across axis `a`, `bw` voxels wide, centred
+    /// on `pm` (voxel-local) in voxel `x` of level `k`: each cell reads the mask cell under it,
+    /// from the voxel or the neighbour across a side. Returns the full and partial cells, the
+    /// partial fills and the normal of what was read, weighted by coverage.
+    #[allow(clippy::too_many_arguments)]
+    fn gather(
+        &self,
+        tx: &Texture,
+        k: u32,
+        x: [i64; 3],
+        a: u32,
+        pm: Vec3,
+        bw: f32,
+        dims: [i32; 3],
+    ) -> (u32, u32, [f32; 16], Option<Vec3>) {
+        let (u, w) = (((a + 1) % 3) as usize, ((a + 2) % 3) as usize);
+        let (mut full, mut partial, mut p) = (0u32, 0u32, [0f32; 16]);
+        let mut n = Vec3::ZERO;
+        for cv in 0..4u32 {
+            let gw = (4.0 * pm[w] + bw * (cv as f32 - 1.5)).floor() as i32;
+            for cu in 0..4u32 {
+                let gu = (4.0 * pm[u] + bw * (cu as f32 - 1.5)).floor() as i32;
+                let mut x2 = x;
+                x2[u] += gu.div_euclid(4) as i64;
+                x2[w] += gw.div_euclid(4) as i64;
+                if (0..3).any(|i| x2[i] < 0 || x2[i] >= dims[i] as i64) {
+                    continue;
+                }
+                let Some(sv) = tx.idx[k as usize].voxel(x2) else {
+                    continue;
+                };
+                let m = sv.mask[a as usize];
+                let c = gu.rem_euclid(4) as u32 + 4 * gw.rem_euclid(4) as u32;
+                let to = cu + 4 * cv;
+                let f = if (m >> (16 + c)) & 1 != 0 {
+                    full |= 1 << to;
+                    1.0
+                } else if (m >> c) & 1 != 0 {
+                    partial |= 1 << to;
+                    p[to as usize] = partial_fill(sv.rho[a as usize], m) as f32;
+                    p[to as usize]
+                } else {
+                    0.0
+                };
+                n += f * f3(sv.normal[a as usize]);
+            }
+        }
+        let n = (n.length() > 0.0).then(|| n.normalize());
+        (full, partial, p, n)
     }
 
     fn sh(&self, inst: u32) -> f32 {
@@ -326,25 +397,94 @@ impl Ctx<'_> {
         let Some(vx) = vx else {
             return Step::Go;
         };
-        // A turning step takes the denser of its entry and exit axes (see the shader).
-        let a = if vx.rho[ae as usize] > vx.rho[axis as usize] {
-            ae
+        let te = r.active[j].t;
+        let lo_v = vv * s;
+        // The axis to composite (see the shader): the entry axis; where the beam meets the
+        // voxel's surface slab also the exit and slab axes, the denser; once it has met one,
+        // the denser of entry and exit on every step.
+        let sb = vx.slab_axis();
+        let n_s = f3(vx.normal[sb]);
+        let ca = (o + d * t - lo_v) / s - Vec3::splat(0.5);
+        let cb = (o + d * te - lo_v) / s - Vec3::splat(0.5);
+        let (da, db) = (n_s.dot(ca), n_s.dot(cb));
+        let w = if a_j.level == AUTO_LEVEL {
+            t * self.rp.eye[3] / s
         } else {
-            axis
+            1.0
         };
-        let (mut rho, mut mask) = (vx.rho[a as usize] as f32, vx.mask[a as usize]);
-        if self.rp.flags[1] == 1 {
-            rho = vx.iso as f32;
-            mask = 0xffff;
+        let nd = n_s.dot(d);
+        let rb = BEAM_HALF * w * (1.0 - nd * nd).max(0.0).sqrt();
+        let (slo, shi) = (vx.slab[0] as f32, vx.slab[1] as f32);
+        let meets = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
+        let rho3 = vx.rho.map(|x| x as f32);
+        let mut a = axis;
+        if (meets || r.engaged) && rho3[ae as usize] > rho3[a as usize] {
+            a = ae;
         }
+        if meets {
+            if rho3[sb] > rho3[a as usize] {
+                a = sb as u32;
+            }
+            r.engaged = true;
+        }
+        let dom = dominant_axis(d);
         let before = r.st.transmittance();
-        r.st.composite(rho, mask, a, a_j.inst * 16 + k);
+        let key = a_j.inst * 16 + k;
+        let mut gathered: Option<Vec3> = None;
+        if self.rp.flags[1] == 1 {
+            r.st.composite(vx.iso as f32, 0, 0xffff, &[vx.iso as f32; 16], a, key);
+        } else if self.rp.flags[0] == 0 && a == dom && a == axis && rho3[a as usize] < 1.0 {
+            // The beam's cells read where the beam is (see the shader's `gather`).
+            let tc = if nd.abs() > 1.0e-6 {
+                let mid = 0.5 * (slo + shi);
+                let p0 = (o - lo_v) / s - Vec3::splat(0.5);
+                ((mid - n_s.dot(p0)) / (nd / s)).clamp(t.min(te), t.max(te))
+            } else {
+                0.5 * (t + te)
+            };
+            let pm = (o + d * tc - lo_v) / s;
+            let bw = w.min(1.0);
+            let (full, partial, p, n) = self.gather(tx, k, x, a, pm, bw, dims);
+            gathered = n;
+            r.st.composite(rho3[a as usize], full, partial, &p, a, key);
+        } else {
+            let m = vx.mask[a as usize];
+            let full = m >> 16;
+            let pf = partial_fill(vx.rho[a as usize], m) as f32;
+            r.st.composite(
+                rho3[a as usize],
+                full,
+                (m & 0xffff) & !full,
+                &[pf; 16],
+                a,
+                key,
+            );
+        }
         let after = r.st.transmittance();
         if shade {
-            let n = vx.normal[a as usize];
-            let mut n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32);
-            if d[a as usize] > 0.0 {
-                n = -n;
+            // Shade by what the viewer sees: the visible normals of the three axes, each turned
+            // toward the viewer and weighted by its projected share |d_a|·ρ_a (the gathered
+            // normal where the beam read its neighbours).
+            let mut n = match gathered {
+                Some(g) if d[a as usize] > 0.0 => -g,
+                Some(g) => g,
+                None => {
+                    let mut b = Vec3::ZERO;
+                    for ax in 0..3 {
+                        let na = f3(vx.normal[ax]);
+                        b += d[ax].abs() * rho3[ax] * if d[ax] > 0.0 { -na } else { na };
+                    }
+                    b
+                }
+            };
+            if n.length() > 0.0 {
+                n = n.normalize();
+            } else {
+                n = if d[a as usize] > 0.0 {
+                    -f3(vx.normal[a as usize])
+                } else {
+                    f3(vx.normal[a as usize])
+                };
             }
             n = v3(ins.rot0) * n.x + v3(ins.rot1) * n.y + v3(ins.rot2) * n.z;
             let alb = match vx.albedo {
@@ -418,6 +558,7 @@ impl Ctx<'_> {
             active: Vec::with_capacity(ACTIVE),
             o,
             d,
+            engaged: false,
         };
         let dims = self.rp.top_dims.map(|x| x as i32);
         let cell = v3(self.rp.top_cell);

@@ -60,7 +60,47 @@ pub struct Voxel {
     pub mask: [u32; 3],
     /// Visible normal facing +a, per axis a.
     pub normal: [[f64; 3]; 3],
+    /// The surface slab: every point p of the voxel's surface has d = n·(p − ½) (voxel-local
+    /// units) in [lo, hi], n the visible normal of the densest axis (`slab_axis`).
+    pub slab: [f64; 2],
     pub albedo: Option<[f64; 3]>,
+}
+
+impl Voxel {
+    /// The axis whose visible normal orients the slab: the densest (the first on a tie).
+    pub fn slab_axis(&self) -> usize {
+        slab_axis(self.rho)
+    }
+}
+
+pub fn slab_axis(rho: [f64; 3]) -> usize {
+    let mut b = 0;
+    for a in 1..3 {
+        if rho[a] > rho[b] {
+            b = a;
+        }
+    }
+    b
+}
+
+/// Slab bounds as u8 steps of 2/255 over [−1, 1], rounded outward (the slab stays conservative).
+pub fn slab_lo_q(d: f64) -> u32 {
+    (((d + 1.0) * 0.5 * 255.0).floor()).clamp(0.0, 255.0) as u32
+}
+
+pub fn slab_hi_q(d: f64) -> u32 {
+    (((d + 1.0) * 0.5 * 255.0).ceil()).clamp(0.0, 255.0) as u32
+}
+
+pub fn slab_dequantize(q: u32) -> f64 {
+    (q & 255) as f64 / 255.0 * 2.0 - 1.0
+}
+
+/// Stores the slab [lo, hi] in the free half of word 5 (a slab over the whole voxel when
+/// `bounds` is None: nothing to bound it with).
+pub fn set_slab(w: &mut [u32], bounds: Option<[f64; 2]>) {
+    let (lo, hi) = bounds.map_or((0, 255), |[lo, hi]| (slab_lo_q(lo), slab_hi_q(hi)));
+    w[5] = (w[5] & 0xffff) | (lo << 16) | (hi << 24);
 }
 
 pub fn decode(w: &[u32]) -> Voxel {
@@ -77,6 +117,7 @@ pub fn decode(w: &[u32]) -> Voxel {
             oct_decode(w[4] >> 16),
             oct_decode(w[5] & 0xffff),
         ],
+        slab: [slab_dequantize(w[5] >> 16), slab_dequantize(w[5] >> 24)],
         albedo: w.get(PAYLOAD_WORDS as usize).map(|&c| unpack_rgb8(c)),
     }
 }
@@ -98,7 +139,7 @@ pub fn encode(
         mask[1],
         mask[2],
         oct_encode(normal[0]) | (oct_encode(normal[1]) << 16),
-        oct_encode(normal[2]),
+        oct_encode(normal[2]) | (255 << 24),
     ];
     if let Some(a) = albedo {
         w.push(pack_rgba8(a));

@@ -7,4 +7,5 @@ pub mod payload;
 pub mod rays;
 pub mod reduce;
 pub mod sat;
+pub mod slab;
 pub mod voxelize;

@@ -247,13 +247,22 @@ pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
             let key = lin(x);
             let start = overlaps.partition_point(|&(v, _)| v < key);
             let mut acc = Accum::default();
-            for &(v, t) in &overlaps[start..] {
-                if v != key {
-                    break;
-                }
+            let end = start + overlaps[start..].partition_point(|&(v, _)| v == key);
+            for &(_, t) in &overlaps[start..end] {
                 add_piece(m, t as usize, x, has_albedo, &mut acc);
             }
-            finalize(&acc, has_albedo)
+            let mut w = finalize(&acc, has_albedo);
+            // The slab, once the normal that orients it is known (as stored).
+            let n = format::decode(&w);
+            let n = n.normal[n.slab_axis()];
+            let slab = overlaps[start..end].iter().fold(None, |e, &(_, t)| {
+                let local = m
+                    .triangle(t as usize)
+                    .map(|p| [0, 1, 2].map(|a| p[a] - x[a] as f64));
+                super::slab::union(e, super::slab::clipped_extent(local, n))
+            });
+            format::set_slab(&mut w, slab);
+            w
         })
         .collect();
     Level::new(pool.clone(), format::stride(has_albedo), payload)

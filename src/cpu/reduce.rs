@@ -160,7 +160,18 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
             c.map(|x| x / wsum)
         });
         let iso = present.iter().flatten().map(|c| c.iso / 8.0).sum();
-        payload.extend(format::encode(rho, iso, mask, normal, albedo));
+        let mut w = format::encode(rho, iso, mask, normal, albedo);
+        // The slab: each child's box ∩ slab, bounded along the parent's own (stored) normal.
+        let np = format::decode(&w);
+        let np = np.normal[np.slab_axis()];
+        let slab = present.iter().enumerate().fold(None, |e, (j, c)| {
+            let Some(c) = c else { return e };
+            let off = [0, 1, 2].map(|a| ((j >> a) & 1) as u32);
+            let nc = c.normal[c.slab_axis()];
+            super::slab::union(e, super::slab::child_extent(nc, c.slab, off, np))
+        });
+        format::set_slab(&mut w, slab);
+        payload.extend(w);
     }
     Level::new(pool, child.stride, payload)
 }

@@ -11,19 +11,21 @@ use hitex::cpu::composite::Model;
 use hitex::grid::GridMesh;
 use hitex::metrics::{compare, ImageError};
 
-/// Measured errors (FLIP, RMSE) of the cone march at k = 0..3 (2026-12-12, lavapipe), and the
+/// Measured errors (FLIP, RMSE) of the cone march at k = 0..3 (2026-12-12 session 4, lavapipe;
+/// session 3: (0.0603, 0.0718), (0.0782, 0.0642), (0.0327, 0.0452), (0.0115, 0.0263) — the
+/// surface slab, the gather and the blended visible normal lowered all four), and the
 /// thresholds: the measurement plus 25%. Loosen only with a note saying why.
 const MEASURED: [(f64, f64); 4] = [
-    (0.0603, 0.0718),
-    (0.0782, 0.0642),
-    (0.0327, 0.0452),
-    (0.0115, 0.0263),
+    (0.0550, 0.0548),
+    (0.0608, 0.0498),
+    (0.0260, 0.0350),
+    (0.0101, 0.0236),
 ];
 const LIMIT: [(f64, f64); 4] = [
-    (0.0754, 0.0898),
-    (0.0978, 0.0803),
-    (0.0409, 0.0565),
-    (0.0144, 0.0329),
+    (0.0688, 0.0685),
+    (0.0760, 0.0623),
+    (0.0325, 0.0438),
+    (0.0126, 0.0295),
 ];
 
 #[test]
@@ -83,7 +85,7 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
                 e.rmse <= ab.rmse && e.flip <= ab.flip,
                 "k={k}: cone {e:?} worse than the isotropic + exponential ablation {ab:?}"
             );
-            // The goal: at least 3× lower MSE than the ablation (measured 6.2× and 8.5×).
+            // The goal: at least 3× lower MSE than the ablation (measured 9.9× and 9.8×).
             let ratio = (ab.rmse / e.rmse).powi(2);
             assert!(
                 ratio >= 3.0,

@@ -115,8 +115,8 @@ fn transformed_instance_matches_the_transformed_mesh() {
         let b = cone(&Instanced::single(&q), &st);
         let (e, ea, eb) = (err(&b, &a, w), err(&truth, &a, w), err(&truth, &b, w));
         eprintln!("cone, shadows {shadows}: instance vs mesh {e:?}\n  vs reference: instance {ea:?}\n  mesh {eb:?}");
-        // Measured (no shadows / shadows): instance vs mesh RMSE 0.037 / 0.044, α MAE 0.0038;
-        // against the reference, instance 0.039 / 0.043, mesh 0.035 / 0.045.
+        // Measured (no shadows / shadows): instance vs mesh RMSE 0.033 / 0.041, α MAE 0.0031;
+        // against the reference, instance 0.042 / 0.045, mesh 0.036 / 0.037.
         assert!(e.rmse < 0.055 && e.alpha_mae < 0.006, "cone {e:?}");
         assert!(
             ea.rmse < 1.25 * eb.rmse + 0.002,

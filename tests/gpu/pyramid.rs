@@ -279,3 +279,71 @@ fn saved_pyramid_round_trips_through_the_gpu() {
     let g = gpu();
     assert_eq!(q.upload(&g.ctx).unwrap().download(&g.ctx).unwrap(), p);
 }
+
+/// The surface slab (payload word 5) bounds every piece of surface inside its voxel at every
+/// level, along the voxel's own stored normal: the cone march skips a voxel's side density for a
+/// beam that passes beside its slab, so a slab too thin would open holes. At level 0 it is also
+/// tight: a few u8 steps wider than the exact extent of the clipped triangles.
+#[test]
+fn slab_bounds_the_surface_at_every_level() {
+    for (name, res) in [("bunny_npm_lowres.obj", 64), ("utah_teapot.obj", 64)] {
+        let Some(mesh) = shared_mesh(name) else {
+            return;
+        };
+        let m = GridMesh::fit(&mesh, res).unwrap();
+        let p = gpu_pyramid(&m);
+        let pairs = overlaps(&m);
+        let dx = m.grid.dims.map(|d| d as u64);
+        let step = 2.0 / 255.0;
+        for (k, level) in p.levels.iter().enumerate() {
+            let map: std::collections::HashMap<[i64; 3], Voxel> =
+                voxels(level).into_iter().collect();
+            let scale = (1u64 << k) as f64;
+            let (mut worst, mut loose, mut count) = (0f64, 0usize, 0usize);
+            let mut exact: std::collections::HashMap<[i64; 3], [f64; 2]> = Default::default();
+            for &(lin, t) in &pairs {
+                let x0 =
+                    [lin % dx[0], (lin / dx[0]) % dx[1], lin / (dx[0] * dx[1])].map(|c| c as i64);
+                let xk = x0.map(|c| c >> k);
+                let v = &map[&xk];
+                let n = v.normal[v.slab_axis()];
+                // The piece in level-0 voxel x0, measured in level-k voxel xk's frame:
+                // n·(q_k − ½) = (n / 2^k)·(q_0 − ½) + n·((x0 − 2^k·xk + ½) / 2^k − ½).
+                let local = m
+                    .triangle(t as usize)
+                    .map(|q| [0, 1, 2].map(|a| q[a] - x0[a] as f64));
+                let nk = n.map(|c| c / scale);
+                let off: f64 = (0..3)
+                    .map(|a| n[a] * (((x0[a] - (xk[a] << k)) as f64 + 0.5) / scale - 0.5))
+                    .sum();
+                let Some(e) = hitex::cpu::slab::clipped_extent(local, nk) else {
+                    continue;
+                };
+                let e = [e[0] + off, e[1] + off];
+                worst = worst.max(v.slab[0] - e[0]).max(e[1] - v.slab[1]);
+                let x = exact.entry(xk).or_insert(e);
+                *x = [x[0].min(e[0]), x[1].max(e[1])];
+            }
+            if k == 0 {
+                for (x, e) in &exact {
+                    let v = &map[x];
+                    count += 1;
+                    loose += ((v.slab[1] - v.slab[0]) > (e[1] - e[0]) + 3.0 * step) as usize;
+                }
+            }
+            eprintln!(
+                "{name} @ {res} level {k}: slab misses a piece by at most {worst:.5} voxel; \
+                 level-0 slabs more than 3 steps loose: {loose} of {count}"
+            );
+            // f32 clipping on the GPU against f64 here: well inside one u8 step.
+            assert!(
+                worst <= 1.0e-3,
+                "{name} level {k}: a piece lies {worst} outside its slab"
+            );
+            assert!(
+                loose as f64 <= 0.01 * count as f64,
+                "{name}: {loose} of {count} level-0 slabs loose"
+            );
+        }
+    }
+}

@@ -104,14 +104,13 @@ fn renders_are_deterministic_and_finite() {
 }
 
 /// The renderer issue asks for the alpha sum within 1% (level 0) or 2^k % (forced level k) of
-/// the silhouette; we measure +1.7%, +3.4%, +6.7%, +13.2% (correlated) and +1.3%, +3.0%, +6.4%,
-/// +12.8% (exponential): the silhouette grows by about a voxel. Two measured causes (README,
-/// "Known gaps"): grazing rays that leave rim voxels sideways take the side axis's density, and
-/// the beam's cells are the voxel's, so a slanted ray unions the slivers of every rim column it
-/// crosses. Until that is fixed this guards the measured state at 2.5 times the issue's tolerance
-/// (the issue stays open; see its note).
+/// the silhouette. Measured (correlated): +0.87%, +1.80%, +3.33%, +6.11%. The silhouette grew by
+/// about a voxel until grazing rays outside the rim stopped taking the side density of the voxels
+/// they pass (the surface slab) and the beam's cells read the masks where the beam is (the
+/// gather). The exponential ablation has no masks to gather: +1.28%, +2.73%, +5.29%, +9.81%,
+/// guarded at 1.5× the issue's tolerance.
 #[test]
-fn sphere_coverage_within_the_measured_bound() {
+fn sphere_coverage_within_the_issue_tolerance() {
     let mesh = sphere([0.0; 3], 1.0, 160, 80); // 25,280 triangles
     assert!(mesh.triangles.len() >= 20_000);
     let m = GridMesh::fit(&mesh, 256).unwrap();
@@ -141,9 +140,14 @@ fn sphere_coverage_within_the_measured_bound() {
             let issue_tol = 0.01 * (1u32 << k) as f64;
             let err = sum / expect - 1.0;
             eprintln!("sphere level {k} {model:?}: alpha sum {sum:.0}, silhouette {expect:.0} ({:+.2}%, issue asks ±{:.0}%)", 100.0 * err, 100.0 * issue_tol);
+            let tol = match model {
+                Model::Correlated => issue_tol,
+                Model::Exponential => 1.5 * issue_tol,
+            };
             assert!(
-                err.abs() <= 2.5 * issue_tol,
-                "level {k} {model:?}: {sum} vs {expect}"
+                err.abs() <= tol,
+                "level {k} {model:?}: {sum} vs {expect} ({:+.2}%)",
+                100.0 * err
             );
         }
     }
