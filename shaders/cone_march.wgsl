@@ -202,40 +202,69 @@ fn normal_at(o5: u32, a: u32) -> vec3<f32> {
     return oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
 }
 
-// What `gather` read: the beam's full and partial cells (the fills go to `fill`).
+// What `gather` read: the beam's full and partial cells (the fills go to `fill`), and the
+// normal of what it read, weighted by coverage.
 var<private> g_full: u32;
 var<private> g_partial: u32;
+var<private> g_n: vec3<f32>;
 
-// The beam's 4×4 cells across axis `a`, `bw` voxels wide, centred on `pm` (voxel-local) in
-// voxel `v` of level k of the running texture: each cell reads the mask cell under it, from the
-// voxel or the neighbour across a side (at most 2×2 voxels: the beam is at most a voxel wide).
-// Returns the normal of what it read, weighted by coverage. Mirror: Ctx::gather.
+fn div_floor4(x: vec4<i32>) -> vec4<i32> {
+    return select((x - vec4<i32>(3)) / 4, x / 4, x >= vec4<i32>(0));
+}
+
+// One row of the beam (cells 4·cv .. 4·cv + 3) read from source mask `m` (touched | full << 16)
+// at cells `c`, in the lanes `mine`; adds to g_full / g_partial / fill and returns the coverage.
+fn gather_row(m: u32, p: f32, c: vec4<u32>, mine: vec4<bool>, cv: u32) -> f32 {
+    let one = vec4<u32>(1u);
+    let f = select(vec4<u32>(0u), (vec4<u32>(m) >> (c + vec4<u32>(16u))) & one, mine);
+    let t = select(vec4<u32>(0u), (vec4<u32>(m) >> c) & one, mine) & ~f;
+    let full = f.x | (f.y << 1u) | (f.z << 2u) | (f.w << 3u);
+    let part = t.x | (t.y << 1u) | (t.z << 2u) | (t.w << 3u);
+    g_full |= full << (4u * cv);
+    g_partial |= part << (4u * cv);
+    fill[cv] = select(fill[cv], vec4<f32>(p), mine);
+    return f32(countOneBits(full)) + p * f32(countOneBits(part));
+}
+
+// The beam's 4×4 cells across axis `a`, `bw` voxels wide (the cone, at most a voxel), centred
+// on `pm` (voxel-local) in voxel `v` of level k of the running texture: cell (cu, cv) reads the
+// mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋ — in the voxel or in the
+// neighbour across a side (at most 2×2 voxels). Returns the normal of what it read, weighted
+// by coverage. Mirror: Ctx::gather.
 fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
     let u = (a + 1u) % 3u;
     let wa = (a + 2u) % 3u;
-    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    // Unit vectors of the two lateral axes (selects, not dynamic component indexing).
+    let eu = vec3<bool>(u == 0u, u == 1u, u == 2u);
+    let ew = vec3<bool>(wa == 0u, wa == 1u, wa == 2u);
+    let pu = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), eu));
+    let pw = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), ew));
+    let lane = vec4<f32>(-1.5, -0.5, 0.5, 1.5) * bw;
+    let gu = vec4<i32>(floor(vec4<f32>(4.0 * pu) + lane));
+    let gw = vec4<i32>(floor(vec4<f32>(4.0 * pw) + lane));
+    // Per column / row: the neighbour it falls in (−1, 0, 1) and the cell there.
+    let nu = div_floor4(gu);
+    let nw = div_floor4(gw);
+    let cu = vec4<u32>(gu - 4 * nu);
+    let cw = vec4<u32>(gw - 4 * nw);
     g_full = 0u;
     g_partial = 0u;
-    for (var q = 0u; q < 4u; q++) {
-        fill[q] = vec4<f32>(0.0);
-    }
-    var n = vec3<f32>(0.0);
-    // The neighbour offsets the beam's extreme cells fall in, per lateral axis.
-    let u0 = i32(floor(4.0 * pm[u] - 1.5 * bw));
-    let u1 = i32(floor(4.0 * pm[u] + 1.5 * bw));
-    let w0 = i32(floor(4.0 * pm[wa] - 1.5 * bw));
-    let w1 = i32(floor(4.0 * pm[wa] + 1.5 * bw));
-    let nu0 = div_floor4(u0);
-    let nw0 = div_floor4(w0);
+    g_n = vec3<f32>(0.0);
+    fill[0] = vec4<f32>(0.0);
+    fill[1] = vec4<f32>(0.0);
+    fill[2] = vec4<f32>(0.0);
+    fill[3] = vec4<f32>(0.0);
+    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    // The (at most) four voxels under the beam, one loop body (lavapipe pays for every copy).
     for (var src = 0u; src < 4u; src++) {
-        let nu = nu0 + i32(src & 1u);
-        let nw = nw0 + i32(src >> 1u);
-        if (nu > div_floor4(u1) || nw > div_floor4(w1)) {
+        let iu = i32(src & 1u);
+        let iv = i32(src >> 1u);
+        if ((iu == 1 && nu.w == nu.x) || (iv == 1 && nw.w == nw.x)) {
             continue;
         }
-        var v2 = v;
-        v2[u] += nu;
-        v2[wa] += nw;
+        let su = select(nu.x, nu.w, iu == 1);
+        let sv = select(nw.x, nw.w, iv == 1);
+        let v2 = v + select(vec3<i32>(0), vec3<i32>(su), eu) + select(vec3<i32>(0), vec3<i32>(sv), ew);
         if (any(v2 < vec3<i32>(0)) || any(v2 >= dims)) {
             continue;
         }
@@ -250,38 +279,18 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
         let o2 = payload_base(r_tx, gs, b2);
         let m2 = payload_all[o2 + 1u + a];
         let p2 = partial_fill(dequantize_unit(payload_all[o2] >> (8u * a)), m2);
+        let mine = nu == vec4<i32>(su);
         var cover = 0.0;
-        for (var cv = 0u; cv < 4u; cv++) {
-            let gw = i32(floor(4.0 * pm[wa] + bw * (f32(cv) - 1.5)));
-            if (div_floor4(gw) != nw) {
-                continue;
-            }
-            for (var cu = 0u; cu < 4u; cu++) {
-                let gu = i32(floor(4.0 * pm[u] + bw * (f32(cu) - 1.5)));
-                if (div_floor4(gu) != nu) {
-                    continue;
-                }
-                let c = u32(gu - 4 * nu) + 4u * u32(gw - 4 * nw);
-                let to = cu + 4u * cv;
-                if (((m2 >> (16u + c)) & 1u) != 0u) {
-                    g_full |= 1u << to;
-                    cover += 1.0;
-                } else if (((m2 >> c) & 1u) != 0u) {
-                    g_partial |= 1u << to;
-                    fill[cv][cu] = p2;
-                    cover += p2;
-                }
+        for (var row = 0u; row < 4u; row++) {
+            if (nw[row] == sv) {
+                cover += gather_row(m2, p2, cu + vec4<u32>(4u * cw[row]), mine, row);
             }
         }
         if (cover > 0.0) {
-            n += cover * normal_at(o2, a);
+            g_n += cover * normal_at(o2, a);
         }
     }
-    return n;
-}
-
-fn div_floor4(x: i32) -> i32 {
-    return select((x - 3) / 4, x / 4, x >= 0);
+    return g_n;
 }
 
 // Exit of the ray from the box [lo, hi]: (t, axis).
@@ -535,16 +544,24 @@ fn run_step(shade: bool) -> u32 {
     let before = transmittance();
     let key = r_key0 + k;
     var gathered = vec3<f32>(0.0);
+    // What to composite: (ρ, full cells, partial cells, fills). One call of `composite` below:
+    // lavapipe pays for every inlined copy of its loops on every step.
+    var c_rho = rhos[a];
+    var c_full = 0u;
+    var c_partial = 0u;
     if (rp.flags.y == 1u) {
-        let iso = dequantize_unit(w0 >> 24u);
-        for (var q = 0u; q < 4u; q++) {
-            fill[q] = vec4<f32>(iso);
-        }
-        composite(iso, 0u, 0xffffu, a, key);
+        c_rho = dequantize_unit(w0 >> 24u);
+        c_partial = 0xffffu;
+        fill[0] = vec4<f32>(c_rho);
+        fill[1] = fill[0];
+        fill[2] = fill[0];
+        fill[3] = fill[0];
     } else if (rp.flags.x == 0u && a == dom && a == axis_in && rhos[a] < 1.0) {
-        // The beam's cells read where the beam is: at the ray's crossing of the slab's mid
-        // plane (within this voxel), a cone wide (at most a voxel), from this voxel and the
-        // neighbours across its sides.
+        // Along the dominant axis the beam's cells read where the beam is — at the ray's
+        // crossing of the slab's mid plane (within this voxel), one cone wide, from this voxel
+        // and the neighbours across its sides — not the voxel's own cells, which a slanted ray
+        // crossing many rim columns would union as if aligned. (Every such step gathers: a cell
+        // state mixing gathered and own cells would mean two different beams.)
         var tc = 0.5 * (t_step + r_t);
         if (abs(nd) > 1.0e-6) {
             let mid = 0.5 * (slo + shi);
@@ -553,17 +570,18 @@ fn run_step(shade: bool) -> u32 {
         }
         let pm = (r_o + r_d * tc - lo_v) / s;
         gathered = gather(v, k, a, pm, min(w, 1.0));
-        composite(rhos[a], g_full, g_partial, a, key);
+        c_full = g_full;
+        c_partial = g_partial;
     } else {
-        var rho = rhos[a];
         let mask = payload_all[o5 + 1u + a];
-        let full = mask >> 16u;
-        let pf = partial_fill(rho, mask);
-        for (var q = 0u; q < 4u; q++) {
-            fill[q] = vec4<f32>(pf);
-        }
-        composite(rho, full, (mask & 0xffffu) & ~full, a, key);
+        c_full = mask >> 16u;
+        c_partial = (mask & 0xffffu) & ~c_full;
+        fill[0] = vec4<f32>(partial_fill(c_rho, mask));
+        fill[1] = fill[0];
+        fill[2] = fill[0];
+        fill[3] = fill[0];
     }
+    composite(c_rho, c_full, c_partial, a, key);
     let after = transmittance();
     if (shade) {
         let alpha = before - after;
@@ -577,10 +595,12 @@ fn run_step(shade: bool) -> u32 {
                 n = -n;
             }
         } else {
-            for (var ax = 0u; ax < 3u; ax++) {
-                let na = normal_at(o5, ax);
-                n += abs(r_d[ax]) * rhos[ax] * select(na, -na, r_d[ax] > 0.0);
-            }
+            let n0 = normal_at(o5, 0u);
+            let n1 = normal_at(o5, 1u);
+            let n2 = normal_at(o5, 2u);
+            n = abs(r_d.x) * rhos.x * select(n0, -n0, r_d.x > 0.0)
+                + abs(r_d.y) * rhos.y * select(n1, -n1, r_d.y > 0.0)
+                + abs(r_d.z) * rhos.z * select(n2, -n2, r_d.z > 0.0);
         }
         if (dot(n, n) > 0.0) {
             n = normalize(n);

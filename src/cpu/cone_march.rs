@@ -271,9 +271,10 @@ impl Ctx<'_> {
         k.clamp(0.0, (levels - 1) as f32) as u32
     }
 
-    /// The shader's `gather`: the beam's 4×4 cells across axis `a`, `bw` voxels wide, centred
-    /// on `pm` (voxel-local) in voxel `x` of level `k`: each cell reads the mask cell under it,
-    /// from the voxel or the neighbour across a side. Returns the full and partial cells, the
+    /// The shader's `gather`: the beam's 4×4 cells across axis `a`, `bw` voxels wide (the
+    /// cone, at most a voxel), centred on `pm` (voxel-local) in voxel `x` of level `k`: cell
+    /// (cu, cv) reads the mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋,
+    /// in the voxel or the neighbour across a side. Returns the full and partial cells, the
     /// partial fills and the normal of what was read, weighted by coverage.
     #[allow(clippy::too_many_arguments)]
     fn gather(
@@ -289,10 +290,11 @@ impl Ctx<'_> {
         let (u, w) = (((a + 1) % 3) as usize, ((a + 2) % 3) as usize);
         let (mut full, mut partial, mut p) = (0u32, 0u32, [0f32; 16]);
         let mut n = Vec3::ZERO;
+        let lane = |c: u32| (c as f32 - 1.5) * bw;
         for cv in 0..4u32 {
-            let gw = (4.0 * pm[w] + bw * (cv as f32 - 1.5)).floor() as i32;
+            let gw = (4.0 * pm[w] + lane(cv)).floor() as i32;
             for cu in 0..4u32 {
-                let gu = (4.0 * pm[u] + bw * (cu as f32 - 1.5)).floor() as i32;
+                let gu = (4.0 * pm[u] + lane(cu)).floor() as i32;
                 let mut x2 = x;
                 x2[u] += gu.div_euclid(4) as i64;
                 x2[w] += gw.div_euclid(4) as i64;
@@ -443,8 +445,7 @@ impl Ctx<'_> {
                 0.5 * (t + te)
             };
             let pm = (o + d * tc - lo_v) / s;
-            let bw = w.min(1.0);
-            let (full, partial, p, n) = self.gather(tx, k, x, a, pm, bw, dims);
+            let (full, partial, p, n) = self.gather(tx, k, x, a, pm, w.min(1.0), dims);
             gathered = n;
             r.st.composite(rho3[a as usize], full, partial, &p, a, key);
         } else {
