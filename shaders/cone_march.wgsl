@@ -9,11 +9,12 @@
 // Within an instance: a digitized line (3D DDA) through the pyramid, each step at the level whose
 // voxel matches the cone width (+ LOD bias) or a forced level; empty bricks skipped whole (the
 // largest empty brick above, and empty voxels one or two levels up); each step crosses one voxel
-// face and composites the voxel entered with its density along that axis (the denser of entry and
-// exit axis where the line turns), by the correlated model of src/cpu/composite.rs (or the
-// exponential ablation); prefiltered Lambert shading from the voxel's visible normal; shadows by a
-// second march toward the sun from where the pixel's opacity passes ½. CPU mirror:
-// src/cpu/cone_march.rs.
+// face and composites the voxel entered with its density along that axis (where the line turns,
+// the exit axis too once the beam meets or has met a voxel's surface slab; see run_step), by the
+// correlated model of src/cpu/composite.rs (or the exponential ablation), the beam's cells read
+// where the beam is along the dominant axis (`gather`); prefiltered Lambert shading from the
+// voxel's visible normals; shadows by a second march toward the sun from where the pixel's
+// opacity passes ½. CPU mirror: src/cpu/cone_march.rs.
 
 struct LevelInfo {
     // xyz: voxel dims; w: first entry of this level in index_all
