@@ -199,8 +199,13 @@ fn voxel_of(p: vec3<f32>, s: f32, dims: vec3<i32>) -> vec3<i32> {
 
 // The visible normal facing +a of the voxel whose payload starts at o5.
 fn normal_at(o5: u32, a: u32) -> vec3<f32> {
-    let nw = payload_all[o5 + 4u + a / 2u];
-    return oct_decode(select(nw & 0xffffu, nw >> 16u, a == 1u));
+    return oct_decode(normal_bits(payload_all[o5 + 4u], payload_all[o5 + 5u], a));
+}
+
+// The axis the ray travels along most (the first on a tie). Mirror: dominant_axis.
+fn dominant_axis(d: vec3<f32>) -> u32 {
+    let ad = abs(d);
+    return select(select(2u, 1u, ad.y >= ad.z), 0u, ad.x >= ad.y && ad.x >= ad.z);
 }
 
 // What `gather` read: the beam's full and partial cells (the fills go to `fill`), and the
@@ -327,8 +332,7 @@ fn box_span(o: vec3<f32>, d: vec3<f32>, hi: vec3<f32>) -> vec3<f32> {
     }
     if (t0 < 0.0) {
         t0 = 0.0;
-        let ad = abs(d);
-        axis = select(select(2.0, 1.0, ad.y >= ad.z), 0.0, ad.x >= ad.y && ad.x >= ad.z);
+        axis = f32(dominant_axis(d));
     }
     var t1 = min(tf.x, min(tf.y, tf.z));
     if (any(outside)) {
@@ -504,7 +508,7 @@ fn run_step(shade: bool) -> u32 {
     let o5 = payload_base(r_tx, gslot, bit);
     // Only what this step uses is decoded (format.wgsl has the layout).
     let w0 = payload_all[o5];
-    let rhos = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+    let rhos = decode_rho(w0);
     // Which axis's density to composite. The entry axis always (the beam crosses that face).
     // A step that leaves by another face may have crossed the voxel's surface sideways (a wall
     // slipped through, a curved surface the ray runs into): where the beam meets the voxel's
@@ -540,8 +544,7 @@ fn run_step(shade: bool) -> u32 {
         }
         engaged = true;
     }
-    let ad = abs(r_d);
-    let dom = select(select(2u, 1u, ad.y >= ad.z), 0u, ad.x >= ad.y && ad.x >= ad.z);
+    let dom = dominant_axis(r_d);
     let before = transmittance();
     let key = r_key0 + k;
     var gathered = vec3<f32>(0.0);

@@ -74,6 +74,23 @@ fn slab_hi_q(d: f32) -> u32 {
     return u32(clamp(ceil((d + 1.0) * 0.5 * 255.0), 0.0, 255.0));
 }
 
+// Extent `e` (lo, hi) as the slab's 16 bits of word 5 (>> 16): the whole voxel when empty (lo > hi).
+fn slab_bits(e: vec2<f32>) -> u32 {
+    if (e.x > e.y) {
+        return 255u << 8u;
+    }
+    return slab_lo_q(e.x) | (slab_hi_q(e.y) << 8u);
+}
+
+fn decode_rho(w0: u32) -> vec3<f32> {
+    return vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+}
+
+// The octahedral bits of axis a's visible normal, from words 4 and 5.
+fn normal_bits(w4: u32, w5: u32, a: u32) -> u32 {
+    return select(select(w4 & 0xffffu, w4 >> 16u, a == 1u), w5 & 0xffffu, a == 2u);
+}
+
 struct Voxel {
     rho: vec3<f32>,
     iso: f32,
@@ -86,7 +103,7 @@ struct Voxel {
 
 fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32) -> Voxel {
     var v: Voxel;
-    v.rho = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
+    v.rho = decode_rho(w0);
     v.iso = dequantize_unit(w0 >> 24u);
     v.mask = vec3<u32>(w1, w2, w3);
     v.nx = oct_decode(w4 & 0xffffu);

@@ -398,11 +398,9 @@ fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
     let hit = hit_at(h);
     let vi = hit.vi;
     let o = (wp.voxel_lo + vi) * wp.stride;
-    let w0 = payload_out[o];
-    let rho = vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u));
-    let ax = slab_axis(rho);
-    let nw = select(payload_out[o + 4u] >> (16u * ax), payload_out[o + 5u], ax == 2u);
-    let e = clipped_extent(hit.r[0] - hit.lf, hit.r[1] - hit.lf, hit.r[2] - hit.lf, oct_decode(nw & 0xffffu));
+    let ax = slab_axis(decode_rho(payload_out[o]));
+    let n = oct_decode(normal_bits(payload_out[o + 4u], payload_out[o + 5u], ax));
+    let e = clipped_extent(hit.r[0] - hit.lf, hit.r[1] - hit.lf, hit.r[2] - hit.lf, n);
     if (e.x > e.y) {
         return;
     }
@@ -422,10 +420,10 @@ fn payload_slab_pack(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = v * SUM_WORDS;
     let lo = atomicLoad(&sums[s]);
     let hi = atomicLoad(&sums[s + 1u]);
-    var q = 0u | (255u << 8u);
+    var e = vec2<f32>(1.0, -1.0);
     if (lo <= hi) {
-        q = slab_lo_q(f32(lo) / FIX) | (slab_hi_q(f32(hi) / FIX) << 8u);
+        e = vec2<f32>(f32(lo), f32(hi)) / FIX;
     }
     let o = (wp.voxel_lo + v) * wp.stride + 5u;
-    payload_out[o] = (payload_out[o] & 0xffffu) | (q << 16u);
+    payload_out[o] = (payload_out[o] & 0xffffu) | (slab_bits(e) << 16u);
 }

@@ -335,8 +335,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let words = encode_voxel(prho, iso, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u));
     store_voxel(words, o);
     // The slab: each child's box ∩ slab, bounded along the parent's own stored normal.
-    let pax = slab_axis(vec3<f32>(dequantize_unit(words.a.x), dequantize_unit(words.a.x >> 8u), dequantize_unit(words.a.x >> 16u)));
-    let np = oct_decode(select(words.b.y >> (16u * pax), words.b.z, pax == 2u) & 0xffffu);
+    let np = oct_decode(normal_bits(words.b.y, words.b.z, slab_axis(decode_rho(words.a.x))));
     var e = vec2<f32>(1.0e30, -1.0e30);
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
@@ -344,18 +343,13 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (co == EMPTY) {
             continue;
         }
-        let w0 = child_payload[co];
-        let cax = slab_axis(vec3<f32>(dequantize_unit(w0), dequantize_unit(w0 >> 8u), dequantize_unit(w0 >> 16u)));
+        let cax = slab_axis(decode_rho(child_payload[co]));
         let w5 = child_payload[co + 5u];
-        let nc = oct_decode(select(child_payload[co + 4u] >> (16u * cax), w5, cax == 2u) & 0xffffu);
+        let nc = oct_decode(normal_bits(child_payload[co + 4u], w5, cax));
         let ce = child_extent(nc, vec2<f32>(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u)), vec3<f32>(d), np);
         e = vec2<f32>(min(e.x, ce.x), max(e.y, ce.y));
     }
-    var q = 0u | (255u << 8u);
-    if (e.x <= e.y) {
-        q = slab_lo_q(e.x) | (slab_hi_q(e.y) << 8u);
-    }
-    payload_out[o + 5u] = (words.b.z & 0xffffu) | (q << 16u);
+    payload_out[o + 5u] = (words.b.z & 0xffffu) | (slab_bits(e) << 16u);
     if (rp.flags.x != 0u) {
         payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb / wsum);
     }

@@ -245,14 +245,7 @@ fn box_span(o: Vec3, d: Vec3, hi: Vec3) -> (f32, f32, u32) {
     };
     if t0 < 0.0 {
         t0 = 0.0;
-        let ad = d.abs();
-        axis = if ad.x >= ad.y && ad.x >= ad.z {
-            0
-        } else if ad.y >= ad.z {
-            1
-        } else {
-            2
-        };
+        axis = dominant_axis(d);
     }
     let mut t1 = tf[0].min(tf[1]).min(tf[2]);
     if outside {
@@ -466,31 +459,23 @@ impl Ctx<'_> {
             // Shade by what the viewer sees: the visible normals of the three axes, each turned
             // toward the viewer and weighted by its projected share |d_a|·ρ_a (the gathered
             // normal where the beam read its neighbours).
+            // A stored normal faces +ax: turned toward the viewer.
+            let toward = |n: Vec3, ax: usize| if d[ax] > 0.0 { -n } else { n };
             let mut n = match gathered {
-                Some(g) if d[a as usize] > 0.0 => -g,
-                Some(g) => g,
-                None => {
-                    let mut b = Vec3::ZERO;
-                    for ax in 0..3 {
-                        let na = f3(vx.normal[ax]);
-                        b += d[ax].abs() * rho3[ax] * if d[ax] > 0.0 { -na } else { na };
-                    }
-                    b
-                }
+                Some(g) => toward(g, a as usize),
+                None => (0..3)
+                    .map(|ax| d[ax].abs() * rho3[ax] * toward(f3(vx.normal[ax]), ax))
+                    .sum(),
             };
             if n.length() > 0.0 {
                 n = n.normalize();
             } else {
-                n = if d[a as usize] > 0.0 {
-                    -f3(vx.normal[a as usize])
-                } else {
-                    f3(vx.normal[a as usize])
-                };
+                n = toward(f3(vx.normal[a as usize]), a as usize);
             }
             n = v3(ins.rot0) * n.x + v3(ins.rot1) * n.y + v3(ins.rot2) * n.z;
             let alb = match vx.albedo {
-                Some(a) => Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32),
-                None => Vec3::new(tx.p.albedo[0], tx.p.albedo[1], tx.p.albedo[2]),
+                Some(a) => f3(a),
+                None => Vec3::from(tx.p.albedo),
             } * v3(ins.tint);
             let alpha = before - after;
             let l = v3(self.rp.sun);

@@ -5,7 +5,7 @@
 
 use crate::common::{merge, quad, sphere};
 use crate::pyramid::gpu_pyramid;
-use crate::render::settings;
+use crate::render::{pixels_differing, settings};
 use crate::{gpu, shared_mesh};
 use glam::{DMat3, DVec3};
 use hitex::camera::Camera;
@@ -322,11 +322,7 @@ fn instanced_shader_matches_mirror() {
             };
             let g = cone(&scene, &s);
             let m = hitex::cpu::cone_march::render_instanced(&scene, &s);
-            let bad = g
-                .iter()
-                .zip(&m)
-                .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
-                .count();
+            let bad = pixels_differing(&g, &m);
             let covered = g.iter().filter(|p| p[3] > 0.01).count();
             eprintln!(
                 "level {level:?} shadows {shadows}: {bad} of {} pixels differ ({covered} covered)",
@@ -369,11 +365,7 @@ fn more_overlapping_instances_than_active_slots() {
         let s = settings(cam);
         let g = cone(&scene, &s);
         let m = hitex::cpu::cone_march::render_instanced(&scene, &s);
-        let bad = g
-            .iter()
-            .zip(&m)
-            .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
-            .count();
+        let bad = pixels_differing(&g, &m);
         assert!(bad <= 5, "{count}: {bad} pixels differ");
         assert!(g.iter().flatten().all(|c| c.is_finite()));
         let c = g[16 * 32 + 16];

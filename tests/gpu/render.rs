@@ -35,6 +35,15 @@ pub fn gpu_render(p: &Pyramid, s: &Settings) -> Vec<[f32; 4]> {
     r.render(&g.ctx, &scene, s, 1).unwrap().0
 }
 
+/// Pixels where any channel of `a` and `b` differs by more than 10⁻³ (the shader-vs-mirror
+/// tolerance of the renderer issue; DDA ties may flip a voxel on a few).
+pub fn pixels_differing(a: &[[f32; 4]], b: &[[f32; 4]]) -> usize {
+    a.iter()
+        .zip(b)
+        .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
+        .count()
+}
+
 fn finite(img: &[[f32; 4]]) {
     for p in img {
         assert!(p.iter().all(|c| c.is_finite()), "non-finite pixel {p:?}");
@@ -63,11 +72,7 @@ fn shader_matches_mirror_on_every_pixel() {
                 let g = gpu_render(&p, &s);
                 let c = hitex::cpu::cone_march::render(&p, &s);
                 finite(&g);
-                let bad = g
-                    .iter()
-                    .zip(&c)
-                    .filter(|(a, b)| (0..4).any(|i| (a[i] - b[i]).abs() > 1e-3))
-                    .count();
+                let bad = pixels_differing(&g, &c);
                 let share = bad as f64 / g.len() as f64;
                 eprintln!(
                     "{model:?} level {level:?} shadows {shadows}: {bad} of {} pixels differ > 1e-3",
