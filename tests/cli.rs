@@ -652,3 +652,96 @@ fn grove_and_scene_file_errors() {
 fn out_path(d: &Path, name: &str) -> String {
     d.join(name).to_str().unwrap().to_string()
 }
+
+/// FNV-1a over a file's bytes (the .htex checksum's hash), for the golden outputs.
+fn file_hash(path: &str) -> String {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let h = bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    });
+    format!("{h:016x}")
+}
+
+/// The outputs of the commands a user runs, as hashes recorded before the library refactor
+/// (issue "hitex as a library": behaviour unchanged). A change in any stage's arithmetic, in the
+/// .htex layout or in the image writers shows up here; a deliberate change re-records them.
+#[test]
+fn outputs_match_the_recorded_hashes() {
+    let d = tmpdir("golden");
+    let htex = out_path(&d, "b.htex");
+    let run = |args: &[&str]| {
+        let (code, _, err) = hitex(args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+    };
+    run(&[
+        "build",
+        "assets/bamboo.obj",
+        "--resolution",
+        "64",
+        "-o",
+        &htex,
+    ]);
+    let mut got = vec![("build 64".to_string(), file_hash(&htex))];
+    let size = ["--size", "64x64"];
+    let cases: &[(&str, &[&str])] = &[
+        ("cone auto", &["assets/bamboo.obj", "--resolution", "64"]),
+        (
+            "cone level 1 shadows",
+            &[
+                "assets/bamboo.obj",
+                "--resolution",
+                "64",
+                "--level",
+                "1",
+                "--shadows",
+            ],
+        ),
+        (
+            "cone exponential isotropic",
+            &[
+                "assets/bamboo.obj",
+                "--resolution",
+                "64",
+                "--transmittance",
+                "exponential",
+                "--density",
+                "isotropic",
+            ],
+        ),
+        ("cone htex", &[&htex]),
+        (
+            "raster",
+            &["assets/bamboo.obj", "--method", "raster", "--shadows"],
+        ),
+        (
+            "reference",
+            &[
+                "assets/bamboo.obj",
+                "--method",
+                "reference",
+                "--samples",
+                "2",
+            ],
+        ),
+    ];
+    for (name, args) in cases {
+        for ext in ["png", "exr"] {
+            let out = out_path(&d, &format!("{}.{ext}", name.replace(' ', "_")));
+            let mut a = vec!["render"];
+            a.extend_from_slice(args);
+            a.extend_from_slice(&size);
+            a.extend_from_slice(&["-o", &out]);
+            run(&a);
+            got.push((format!("{name} {ext}"), file_hash(&out)));
+        }
+    }
+    let grove = out_path(&d, "grove.toml");
+    run(&["gen", "grove", "--count", "4", "-o", &grove]);
+    let out = out_path(&d, "grove.exr");
+    run(&["render", &grove, "--size", "64x64", "-o", &out]);
+    got.push(("grove exr".to_string(), file_hash(&out)));
+    let text: String = got.iter().map(|(n, h)| format!("{n}: {h}\n")).collect();
+    eprintln!("{text}");
+    let want = include_str!("golden_hashes.txt");
+    assert_eq!(text, want, "outputs differ from tests/golden_hashes.txt");
+}
