@@ -2,9 +2,9 @@
 
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
-use hitex::gpu::GpuContext;
-use hitex::grid::GridMesh;
-use hitex::mesh::Mesh;
+use hitex::gpu::context::GpuContext;
+use hitex::texture::grid::GridMesh;
+use hitex::texture::mesh::Mesh;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -101,7 +101,7 @@ struct Look {
     density: Density,
     #[arg(long, value_enum, default_value_t = Transmittance::Correlated)]
     transmittance: Transmittance,
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
+    #[arg(long, value_parser = hitex::render::camera::parse_vec3, allow_hyphen_values = true, default_value = "0.3,1,0.5")]
     sun: glam::DVec3,
     #[arg(long)]
     shadows: bool,
@@ -111,19 +111,19 @@ impl Look {
     /// The cone march's settings for `camera` (the level parsed and checked by the caller).
     fn settings(
         &self,
-        camera: hitex::camera::Camera,
+        camera: hitex::render::camera::Camera,
         level: Option<u32>,
         irradiance: f64,
         ambient: f64,
-    ) -> hitex::cone_march::Settings {
-        hitex::cone_march::Settings {
+    ) -> hitex::render::cone_march::Settings {
+        hitex::render::cone_march::Settings {
             camera,
             level,
             lod_bias: self.lod_bias,
             model: if self.transmittance == Transmittance::Exponential {
-                hitex::cpu::composite::Model::Exponential
+                hitex::model::composite::Model::Exponential
             } else {
-                hitex::cpu::composite::Model::Correlated
+                hitex::model::composite::Model::Correlated
             },
             isotropic: self.density == Density::Isotropic,
             light: self.light(irradiance, ambient),
@@ -131,8 +131,8 @@ impl Look {
     }
 
     /// The light of every method: `--sun`, `--shadows` and the given E and A.
-    fn light(&self, irradiance: f64, ambient: f64) -> hitex::light::Light {
-        hitex::light::Light {
+    fn light(&self, irradiance: f64, ambient: f64) -> hitex::render::light::Light {
+        hitex::render::light::Light {
             sun: self.sun.normalize(),
             irradiance,
             ambient,
@@ -151,17 +151,17 @@ struct RenderArgs {
     method: Method,
     #[arg(long, value_enum, default_value_t = Cull::Auto)]
     cull_hidden: Cull,
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    #[arg(long, value_parser = hitex::render::camera::parse_vec3, allow_hyphen_values = true)]
     eye: Option<glam::DVec3>,
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    #[arg(long, value_parser = hitex::render::camera::parse_vec3, allow_hyphen_values = true)]
     target: Option<glam::DVec3>,
-    #[arg(long, value_parser = hitex::camera::parse_vec3, allow_hyphen_values = true)]
+    #[arg(long, value_parser = hitex::render::camera::parse_vec3, allow_hyphen_values = true)]
     up: Option<glam::DVec3>,
     #[arg(long, value_enum, default_value_t = UpAxis::Y)]
     up_axis: UpAxis,
     #[arg(long, default_value_t = 40.0, allow_hyphen_values = true)]
     fov_y: f64,
-    #[arg(long, value_parser = hitex::camera::parse_size, default_value = "512x512")]
+    #[arg(long, value_parser = hitex::render::camera::parse_size, default_value = "512x512")]
     size: (u32, u32),
     #[arg(long, default_value_t = std::f64::consts::PI)]
     sun_irradiance: f64,
@@ -185,7 +185,7 @@ struct ViewArgs {
     /// Mesh (OBJ) or saved pyramid (.htex); defaults to assets/bamboo.obj.
     scene: Option<PathBuf>,
     /// Window size.
-    #[arg(long, value_parser = hitex::camera::parse_size, default_value = "1024x720")]
+    #[arg(long, value_parser = hitex::render::camera::parse_size, default_value = "1024x720")]
     size: (u32, u32),
     /// Render --frames frames into the window, save the last here (PNG) and exit.
     #[arg(long)]
@@ -275,7 +275,10 @@ fn main() {
         }
     };
     if let Err(e) = run(cli) {
-        eprintln!("hitex: error: {}", hitex::gpu::one_line(&format!("{e:#}")));
+        eprintln!(
+            "hitex: error: {}",
+            hitex::gpu::context::one_line(&format!("{e:#}"))
+        );
         std::process::exit(2);
     }
 }
@@ -302,13 +305,13 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             let t = Instant::now();
-            let rows = hitex::bench::run(&hitex::bench::Options {
+            let rows = hitex::report::bench::run(&hitex::report::bench::Options {
                 quick,
                 out: out.clone(),
                 scenes,
                 meshes,
             })?;
-            for l in hitex::bench::headline(&rows) {
+            for l in hitex::report::bench::headline(&rows) {
                 println!("{l}");
             }
             eprintln!(
@@ -336,7 +339,7 @@ fn run(cli: Cli) -> Result<()> {
 
 fn view(a: ViewArgs) -> Result<()> {
     if let Some(p) = &a.screenshot {
-        hitex::image_out::kind(p)?;
+        hitex::render::image::kind(p)?;
     }
     if a.frames == 0 {
         bail!("--frames must be at least 1");
@@ -362,24 +365,25 @@ fn view(a: ViewArgs) -> Result<()> {
             let (lo, hi) = mesh
                 .bbox()
                 .ok_or_else(|| anyhow::anyhow!("{name}: the mesh has no triangles"))?;
-            let cam = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+            let cam =
+                hitex::render::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
             let res = match a.look.resolution.as_str() {
                 "auto" => auto_resolution(&mesh, &cam, a.look.max_resolution).0,
                 r => r
                     .parse::<u32>()
                     .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?,
             };
-            hitex::grid::check_resolution(res)?;
+            hitex::texture::grid::check_resolution(res)?;
             let gm = grid_mesh(&mesh, &name, res)?;
             let (ctx, pipes) = gpu()?;
-            let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+            let gp = hitex::texture::pyramid::build(&ctx, &pipes, &gm)?;
             report_build(&gp);
             let p = gp.download(&ctx)?;
             eprintln!("hitex: built {name} at {res} ({} levels)", p.levels.len());
             (
                 Some(mesh),
                 vec![p],
-                vec![hitex::scene::Instance::identity(0)],
+                vec![hitex::render::scene::Instance::identity(0)],
                 Some(res),
             )
         }
@@ -390,7 +394,7 @@ fn view(a: ViewArgs) -> Result<()> {
             (
                 None,
                 vec![p],
-                vec![hitex::scene::Instance::identity(0)],
+                vec![hitex::render::scene::Instance::identity(0)],
                 None,
             )
         }
@@ -403,13 +407,14 @@ fn view(a: ViewArgs) -> Result<()> {
                     })?),
                 };
             if let Some(n) = resolution {
-                hitex::grid::check_resolution(n)?;
+                hitex::texture::grid::check_resolution(n)?;
             }
             let (ctx, pipes) = gpu()?;
             // Resolution auto: from the view the window opens with. The viewer never culls: its
             // camera can go anywhere.
             let (lo, hi) = t.world_box();
-            let cam = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+            let cam =
+                hitex::render::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
             t.build(
                 &ctx,
                 &pipes,
@@ -424,13 +429,14 @@ fn view(a: ViewArgs) -> Result<()> {
     };
     let levels = pyramids.iter().map(|p| p.levels.len()).max().unwrap_or(1);
     check_level(level, levels)?;
-    let (lo, hi) = hitex::cone_march::Instanced {
+    let (lo, hi) = hitex::render::cone_march::Instanced {
         pyramids: pyramids.iter().collect(),
         instances: instances.clone(),
     }
     .world_box();
     let (lo, hi) = (lo.into(), hi.into());
-    let camera = hitex::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
+    let camera =
+        hitex::render::camera::Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
     let settings = a.look.settings(camera, level, std::f64::consts::PI, 0.1);
     hitex::viewer::run(hitex::viewer::Options {
         name,
@@ -450,7 +456,7 @@ fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
         if !p.exists() {
             bail!("{}: no such file", p.display());
         }
-        hitex::image_out::load(p)
+        hitex::render::image::load(p)
     };
     let (a, aw, ah) = load(reference)?;
     let (b, bw, bh) = load(test)?;
@@ -461,7 +467,7 @@ fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
             test.display()
         );
     }
-    let e = hitex::metrics::compare(&a, &b, aw, ah)?;
+    let e = hitex::report::metrics::compare(&a, &b, aw, ah)?;
     if json {
         println!("{}", serde_json::to_string(&e)?);
     } else {
@@ -475,31 +481,32 @@ fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
 
 enum Scene {
     Mesh(Mesh),
-    Pyramid(hitex::pyramid::Pyramid),
+    Pyramid(hitex::texture::pyramid::Pyramid),
     File(Textures),
 }
 
 /// A scene file's textures, loaded, and its instances.
 struct Textures {
     items: Vec<Texture>,
-    instances: Vec<hitex::scene::Instance>,
+    instances: Vec<hitex::render::scene::Instance>,
 }
 
 struct Texture {
     name: String,
     mesh: Option<Mesh>,
     /// A `.htex` as saved, or a mesh's pyramid once built.
-    pyramid: Option<hitex::pyramid::Pyramid>,
+    pyramid: Option<hitex::texture::pyramid::Pyramid>,
     /// The file's (None: auto), then what the build used.
     resolution: Option<u32>,
 }
 
 impl Textures {
     fn load(path: &Path) -> Result<Self> {
-        let sf = hitex::scene::SceneFile::load(path)?;
+        let sf = hitex::render::scene::SceneFile::load(path)?;
         let mut items = Vec::new();
         for t in &sf.textures {
-            let (hitex::scene::Source::Mesh(file) | hitex::scene::Source::Htex(file)) = &t.source;
+            let (hitex::render::scene::Source::Mesh(file)
+            | hitex::render::scene::Source::Htex(file)) = &t.source;
             if !file.exists() {
                 bail!(
                     "{}: texture \"{}\": {}: no such file",
@@ -509,7 +516,7 @@ impl Textures {
                 );
             }
             let (mesh, pyramid) = match &t.source {
-                hitex::scene::Source::Mesh(p) => {
+                hitex::render::scene::Source::Mesh(p) => {
                     let m = Mesh::load_obj(p)?;
                     m.validate()?;
                     if m.bbox().is_none() {
@@ -521,7 +528,9 @@ impl Textures {
                     }
                     (Some(m), None)
                 }
-                hitex::scene::Source::Htex(p) => (None, Some(hitex::htex::load(p)?)),
+                hitex::render::scene::Source::Htex(p) => {
+                    (None, Some(hitex::texture::htex::load(p)?))
+                }
             };
             items.push(Texture {
                 name: t.name.clone(),
@@ -548,7 +557,7 @@ impl Textures {
     }
 
     fn world_box(&self) -> ([f64; 3], [f64; 3]) {
-        let (lo, hi) = hitex::scene::world_box(&self.instances, |t| self.local_box(t));
+        let (lo, hi) = hitex::render::scene::world_box(&self.instances, |t| self.local_box(t));
         (lo.into(), hi.into())
     }
 
@@ -569,23 +578,23 @@ impl Textures {
     fn build(
         &mut self,
         ctx: &GpuContext,
-        pipes: &hitex::voxelize::Pipelines,
+        pipes: &hitex::build::voxelize::Pipelines,
         resolution: Option<u32>,
-        auto: Option<(&hitex::camera::Camera, u32)>,
+        auto: Option<(&hitex::render::camera::Camera, u32)>,
         cull_from: Option<glam::DVec3>,
     ) -> Result<serde_json::Value> {
         let mut report = serde_json::Map::new();
         for (ti, t) in self.items.iter_mut().enumerate() {
             if let Some(mesh) = &t.mesh {
                 // --resolution N, else the file's, else from the camera (else 256).
-                let placed: Vec<&hitex::scene::Instance> = self
+                let placed: Vec<&hitex::render::scene::Instance> = self
                     .instances
                     .iter()
                     .filter(|i| i.texture as usize == ti)
                     .collect();
                 let res = resolution.or(t.resolution).unwrap_or_else(|| match auto {
                     Some((cam, max)) => {
-                        let (n, d) = hitex::scene::auto_resolution(mesh, &placed, cam, max);
+                        let (n, d) = hitex::render::scene::auto_resolution(mesh, &placed, cam, max);
                         eprintln!(
                             "hitex: texture \"{}\": --resolution auto chose {n} (nearest point at {d:.4}, max {max})",
                             t.name
@@ -595,7 +604,7 @@ impl Textures {
                     None => 256,
                 });
                 let gm = grid_mesh(mesh, &t.name, res)?;
-                let gp = hitex::pyramid::build(ctx, pipes, &gm)?;
+                let gp = hitex::texture::pyramid::build(ctx, pipes, &gm)?;
                 report_build(&gp);
                 let wall: serde_json::Map<String, serde_json::Value> = gp
                     .wall_ms
@@ -623,8 +632,8 @@ impl Textures {
                         })
                     })
             });
-            if outside && !p.culled && g.voxel_count() <= hitex::cull::MAX_CULL_VOXELS {
-                hitex::cull::cull(p)?;
+            if outside && !p.culled && g.voxel_count() <= hitex::build::cull::MAX_CULL_VOXELS {
+                hitex::build::cull::cull(p)?;
             } else if p.culled && !outside {
                 bail!("texture \"{}\": the pyramid is culled, so the camera must stay outside its instances (it is inside one)", t.name);
             }
@@ -632,8 +641,8 @@ impl Textures {
         Ok(serde_json::Value::Object(report))
     }
 
-    fn instanced(&self) -> hitex::cone_march::Instanced<'_> {
-        hitex::cone_march::Instanced {
+    fn instanced(&self) -> hitex::render::cone_march::Instanced<'_> {
+        hitex::render::cone_march::Instanced {
             pyramids: self
                 .items
                 .iter()
@@ -669,7 +678,7 @@ fn load_scene(scene: Option<PathBuf>) -> Result<(Scene, String)> {
         .as_deref()
     {
         Some("obj") => Ok((Scene::Mesh(Mesh::load_obj(&path)?), name)),
-        Some("htex") => Ok((Scene::Pyramid(hitex::htex::load(&path)?), name)),
+        Some("htex") => Ok((Scene::Pyramid(hitex::texture::htex::load(&path)?), name)),
         Some("toml") => Ok((Scene::File(Textures::load(&path)?), name)),
         _ => bail!("{name}: unknown scene type (expected a .obj mesh, a .htex pyramid or a .toml scene file)"),
     }
@@ -690,15 +699,15 @@ fn grid_mesh(mesh: &Mesh, name: &str, resolution: u32) -> Result<GridMesh> {
     Ok(gm)
 }
 
-fn gpu() -> Result<(GpuContext, hitex::voxelize::Pipelines)> {
+fn gpu() -> Result<(GpuContext, hitex::build::voxelize::Pipelines)> {
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
-    let pipes = hitex::voxelize::Pipelines::new(&ctx)?;
+    let pipes = hitex::build::voxelize::Pipelines::new(&ctx)?;
     Ok((ctx, pipes))
 }
 
 fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Result<()> {
-    hitex::grid::check_resolution(resolution)?;
+    hitex::texture::grid::check_resolution(resolution)?;
     let t = Instant::now();
     let t_load = t;
     let (scene, name) = load_scene(scene)?;
@@ -713,10 +722,11 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
             let gm = grid_mesh(&mesh, &name, resolution)?;
             let load_ms = t.elapsed().as_secs_f64() * 1e3;
             let (ctx, pipes) = gpu()?;
-            let (gp, mut report) = hitex::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
+            let (gp, mut report) =
+                hitex::report::stats::build_report(&ctx, &pipes, &gm, &name, load_ms)?;
             if beams {
                 let p = gp.download(&ctx)?;
-                report["beams"] = hitex::stats::beam_report(&p, &gm)?;
+                report["beams"] = hitex::report::stats::beam_report(&p, &gm)?;
             }
             report
         }
@@ -727,13 +737,13 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
             let load_ms = t.elapsed().as_secs_f64() * 1e3;
             let (ctx, _) = gpu()?;
             let gp = p.upload(&ctx)?;
-            let mut report = hitex::stats::report(&ctx, &gp, None, &name, load_ms, None);
+            let mut report = hitex::report::stats::report(&ctx, &gp, None, &name, load_ms, None);
             report["culled"] = serde_json::json!(p.culled);
             for (l, c) in report["levels"]
                 .as_array_mut()
                 .unwrap()
                 .iter_mut()
-                .zip(hitex::cull::culled_per_level(&p))
+                .zip(hitex::build::cull::culled_per_level(&p))
             {
                 l["culled"] = serde_json::json!(c);
             }
@@ -744,7 +754,7 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
         println!("{report}");
     } else if let Some(textures) = report["textures"].as_array() {
         for t in textures {
-            print!("{}", hitex::stats::format_text(t));
+            print!("{}", hitex::report::stats::format_text(t));
             println!("instances  {} of this texture\n", t["instances"]);
         }
         println!(
@@ -758,7 +768,7 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
             report["render_bytes"]
         );
     } else {
-        print!("{}", hitex::stats::format_text(&report));
+        print!("{}", hitex::report::stats::format_text(&report));
     }
     Ok(())
 }
@@ -773,7 +783,7 @@ fn stats_file(mut t: Textures, name: &str, load_ms: f64) -> Result<serde_json::V
     for x in &t.items {
         let p = x.pyramid.as_ref().unwrap();
         let gp = p.upload(&ctx)?;
-        let mut r = hitex::stats::report(&ctx, &gp, None, &x.name, 0.0, None);
+        let mut r = hitex::report::stats::report(&ctx, &gp, None, &x.name, 0.0, None);
         let count = t
             .instances
             .iter()
@@ -784,7 +794,7 @@ fn stats_file(mut t: Textures, name: &str, load_ms: f64) -> Result<serde_json::V
         bytes += r["bytes"].as_u64().unwrap_or(0);
         textures.push(r);
     }
-    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let r = hitex::render::cone_march::Renderer::new(&ctx)?;
     let gs = r.upload_instanced(&ctx, &t.instanced())?;
     Ok(serde_json::json!({
         "scene": name, "load_ms": load_ms, "textures": textures,
@@ -795,7 +805,7 @@ fn stats_file(mut t: Textures, name: &str, load_ms: f64) -> Result<serde_json::V
 }
 
 fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
-    hitex::grid::check_resolution(resolution)?;
+    hitex::texture::grid::check_resolution(resolution)?;
     let (scene, name) = load_scene(Some(mesh.to_path_buf()))?;
     let Scene::Mesh(mesh) = scene else {
         bail!("{name}: already a pyramid; build takes a mesh")
@@ -803,15 +813,15 @@ fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
     let gm = grid_mesh(&mesh, &name, resolution)?;
     let (ctx, pipes) = gpu()?;
     let t = Instant::now();
-    let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+    let gp = hitex::texture::pyramid::build(&ctx, &pipes, &gm)?;
     report_build(&gp);
     let mut p = gp.download(&ctx)?;
     if cull {
-        let culled = hitex::cull::cull(&mut p)?;
+        let culled = hitex::build::cull::cull(&mut p)?;
         let total: u64 = culled.iter().sum();
         eprintln!("hitex: culled {total} hidden voxels (per level: {culled:?})");
     }
-    hitex::htex::save(out, &p)?;
+    hitex::texture::htex::save(out, &p)?;
     let voxels: usize = p.levels.iter().map(|l| l.voxels()).sum();
     eprintln!(
         "hitex: wrote {} ({} levels, {voxels} voxels) in {:.0} ms",
@@ -828,7 +838,7 @@ fn gen_bamboo(seed: u64, out: &Path) -> Result<()> {
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("bamboo.mtl");
-    let (obj, mtl) = hitex::bamboo::generate(seed, mtl_name);
+    let (obj, mtl) = hitex::gen::bamboo::generate(seed, mtl_name);
     hitex::output::write_atomic(&mtl_path, mtl.as_bytes())?;
     hitex::output::write_atomic(out, obj.as_bytes())?;
     eprintln!("hitex: wrote {} and {}", out.display(), mtl_path.display());
@@ -839,7 +849,7 @@ fn gen_grove(count: u32, seed: u64, out: &Path) -> Result<()> {
     if count == 0 || count > 1 << 20 {
         bail!("--count {count}: use 1..=1048576 instances");
     }
-    if !hitex::scene::is_scene_file(out) {
+    if !hitex::render::scene::is_scene_file(out) {
         bail!("{}: a scene file ends in .toml", out.display());
     }
     let stem = out
@@ -851,9 +861,9 @@ fn gen_grove(count: u32, seed: u64, out: &Path) -> Result<()> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let (scene, ground, ground_mtl) = hitex::scene::grove(count, seed, stem);
+    let (scene, ground, ground_mtl) = hitex::render::scene::grove(count, seed, stem);
     let bamboo_mtl = format!("{stem}.bamboo.mtl");
-    let (bamboo, bmtl) = hitex::bamboo::generate(seed, &bamboo_mtl);
+    let (bamboo, bmtl) = hitex::gen::bamboo::generate(seed, &bamboo_mtl);
     // The meshes first: the scene file appears last, whole, when everything it names exists.
     hitex::output::write_atomic(&dir.join(&bamboo_mtl), bmtl.as_bytes())?;
     hitex::output::write_atomic(&dir.join(format!("{stem}.bamboo.obj")), bamboo.as_bytes())?;
@@ -871,7 +881,7 @@ fn gen_grove(count: u32, seed: u64, out: &Path) -> Result<()> {
 }
 
 /// Grid bbox of a pyramid (world units), for the default camera of a `.htex`.
-fn pyramid_bbox(p: &hitex::pyramid::Pyramid) -> ([f64; 3], [f64; 3]) {
+fn pyramid_bbox(p: &hitex::texture::pyramid::Pyramid) -> ([f64; 3], [f64; 3]) {
     let g = p.levels[0].grid();
     let lo = g.origin;
     let hi = [0, 1, 2].map(|a| g.origin[a] + g.dims[a] as f64 * g.h);
@@ -879,13 +889,13 @@ fn pyramid_bbox(p: &hitex::pyramid::Pyramid) -> ([f64; 3], [f64; 3]) {
 }
 
 fn render(a: RenderArgs) -> Result<()> {
-    use hitex::camera::Camera;
+    use hitex::render::camera::Camera;
     let t_all = Instant::now();
     let (w, h) = a.size;
     if a.normals == Normals::Smooth {
         bail!("--normals smooth is not supported by the cone renderer (its normals come from the faces)");
     }
-    hitex::image_out::kind(&a.out)?;
+    hitex::render::image::kind(&a.out)?;
     let forced_level = match a.look.level.as_str() {
         "auto" => None,
         k => Some(
@@ -905,7 +915,7 @@ fn render(a: RenderArgs) -> Result<()> {
     if a.look.sun.length() == 0.0 {
         bail!("--sun must not be the zero vector");
     }
-    hitex::grid::check_resolution(a.look.max_resolution).map_err(|e| {
+    hitex::texture::grid::check_resolution(a.look.max_resolution).map_err(|e| {
         anyhow::anyhow!(
             "{}",
             e.to_string().replace("--resolution", "--max-resolution")
@@ -960,12 +970,15 @@ fn render(a: RenderArgs) -> Result<()> {
                     .parse::<u32>()
                     .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?,
             };
-            hitex::grid::check_resolution(res)?;
+            hitex::texture::grid::check_resolution(res)?;
             json.insert("resolution".into(), serde_json::json!(res));
             let gm = grid_mesh(&mesh, &name, res)?;
-            check_level(forced_level, hitex::pyramid::level_count(gm.grid) as usize)?;
+            check_level(
+                forced_level,
+                hitex::texture::pyramid::level_count(gm.grid) as usize,
+            )?;
             let (ctx, pipes) = gpu()?;
-            let gp = hitex::pyramid::build(&ctx, &pipes, &gm)?;
+            let gp = hitex::texture::pyramid::build(&ctx, &pipes, &gm)?;
             report_build(&gp);
             let wall: serde_json::Map<String, serde_json::Value> = gp
                 .wall_ms
@@ -996,11 +1009,11 @@ fn render(a: RenderArgs) -> Result<()> {
         if inside {
             bail!("--cull-hidden on: the camera is inside the grid, where culled voxels could be seen");
         }
-        if g.voxel_count() <= hitex::cull::MAX_CULL_VOXELS {
-            let c = hitex::cull::cull(&mut p)?;
+        if g.voxel_count() <= hitex::build::cull::MAX_CULL_VOXELS {
+            let c = hitex::build::cull::cull(&mut p)?;
             json.insert("culled".into(), serde_json::json!(c));
         } else if a.cull_hidden == Cull::On {
-            hitex::cull::cull(&mut p)?;
+            hitex::build::cull::cull(&mut p)?;
         }
     }
     json.insert(
@@ -1014,11 +1027,11 @@ fn render(a: RenderArgs) -> Result<()> {
         Some(c) => c,
         None => gpu()?.0,
     };
-    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let r = hitex::render::cone_march::Renderer::new(&ctx)?;
     let gs = r.upload(&ctx, &p)?;
     let (img, times) = r.render(&ctx, &gs, &settings, 2)?;
-    hitex::image_out::save(&a.out, &img, w, h)?;
-    let (k0, k1) = hitex::cone_march::levels_used(&gs, &settings);
+    hitex::render::image::save(&a.out, &img, w, h)?;
+    let (k0, k1) = hitex::render::cone_march::levels_used(&gs, &settings);
     let gpu_ms = times.last().copied();
     eprintln!(
         "hitex: rendered {}x{} with levels {k0}..={k1}, GPU {} ms, wrote {}",
@@ -1054,7 +1067,7 @@ fn render_file(
     a: &RenderArgs,
     mut t: Textures,
     name: &str,
-    camera: hitex::camera::Camera,
+    camera: hitex::render::camera::Camera,
     forced_level: Option<u32>,
     t_all: Instant,
 ) -> Result<()> {
@@ -1064,7 +1077,7 @@ fn render_file(
             let n = r
                 .parse::<u32>()
                 .map_err(|_| anyhow::anyhow!("--resolution {r}: expected auto or a number"))?;
-            hitex::grid::check_resolution(n)?;
+            hitex::texture::grid::check_resolution(n)?;
             Some(n)
         }
     };
@@ -1106,12 +1119,12 @@ fn render_file(
     let settings = a
         .look
         .settings(camera, forced_level, a.sun_irradiance, a.ambient);
-    let r = hitex::cone_march::Renderer::new(&ctx)?;
+    let r = hitex::render::cone_march::Renderer::new(&ctx)?;
     let inst = t.instanced();
     let gs = r.upload_instanced(&ctx, &inst)?;
     let (img, times) = r.render(&ctx, &gs, &settings, 2)?;
-    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
-    let (k0, k1) = hitex::cone_march::levels_used(&gs, &settings);
+    hitex::render::image::save(&a.out, &img, camera.width, camera.height)?;
+    let (k0, k1) = hitex::render::cone_march::levels_used(&gs, &settings);
     let gpu_ms = times.last().copied();
     eprintln!(
         "hitex: rendered {}x{} with levels {k0}..={k1}, GPU {} ms, wrote {}",
@@ -1135,10 +1148,10 @@ fn render_file(
     Ok(())
 }
 
-/// `--resolution auto` for one mesh as it is (`hitex::scene::auto_resolution` with the identity).
-fn auto_resolution(mesh: &Mesh, cam: &hitex::camera::Camera, max: u32) -> (u32, f64) {
-    let one = hitex::scene::Instance::identity(0);
-    hitex::scene::auto_resolution(mesh, &[&one], cam, max)
+/// `--resolution auto` for one mesh as it is (`hitex::render::scene::auto_resolution` with the identity).
+fn auto_resolution(mesh: &Mesh, cam: &hitex::render::camera::Camera, max: u32) -> (u32, f64) {
+    let one = hitex::render::scene::Instance::identity(0);
+    hitex::render::scene::auto_resolution(mesh, &[&one], cam, max)
 }
 
 fn check_level(level: Option<u32>, levels: usize) -> Result<()> {
@@ -1151,7 +1164,7 @@ fn check_level(level: Option<u32>, levels: usize) -> Result<()> {
 }
 
 /// Per-stage build times on stderr when the build took long enough for a user to wonder.
-fn report_build(gp: &hitex::pyramid::GpuPyramid) {
+fn report_build(gp: &hitex::texture::pyramid::GpuPyramid) {
     let total: f64 = gp.wall_ms.iter().map(|(_, ms)| ms).sum();
     if total > 1000.0 {
         let stages: Vec<String> = gp
@@ -1171,14 +1184,14 @@ fn render_raster(
     a: &RenderArgs,
     scene: Scene,
     name: &str,
-    camera: hitex::camera::Camera,
+    camera: hitex::render::camera::Camera,
     t_all: Instant,
 ) -> Result<()> {
-    let (meshes, instances, triangles): (Vec<&Mesh>, Vec<hitex::scene::Instance>, u64) =
+    let (meshes, instances, triangles): (Vec<&Mesh>, Vec<hitex::render::scene::Instance>, u64) =
         match &scene {
             Scene::Mesh(m) => (
                 vec![m],
-                vec![hitex::scene::Instance::identity(0)],
+                vec![hitex::render::scene::Instance::identity(0)],
                 m.triangles.len() as u64,
             ),
             Scene::File(t) => (
@@ -1191,17 +1204,17 @@ fn render_raster(
             ),
         };
     let samples = a.samples.unwrap_or(4);
-    hitex::raster::supersampling(samples)?;
-    let sh = hitex::raster::Shading {
+    hitex::render::raster::supersampling(samples)?;
+    let sh = hitex::render::raster::Shading {
         light: a.look.light(a.sun_irradiance, a.ambient),
         samples,
     };
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
-    let r = hitex::raster::Raster::new(&ctx)?;
+    let r = hitex::render::raster::Raster::new(&ctx)?;
     let gm = r.upload_instanced(&ctx, &meshes, &instances, camera.eye)?;
     let (img, times) = r.render(&ctx, &gm, &camera, &sh, 2)?;
-    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
+    hitex::render::image::save(&a.out, &img, camera.width, camera.height)?;
     let ms = times.last().copied();
     eprintln!(
         "hitex: raster {}x{} at {samples} samples{}, wrote {}",
@@ -1228,11 +1241,11 @@ fn render_reference(
     a: &RenderArgs,
     scene: Scene,
     name: &str,
-    camera: hitex::camera::Camera,
+    camera: hitex::render::camera::Camera,
     t_all: Instant,
 ) -> Result<()> {
-    let (meshes, instances): (Vec<&Mesh>, Vec<hitex::scene::Instance>) = match &scene {
-        Scene::Mesh(m) => (vec![m], vec![hitex::scene::Instance::identity(0)]),
+    let (meshes, instances): (Vec<&Mesh>, Vec<hitex::render::scene::Instance>) = match &scene {
+        Scene::Mesh(m) => (vec![m], vec![hitex::render::scene::Instance::identity(0)]),
         Scene::File(t) => (t.meshes(name, "reference")?, t.instances.clone()),
         Scene::Pyramid(_) => bail!(
             "{name}: --method reference traces the mesh's triangles; give it the mesh, not a .htex"
@@ -1242,14 +1255,14 @@ fn render_reference(
     if samples == 0 || samples > 64 {
         bail!("--samples {samples}: the reference takes 1..=64 (S×S per pixel)");
     }
-    let sh = hitex::reference::Shading {
+    let sh = hitex::render::reference::Shading {
         light: a.look.light(a.sun_irradiance, a.ambient),
         samples,
     };
     let t = Instant::now();
-    let img = hitex::reference::render_instanced(&meshes, &instances, &camera, &sh);
+    let img = hitex::render::reference::render_instanced(&meshes, &instances, &camera, &sh);
     let ms = t.elapsed().as_secs_f64() * 1e3;
-    hitex::image_out::save(&a.out, &img, camera.width, camera.height)?;
+    hitex::render::image::save(&a.out, &img, camera.width, camera.height)?;
     eprintln!(
         "hitex: reference {}x{} at {samples}×{samples} samples in {ms:.0} ms, wrote {}",
         camera.width,

@@ -5,14 +5,14 @@
 //! changed, so an idle window costs no CPU. `--screenshot` renders N frames into the window and
 //! saves the last (scene and panel) for tests and docs.
 
-use crate::camera::Camera;
-use crate::cone_march::{GpuScene, Instanced, Renderer, Settings};
-use crate::cpu::composite::Model;
-use crate::gpu::GpuContext;
-use crate::grid::GridMesh;
-use crate::mesh::Mesh;
-use crate::pyramid::Pyramid;
-use crate::scene::Instance;
+use crate::gpu::context::GpuContext;
+use crate::model::composite::Model;
+use crate::render::camera::Camera;
+use crate::render::cone_march::{GpuScene, Instanced, Renderer, Settings};
+use crate::render::scene::Instance;
+use crate::texture::grid::GridMesh;
+use crate::texture::mesh::Mesh;
+use crate::texture::pyramid::Pyramid;
 use anyhow::{anyhow, bail, Result};
 use glam::DVec3;
 use std::path::PathBuf;
@@ -106,7 +106,7 @@ struct Gfx {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     ctx: Arc<GpuContext>,
-    pipes: Arc<crate::voxelize::Pipelines>,
+    pipes: Arc<crate::build::voxelize::Pipelines>,
     renderer: Renderer,
     display: wgpu::RenderPipeline,
     scene: GpuScene,
@@ -217,7 +217,7 @@ impl App {
                 Model::Correlated
             },
             isotropic: self.isotropic,
-            light: crate::light::Light {
+            light: crate::render::light::Light {
                 shadows: self.shadows,
                 sun: DVec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos()),
                 ..self.opts.settings.light
@@ -268,7 +268,7 @@ impl App {
             view_formats: vec![],
         };
         surface.configure(&ctx.device, &config);
-        let pipes = Arc::new(crate::voxelize::Pipelines::new(&ctx)?);
+        let pipes = Arc::new(crate::build::voxelize::Pipelines::new(&ctx)?);
         let renderer = Renderer::new(&ctx)?;
         let display = renderer.display_pipeline(&ctx, format);
         let scene = renderer.upload_instanced(&ctx, &self.opts.instanced())?;
@@ -313,7 +313,7 @@ impl App {
         std::thread::spawn(move || {
             let r = (|| {
                 let gm = GridMesh::fit(&mesh, res)?;
-                crate::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)
+                crate::texture::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)
             })();
             let _ = tx.send(r);
             window.request_redraw();
@@ -394,7 +394,7 @@ impl App {
         };
         let view = frame.texture.create_view(&Default::default());
         let (_bufs, bg) = g.renderer.bind(&g.ctx, &g.scene, &s);
-        let mut prof = crate::gpu::Profiler::new(&g.ctx, 1);
+        let mut prof = crate::gpu::context::Profiler::new(&g.ctx, 1);
         let mut enc = g.ctx.device.create_command_encoder(&Default::default());
         let extra =
             g.egui_renderer
@@ -550,7 +550,7 @@ impl App {
         }
         ui.separator();
         let g = self.gfx.as_ref().unwrap();
-        let (k0, k1) = crate::cone_march::levels_used(&g.scene, s);
+        let (k0, k1) = crate::render::cone_march::levels_used(&g.scene, s);
         ui.label(format!(
             "frame GPU {}",
             self.frame_ms.map_or("n/a".into(), |m| format!("{m:.1} ms"))

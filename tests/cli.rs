@@ -327,7 +327,7 @@ fn committed_bamboo_is_what_gen_makes() {
         std::fs::read(d.join("bamboo.mtl")).unwrap(),
         std::fs::read(root.join("bamboo.mtl")).unwrap()
     );
-    let mesh = hitex::mesh::Mesh::load_obj(&out).unwrap();
+    let mesh = hitex::texture::mesh::Mesh::load_obj(&out).unwrap();
     assert!(
         mesh.triangles.len() >= 40_000,
         "{} triangles",

@@ -1,12 +1,12 @@
 //! Saved pyramids: round trip and refusal of damaged or foreign files (no device needed: the
 //! pyramid comes from the CPU mirrors).
 
-use hitex::grid::GridMesh;
-use hitex::pyramid::Pyramid;
+use hitex::texture::grid::GridMesh;
+use hitex::texture::pyramid::Pyramid;
 
 fn mirror_pyramid() -> Pyramid {
     let bamboo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
-    let m = GridMesh::fit(&hitex::mesh::Mesh::load_obj(&bamboo).unwrap(), 48).unwrap();
+    let m = GridMesh::fit(&hitex::texture::mesh::Mesh::load_obj(&bamboo).unwrap(), 48).unwrap();
     let l0 = hitex::cpu::payload::level0(&m, &hitex::cpu::voxelize::voxelize(&m));
     Pyramid {
         levels: hitex::cpu::reduce::pyramid_levels(l0),
@@ -19,21 +19,24 @@ fn mirror_pyramid() -> Pyramid {
 fn round_trip_is_identical() {
     let p = mirror_pyramid();
     assert!(p.has_albedo() && p.levels.len() > 2);
-    let bytes = hitex::htex::encode(&p);
-    let q = hitex::htex::decode("t.htex", &bytes).unwrap();
+    let bytes = hitex::texture::htex::encode(&p);
+    let q = hitex::texture::htex::decode("t.htex", &bytes).unwrap();
     assert_eq!(p, q);
-    assert_eq!(bytes, hitex::htex::encode(&q));
+    assert_eq!(bytes, hitex::texture::htex::encode(&q));
 }
 
 fn refused(bytes: &[u8], needle: &str) {
-    let e = format!("{:#}", hitex::htex::decode("t.htex", bytes).unwrap_err());
+    let e = format!(
+        "{:#}",
+        hitex::texture::htex::decode("t.htex", bytes).unwrap_err()
+    );
     assert!(e.starts_with("t.htex: ") && e.contains(needle), "{e}");
     assert!(!e.contains('\n'), "one line: {e}");
 }
 
 #[test]
 fn damaged_and_foreign_files_are_refused() {
-    let bytes = hitex::htex::encode(&mirror_pyramid());
+    let bytes = hitex::texture::htex::encode(&mirror_pyramid());
     for cut in [0, 5, 11, 12, 40, bytes.len() / 2, bytes.len() - 1] {
         refused(&bytes[..cut], if cut < 12 { "not a .htex" } else { "" });
     }
@@ -42,12 +45,12 @@ fn damaged_and_foreign_files_are_refused() {
         let mut b = bytes.clone();
         b[pos] ^= 1 << (pos % 8);
         assert!(
-            hitex::htex::decode("t.htex", &b).is_err(),
+            hitex::texture::htex::decode("t.htex", &b).is_err(),
             "flip at {pos} accepted"
         );
     }
     let mut other = bytes.clone();
-    let next = hitex::htex::VERSION + 1;
+    let next = hitex::texture::htex::VERSION + 1;
     other[8..12].copy_from_slice(&next.to_le_bytes());
     refused(&other, &format!("version {next}"));
     refused(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "not a .htex");

@@ -4,9 +4,9 @@
 //! validation and grid fit, and to the `.htex` reader. Every case must give a valid result or an
 //! error, never a panic; valid results must be usable (finite grid, indices in range).
 
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
-use hitex::rng::SplitMix64;
+use hitex::gen::rng::SplitMix64;
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
@@ -174,18 +174,18 @@ fn saved_pyramid() -> Vec<u8> {
     let m = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 0.5, [24; 3]).unwrap()).unwrap();
     let pool = hitex::cpu::voxelize::voxelize(&m);
     let level0 = hitex::cpu::payload::level0(&m, &pool);
-    let p = hitex::pyramid::Pyramid {
+    let p = hitex::texture::pyramid::Pyramid {
         levels: hitex::cpu::reduce::pyramid_levels(level0),
         albedo: [0.8; 3],
         culled: false,
     };
-    hitex::htex::encode(&p)
+    hitex::texture::htex::encode(&p)
 }
 
 #[test]
 fn mutated_pyramids_load_or_fail_cleanly() {
     let good = saved_pyramid();
-    assert!(hitex::htex::decode("good.htex", &good).is_ok());
+    assert!(hitex::texture::htex::decode("good.htex", &good).is_ok());
     let mut rng = SplitMix64(7);
     let (mut ok, mut err) = (0u64, 0u64);
     for case in 0..12_000u64 {
@@ -217,10 +217,12 @@ fn mutated_pyramids_load_or_fail_cleanly() {
         // Half the cases carry a fixed-up checksum, so the parser behind it is exercised too.
         if case % 2 == 0 && b.len() >= 20 {
             let body = b.len() - 8;
-            let sum = hitex::htex::fnv1a(&b[..body]);
+            let sum = hitex::texture::htex::fnv1a(&b[..body]);
             b[body..].copy_from_slice(&sum.to_le_bytes());
         }
-        match catch_unwind(AssertUnwindSafe(|| hitex::htex::decode("case.htex", &b))) {
+        match catch_unwind(AssertUnwindSafe(|| {
+            hitex::texture::htex::decode("case.htex", &b)
+        })) {
             Ok(Ok(p)) => {
                 // A pyramid that loads must be self-consistent enough to index.
                 for l in &p.levels {

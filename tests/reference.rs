@@ -4,14 +4,14 @@ mod common;
 
 use common::{merge, quad, sphere};
 use glam::DVec3;
-use hitex::camera::Camera;
-use hitex::reference::{render, Shading};
+use hitex::render::camera::Camera;
+use hitex::render::reference::{render, Shading};
 
 fn shading(sun: DVec3, shadows: bool, samples: u32) -> Shading {
     Shading {
-        light: hitex::light::Light {
+        light: hitex::render::light::Light {
             sun: sun.normalize(),
-            ..hitex::light::Light::shadows(shadows)
+            ..hitex::render::light::Light::shadows(shadows)
         },
         samples,
     }

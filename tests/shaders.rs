@@ -1,7 +1,7 @@
 //! Shader checks that need no device: naga parses and validates every stage, every file in
 //! shaders/ belongs to a stage, and the structs shared with Rust have the same layout.
 
-use hitex::shaders::{validate, STAGES};
+use hitex::gpu::shaders::{validate, STAGES};
 
 #[test]
 fn naga_validates_every_stage() {
@@ -13,13 +13,29 @@ fn naga_validates_every_stage() {
 #[test]
 fn every_shader_file_is_compiled() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let name = entry.unwrap().file_name().into_string().unwrap();
-        let stem = name.trim_end_matches(".wgsl");
-        assert!(
-            hitex::shaders::INCLUDES.contains(&stem) || STAGES.iter().any(|(s, _, _)| *s == stem),
-            "shaders/{name} is not part of any stage in src/shaders.rs"
-        );
+    for (sub, names) in [("", false), ("shared", true)] {
+        for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let entry = entry.unwrap();
+            if entry.file_type().unwrap().is_dir() {
+                assert_eq!(
+                    entry.file_name(),
+                    "shared",
+                    "shaders/ holds stages and shared/"
+                );
+                continue;
+            }
+            let name = entry.file_name().into_string().unwrap();
+            let stem = name.trim_end_matches(".wgsl");
+            let known = if names {
+                hitex::gpu::shaders::INCLUDES.contains(&stem)
+            } else {
+                STAGES.iter().any(|(s, _, _)| *s == stem)
+            };
+            assert!(
+                known,
+                "shaders/{sub}/{name} is not part of any stage in src/gpu/shaders.rs"
+            );
+        }
     }
 }
 
@@ -42,7 +58,7 @@ fn wgsl_layout(stage: &str, name: &str) -> (Vec<(String, u32)>, u32) {
 
 #[test]
 fn grid_vertex_layout_matches() {
-    use hitex::grid::GridVertex;
+    use hitex::texture::grid::GridVertex;
     let (m, size) = wgsl_layout("voxelize", "GridVertex");
     assert_eq!(size as usize, std::mem::size_of::<GridVertex>());
     assert_eq!(
@@ -62,7 +78,7 @@ fn grid_vertex_layout_matches() {
 
 #[test]
 fn voxelize_params_layout_matches() {
-    use hitex::voxelize::VoxelizeParams;
+    use hitex::build::voxelize::VoxelizeParams;
     let (m, size) = wgsl_layout("voxelize", "VoxelizeParams");
     assert_eq!(size as usize, std::mem::size_of::<VoxelizeParams>());
     assert_eq!(
@@ -82,15 +98,18 @@ fn voxelize_params_layout_matches() {
 
 #[test]
 fn shared_constants_match() {
-    let common = hitex::shaders::COMMON;
-    assert!(common.contains(&format!("const BRICK: u32 = {}u;", hitex::grid::BRICK)));
+    let common = hitex::gpu::shaders::COMMON;
+    assert!(common.contains(&format!(
+        "const BRICK: u32 = {}u;",
+        hitex::texture::grid::BRICK
+    )));
     assert!(common.contains(&format!(
         "const BRICK_WORDS: u32 = {}u;",
-        hitex::grid::BRICK_WORDS
+        hitex::texture::grid::BRICK_WORDS
     )));
     assert!(common.contains(&format!(
         "const EMPTY: u32 = 0x{:x}u;",
-        hitex::brick_pool::EMPTY
+        hitex::texture::brick_pool::EMPTY
     )));
 }
 
@@ -104,25 +123,25 @@ fn uniform_blocks_match_their_rust_twins() {
     use std::mem::size_of;
     assert_eq!(
         wgsl_size("pool", "PoolParams"),
-        size_of::<hitex::pool::PoolParams>()
+        size_of::<hitex::build::pool::PoolParams>()
     );
     assert_eq!(
         wgsl_size("payload", "PayloadParams"),
-        size_of::<hitex::payload::PayloadParams>()
+        size_of::<hitex::build::payload::PayloadParams>()
     );
     assert_eq!(
         wgsl_size("reduce", "ReduceParams"),
-        size_of::<hitex::reduce::ReduceParams>()
+        size_of::<hitex::build::reduce::ReduceParams>()
     );
     assert_eq!(
         wgsl_size("cone_march", "LevelInfo"),
-        size_of::<hitex::cone_march::LevelInfo>()
+        size_of::<hitex::render::cone_march::LevelInfo>()
     );
     assert_eq!(
         wgsl_size("cone_march", "RenderParams"),
-        size_of::<hitex::cone_march::RenderParams>()
+        size_of::<hitex::render::cone_march::RenderParams>()
     );
-    use hitex::cone_march as c;
+    use hitex::render::cone_march as c;
     use std::mem::offset_of;
     let fields = |name: &str| -> Vec<(String, usize)> {
         wgsl_layout("cone_march", name)
@@ -189,11 +208,11 @@ fn uniform_blocks_match_their_rust_twins() {
 fn raster_params_match_the_shader() {
     assert_eq!(
         wgsl_size("raster", "RasterParams"),
-        size_of::<hitex::raster::RasterParams>()
+        size_of::<hitex::render::raster::RasterParams>()
     );
     let (m, _) = wgsl_layout("raster", "RasterParams");
     let got: Vec<(&str, usize)> = m.iter().map(|(n, o)| (n.as_str(), *o as usize)).collect();
-    use hitex::raster::RasterParams as P;
+    use hitex::render::raster::RasterParams as P;
     use std::mem::offset_of;
     assert_eq!(
         got,
@@ -208,7 +227,7 @@ fn raster_params_match_the_shader() {
 
 #[test]
 fn shader_constants_match_their_rust_twins() {
-    let cm = hitex::shaders::source("cone_march");
+    let cm = hitex::gpu::shaders::source("cone_march");
     assert!(cm.contains(&format!(
         "const EDGE_CLOSE: f32 = {};",
         hitex::cpu::reduce::EDGE_CLOSE
@@ -217,14 +236,14 @@ fn shader_constants_match_their_rust_twins() {
         "const EDGE_OVERLAP: f32 = {};",
         hitex::cpu::reduce::EDGE_OVERLAP
     )));
-    let r = hitex::shaders::source("reduce");
+    let r = hitex::gpu::shaders::source("reduce");
     assert!(r.contains(&format!(
         "const EDGE_CLOSE: f32 = {};",
         hitex::cpu::reduce::EDGE_CLOSE
     )));
-    let f = hitex::shaders::source("payload");
+    let f = hitex::gpu::shaders::source("payload");
     assert!(f.contains(&format!(
         "const PAYLOAD_WORDS: u32 = {}u;",
-        hitex::cpu::format::PAYLOAD_WORDS
+        hitex::texture::format::PAYLOAD_WORDS
     )));
 }

@@ -5,9 +5,9 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let mut bytes = data.to_vec();
-    bytes.extend_from_slice(&hitex::htex::fnv1a(data).to_le_bytes());
+    bytes.extend_from_slice(&hitex::texture::htex::fnv1a(data).to_le_bytes());
     for b in [data, &bytes[..]] {
-        if let Ok(p) = hitex::htex::decode("fuzz.htex", b) {
+        if let Ok(p) = hitex::texture::htex::decode("fuzz.htex", b) {
             for l in &p.levels {
                 let _ = l.payload_coords();
             }

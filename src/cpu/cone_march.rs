@@ -1,13 +1,13 @@
 //! Mirror of `shaders/cone_march.wgsl`: the same march, in f32 with the same operations, so a
 //! test can compare every pixel (DDA ties may flip a voxel on a few).
 
-use crate::cone_march::Settings;
-use crate::cone_march::{
+use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
+use crate::render::cone_march::Settings;
+use crate::render::cone_march::{
     params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
 };
-use crate::cpu::format::partial_fill;
-use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
-use crate::pyramid::{LevelIndex, Pyramid};
+use crate::texture::format::partial_fill;
+use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
 const MAX_STEPS: u32 = 4096;
@@ -719,11 +719,11 @@ impl Ctx<'_> {
     }
 }
 
-fn brick_allocated(l: &crate::pyramid::Level, x: [i64; 3]) -> bool {
+fn brick_allocated(l: &crate::texture::pyramid::Level, x: [i64; 3]) -> bool {
     let bd = l.grid().brick_dims();
     let b = (x[0] / 8) as usize
         + bd[0] as usize * ((x[1] / 8) as usize + bd[1] as usize * (x[2] / 8) as usize);
-    l.pool.index[b] != crate::brick_pool::EMPTY
+    l.pool.index[b] != crate::texture::brick_pool::EMPTY
 }
 
 /// Renders one pyramid on the CPU: linear premultiplied RGBA, row 0 at the top.

@@ -1,12 +1,12 @@
 //! Mirror of `shaders/payload.wgsl`: the level-0 payload from the triangle pieces inside each
 //! voxel, with the same sample points, fixed-point sums and quantization, in f64.
 
-use super::format;
-use super::sat::TriangleAxes;
-use super::voxelize::triangle_voxel_range;
-use crate::brick_pool::BrickPool;
-use crate::grid::{cross, sub, GridMesh, BRICK};
-use crate::pyramid::Level;
+use crate::model::sat::TriangleAxes;
+use crate::texture::brick_pool::BrickPool;
+use crate::texture::format;
+use crate::texture::grid::{cross, sub, GridMesh};
+use crate::texture::pairs::triangle_voxel_range;
+use crate::texture::pyramid::Level;
 use rayon::prelude::*;
 
 const FIX: f64 = 65536.0;
@@ -204,40 +204,10 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
     format::encode(rho, rho[0].max(rho[1]).max(rho[2]), mask, normals, albedo)
 }
 
-/// Voxels of the pool in payload order (slot, then bit), as grid coordinates.
-pub fn payload_order(pool: &BrickPool) -> Vec<[i64; 3]> {
-    let bd = pool.grid.brick_dims();
-    let mut slots: Vec<(u32, u32)> = pool
-        .index
-        .iter()
-        .enumerate()
-        .filter(|(_, &s)| s != crate::brick_pool::EMPTY)
-        .map(|(b, &s)| (s, b as u32))
-        .collect();
-    slots.sort_unstable();
-    let mut out = Vec::new();
-    for (s, b) in slots {
-        let (bx, by, bz) = (b % bd[0], (b / bd[0]) % bd[1], b / (bd[0] * bd[1]));
-        for w in 0..crate::grid::BRICK_WORDS {
-            let mut m = pool.masks[(s * crate::grid::BRICK_WORDS + w) as usize];
-            while m != 0 {
-                let bit = w * 32 + m.trailing_zeros();
-                m &= m - 1;
-                out.push([
-                    (bx * BRICK + bit % 8) as i64,
-                    (by * BRICK + (bit / 8) % 8) as i64,
-                    (bz * BRICK + bit / 64) as i64,
-                ]);
-            }
-        }
-    }
-    out
-}
-
 /// The level-0 level the GPU must produce from `pool` (the mirror's or the GPU's occupancy).
 pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
-    let has_albedo = crate::pyramid::triangle_albedo(m).is_some();
-    let order = payload_order(pool);
+    let has_albedo = crate::texture::pyramid::triangle_albedo(m).is_some();
+    let order = crate::texture::brick_pool::payload_order(pool);
     let [dx, dy, _] = m.grid.dims.map(|d| d as u64);
     let lin = |x: [i64; 3]| x[0] as u64 + dx * (x[1] as u64 + dy * x[2] as u64);
     let overlaps = overlaps(m);
@@ -259,7 +229,7 @@ pub fn level0(m: &GridMesh, pool: &BrickPool) -> Level {
                 let local = m
                     .triangle(t as usize)
                     .map(|p| [0, 1, 2].map(|a| p[a] - x[a] as f64));
-                super::slab::union(e, super::slab::clipped_extent(local, n))
+                crate::model::slab::union(e, crate::model::slab::clipped_extent(local, n))
             });
             format::set_slab(&mut w, slab);
             w

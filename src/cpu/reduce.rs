@@ -1,9 +1,9 @@
 //! Mirror of `shaders/reduce.wgsl`: level k+1 from level k, 2×2×2 (see the shader for the model).
 
-use super::format;
-use crate::brick_pool::BrickPool;
-use crate::grid::Grid;
-use crate::pyramid::Level;
+use crate::texture::brick_pool::BrickPool;
+use crate::texture::format;
+use crate::texture::grid::Grid;
+use crate::texture::pyramid::Level;
 use std::collections::HashMap;
 
 /// Edge fills summing to at least this close their cell, in the reduction and along a beam: the
@@ -111,7 +111,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
     let pool = BrickPool::from_voxels(parent_grid, &occ);
     let has_albedo = child.stride > format::PAYLOAD_WORDS;
     let mut payload = Vec::new();
-    for pv in super::payload::payload_order(&pool) {
+    for pv in crate::texture::brick_pool::payload_order(&pool) {
         let mut present = [None; 8];
         for (j, slot) in present.iter_mut().enumerate() {
             let c = [0, 1, 2].map(|a| pv[a] * 2 + ((j >> a) & 1) as i64);
@@ -168,7 +168,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
             let Some(c) = c else { return e };
             let off = [0, 1, 2].map(|a| ((j >> a) & 1) as u32);
             let nc = c.normal[c.slab_axis()];
-            super::slab::union(e, super::slab::child_extent(nc, c.slab, off, np))
+            crate::model::slab::union(e, crate::model::slab::child_extent(nc, c.slab, off, np))
         });
         format::set_slab(&mut w, slab);
         payload.extend(w);
@@ -179,7 +179,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
 /// Every level from level 0 (the mirror of the whole reduction).
 pub fn pyramid_levels(level0: Level) -> Vec<Level> {
     let g0 = level0.grid();
-    let n = crate::pyramid::level_count(g0);
+    let n = crate::texture::pyramid::level_count(g0);
     let mut levels = vec![level0];
     for k in 1..n {
         let next = reduce(levels.last().unwrap(), g0.level(k));

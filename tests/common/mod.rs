@@ -1,8 +1,8 @@
 //! Meshes the tests build, shared by every test binary (each uses a subset).
 #![allow(dead_code)]
 
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
 
 /// A closed axis-aligned box mesh [lo, hi].
 pub fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {

@@ -6,10 +6,10 @@ use crate::pyramid::gpu_pyramid;
 use crate::render::{gpu_render, settings};
 use crate::shared_mesh;
 use glam::DVec3;
-use hitex::camera::Camera;
-use hitex::cpu::composite::Model;
-use hitex::grid::GridMesh;
-use hitex::metrics::{compare, ImageError};
+use hitex::model::composite::Model;
+use hitex::render::camera::Camera;
+use hitex::report::metrics::{compare, ImageError};
+use hitex::texture::grid::GridMesh;
 
 /// Measured errors (FLIP, RMSE) of the cone march at k = 0..3 (2026-12-12 session 4, lavapipe;
 /// session 3: (0.0603, 0.0718), (0.0782, 0.0642), (0.0327, 0.0452), (0.0115, 0.0263) — the
@@ -39,8 +39,8 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
     let base = Camera::default_for(lo, hi, false, 40.0, 128, 128);
     let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;
     let dir = (base.eye - c).normalize();
-    let sh = hitex::reference::Shading {
-        light: hitex::light::Light::shadows(true),
+    let sh = hitex::render::reference::Shading {
+        light: hitex::render::light::Light::shadows(true),
         samples: 8,
     };
     for k in 0..4usize {
@@ -51,12 +51,12 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
             target: c,
             ..base
         };
-        let truth = hitex::reference::render(&mesh, &cam, &sh);
+        let truth = hitex::render::reference::render(&mesh, &cam, &sh);
         let run = |model, isotropic| -> ImageError {
-            let s = hitex::cone_march::Settings {
+            let s = hitex::render::cone_march::Settings {
                 model,
                 isotropic,
-                light: hitex::light::Light::shadows(true),
+                light: hitex::render::light::Light::shadows(true),
                 ..settings(cam)
             };
             let img = gpu_render(&p, &s);

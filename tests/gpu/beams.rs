@@ -4,12 +4,14 @@
 use crate::common::box_mesh;
 use crate::pyramid::gpu_pyramid;
 use crate::shared_mesh;
-use hitex::beams::{default_sample, measure, predict, summarize, triangles_in_box, truth, Beam};
-use hitex::cpu::composite::Model;
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
-use hitex::pyramid::LevelIndex;
-use hitex::rng::SplitMix64;
+use hitex::gen::rng::SplitMix64;
+use hitex::model::composite::Model;
+use hitex::report::beams::{
+    default_sample, measure, predict, summarize, triangles_in_box, truth, Beam,
+};
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
+use hitex::texture::pyramid::LevelIndex;
 
 fn rotate_x(m: &mut Mesh, deg: f64, c: [f64; 3]) {
     let (s, co) = deg.to_radians().sin_cos();
@@ -179,8 +181,8 @@ fn fog_is_as_good_as_exponential() {
         } else {
             [0.0, 1.0, 0.0]
         };
-        let u = hitex::cpu::format::normalize(hitex::grid::cross(w, a));
-        let v = hitex::grid::cross(w, u);
+        let u = hitex::texture::format::normalize(hitex::texture::grid::cross(w, a));
+        let v = hitex::texture::grid::cross(w, u);
         let th = std::f64::consts::TAU * f();
         for k in 0..3 {
             let ang = th + k as f64 * std::f64::consts::TAU / 3.0;

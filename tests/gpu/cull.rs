@@ -3,10 +3,10 @@
 
 use crate::common::{box_mesh, merge, sphere};
 use crate::pyramid::gpu_pyramid;
-use hitex::beams::{predict, Beam};
-use hitex::cpu::composite::Model;
-use hitex::grid::{Grid, GridMesh};
-use hitex::pyramid::{LevelIndex, Pyramid};
+use hitex::model::composite::Model;
+use hitex::report::beams::{predict, Beam};
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::pyramid::{LevelIndex, Pyramid};
 
 /// A sphere inside a closed double-walled box, on a 64³ unit grid.
 pub fn boxed_sphere() -> GridMesh {
@@ -56,8 +56,8 @@ fn outside_beams(p: &Pyramid) -> Vec<(f64, f64)> {
 fn culling_a_boxed_sphere_changes_no_beam_from_outside() {
     let full = gpu_pyramid(&boxed_sphere());
     let mut culled = full.clone();
-    let per_level = hitex::cull::cull(&mut culled).unwrap();
-    assert_eq!(per_level, hitex::cull::culled_per_level(&culled));
+    let per_level = hitex::build::cull::cull(&mut culled).unwrap();
+    assert_eq!(per_level, hitex::build::cull::culled_per_level(&culled));
     for (k, (l, c)) in full.levels.iter().zip(&per_level).enumerate() {
         eprintln!(
             "level {k}: {} voxels, {c} culled ({:.1}%)",
@@ -89,10 +89,10 @@ fn culling_a_boxed_sphere_changes_no_beam_from_outside() {
         before.len()
     );
     // A culled pyramid round-trips through .htex and says it is culled.
-    let q = hitex::htex::decode("c.htex", &hitex::htex::encode(&culled)).unwrap();
+    let q = hitex::texture::htex::decode("c.htex", &hitex::texture::htex::encode(&culled)).unwrap();
     assert_eq!(q, culled);
     assert!(
-        hitex::cull::cull(&mut culled).is_err(),
+        hitex::build::cull::cull(&mut culled).is_err(),
         "culling twice is refused"
     );
 }

@@ -9,10 +9,10 @@ use crate::pyramid::gpu_pyramid;
 use crate::raster::raster_render;
 use crate::render::{gpu_render, settings};
 use glam::DVec3;
-use hitex::camera::Camera;
-use hitex::cone_march::Settings;
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
+use hitex::render::camera::Camera;
+use hitex::render::cone_march::Settings;
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
 
 fn finite(what: &str, img: &[[f32; 4]]) {
     for (i, p) in img.iter().enumerate() {
@@ -77,7 +77,7 @@ fn cases() -> Vec<(&'static str, GridMesh)> {
     );
     // 10⁴ triangles inside one voxel.
     let mut crowd = Mesh::from_triangles("crowd", Vec::new(), Vec::new());
-    let mut rng = hitex::rng::SplitMix64(3);
+    let mut rng = hitex::gen::rng::SplitMix64(3);
     for _ in 0..10_000 {
         let b = crowd.positions.len() as u32;
         for _ in 0..3 {
@@ -85,7 +85,7 @@ fn cases() -> Vec<(&'static str, GridMesh)> {
             crowd.positions.push(p);
         }
         crowd.triangles.push([b, b + 1, b + 2]);
-        crowd.face_albedo.push(hitex::mesh::DEFAULT_ALBEDO);
+        crowd.face_albedo.push(hitex::texture::mesh::DEFAULT_ALBEDO);
     }
     // Far from the origin, and tiny.
     let mut offset = sphere([0.0; 3], 1.0, 24, 12);
@@ -182,7 +182,7 @@ fn every_hard_case_renders_finite_images() {
             for shadows in [false, true] {
                 let what = format!("{name}, view {i}, shadows {shadows}");
                 let s = Settings {
-                    light: hitex::light::Light::shadows(shadows),
+                    light: hitex::render::light::Light::shadows(shadows),
                     ..settings(cam)
                 };
                 finite(&format!("cone: {what}"), &gpu_render(&p, &s));
@@ -197,13 +197,13 @@ fn every_hard_case_renders_finite_images() {
                     &format!("raster: {what}"),
                     &raster_render(&mesh, &cam, shadows, 4),
                 );
-                let sh = hitex::reference::Shading {
-                    light: hitex::light::Light::shadows(shadows),
+                let sh = hitex::render::reference::Shading {
+                    light: hitex::render::light::Light::shadows(shadows),
                     samples: 2,
                 };
                 finite(
                     &format!("reference: {what}"),
-                    &hitex::reference::render(&mesh, &cam, &sh),
+                    &hitex::render::reference::render(&mesh, &cam, &sh),
                 );
             }
         }

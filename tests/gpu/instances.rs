@@ -8,12 +8,12 @@ use crate::pyramid::gpu_pyramid;
 use crate::render::{pixels_differing, settings};
 use crate::{gpu, shared_mesh};
 use glam::{DMat3, DVec3};
-use hitex::camera::Camera;
-use hitex::cone_march::{Instanced, Renderer, Settings};
-use hitex::grid::GridMesh;
-use hitex::mesh::Mesh;
-use hitex::raster::Raster;
-use hitex::scene::{rotation_from_degrees, Instance};
+use hitex::render::camera::Camera;
+use hitex::render::cone_march::{Instanced, Renderer, Settings};
+use hitex::render::raster::Raster;
+use hitex::render::scene::{rotation_from_degrees, Instance};
+use hitex::texture::grid::GridMesh;
+use hitex::texture::mesh::Mesh;
 use std::sync::OnceLock;
 
 fn renderer() -> &'static Renderer {
@@ -33,11 +33,17 @@ fn cone(s: &Instanced, st: &Settings) -> Vec<[f32; 4]> {
     r.render(&g.ctx, &scene, st, 1).unwrap().0
 }
 
-fn light(shadows: bool, samples: u32) -> (hitex::raster::Shading, hitex::reference::Shading) {
-    let light = hitex::light::Light::shadows(shadows);
+fn light(
+    shadows: bool,
+    samples: u32,
+) -> (
+    hitex::render::raster::Shading,
+    hitex::render::reference::Shading,
+) {
+    let light = hitex::render::light::Light::shadows(shadows);
     (
-        hitex::raster::Shading { light, samples },
-        hitex::reference::Shading { light, samples: 4 },
+        hitex::render::raster::Shading { light, samples },
+        hitex::render::reference::Shading { light, samples: 4 },
     )
 }
 
@@ -63,8 +69,8 @@ fn transformed(m: &Mesh, i: &Instance) -> Mesh {
     t
 }
 
-fn err(a: &[[f32; 4]], b: &[[f32; 4]], w: u32) -> hitex::metrics::ImageError {
-    hitex::metrics::compare(a, b, w, w).unwrap()
+fn err(a: &[[f32; 4]], b: &[[f32; 4]], w: u32) -> hitex::report::metrics::ImageError {
+    hitex::report::metrics::compare(a, b, w, w).unwrap()
 }
 
 /// A sphere on a slab, rotated about a tilted axis, scaled 0.6, moved: each renderer's instance
@@ -100,11 +106,11 @@ fn transformed_instance_matches_the_transformed_mesh() {
     let q = gpu_pyramid(&GridMesh::fit(&moved, (longest / h).round() as u32).unwrap());
     for shadows in [false, true] {
         let st = Settings {
-            light: hitex::light::Light::shadows(shadows),
+            light: hitex::render::light::Light::shadows(shadows),
             ..settings(cam)
         };
         let (_, sh) = light(shadows, 4);
-        let truth = hitex::reference::render(&moved, &cam, &sh);
+        let truth = hitex::render::reference::render(&moved, &cam, &sh);
         let a = cone(
             &Instanced {
                 pyramids: vec![&p],
@@ -132,7 +138,7 @@ fn transformed_instance_matches_the_transformed_mesh() {
         eprintln!("raster, shadows {shadows}: {e:?}");
         // Measured: 0 (the same coverage; shading differences below the f16 target's step).
         assert!(e.rmse < 0.005 && e.alpha_mae < 0.0005, "raster {e:?}");
-        let fa = hitex::reference::render_instanced(&[&mesh], &[inst], &cam, &sh);
+        let fa = hitex::render::reference::render_instanced(&[&mesh], &[inst], &cam, &sh);
         let e = err(&truth, &fa, w);
         eprintln!("reference, shadows {shadows}: {e:?}");
         // Measured: 0 (f64 throughout).
@@ -234,7 +240,7 @@ fn overlapping_instances_composite_in_depth_order() {
             ("raster", raster_render(&[&mesh], &order, &cam, false)),
             (
                 "reference",
-                hitex::reference::render_instanced(&[&mesh], &order, &cam, &sh),
+                hitex::render::reference::render_instanced(&[&mesh], &order, &cam, &sh),
             ),
         ];
         for (what, img) in imgs {
@@ -317,7 +323,7 @@ fn instanced_shader_matches_mirror() {
         for shadows in [false, true] {
             let s = Settings {
                 level,
-                light: hitex::light::Light::shadows(shadows),
+                light: hitex::render::light::Light::shadows(shadows),
                 ..settings(cam)
             };
             let g = cone(&scene, &s);
@@ -383,9 +389,10 @@ fn more_overlapping_instances_than_active_slots() {
 /// dropped most shadows.
 #[test]
 fn grove_shadows_match_the_reference() {
-    let (text, ground, _) = hitex::scene::grove(4, 2, "g");
-    let sf = hitex::scene::SceneFile::parse("g.toml", &text, std::path::Path::new(".")).unwrap();
-    let (bamboo, _) = hitex::bamboo::generate(2, "none.mtl");
+    let (text, ground, _) = hitex::render::scene::grove(4, 2, "g");
+    let sf =
+        hitex::render::scene::SceneFile::parse("g.toml", &text, std::path::Path::new(".")).unwrap();
+    let (bamboo, _) = hitex::gen::bamboo::generate(2, "none.mtl");
     let meshes = [
         Mesh::parse_obj("bamboo", bamboo.as_bytes(), None).unwrap(),
         Mesh::parse_obj("ground", ground.as_bytes(), None).unwrap(),
@@ -417,7 +424,7 @@ fn grove_shadows_match_the_reference() {
             cone(
                 &scene,
                 &Settings {
-                    light: hitex::light::Light::shadows(true),
+                    light: hitex::render::light::Light::shadows(true),
                     ..settings(cam)
                 },
             ),
@@ -425,8 +432,18 @@ fn grove_shadows_match_the_reference() {
         ),
         (
             "reference",
-            hitex::reference::render_instanced(&refs, &sf.instances, &cam, &light(true, 2).1),
-            hitex::reference::render_instanced(&refs, &sf.instances, &cam, &light(false, 2).1),
+            hitex::render::reference::render_instanced(
+                &refs,
+                &sf.instances,
+                &cam,
+                &light(true, 2).1,
+            ),
+            hitex::render::reference::render_instanced(
+                &refs,
+                &sf.instances,
+                &cam,
+                &light(false, 2).1,
+            ),
         ),
     ] {
         let d = sum(&off) - sum(&on);

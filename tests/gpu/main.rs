@@ -14,8 +14,8 @@ mod raster;
 mod render;
 mod voxelize;
 
-use hitex::gpu::GpuContext;
-use hitex::voxelize::Pipelines;
+use hitex::build::voxelize::Pipelines;
+use hitex::gpu::context::GpuContext;
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
@@ -39,7 +39,7 @@ pub fn gpu() -> std::sync::MutexGuard<'static, Gpu> {
 }
 
 /// A mesh from ../shared/meshes, or None (with a message) when the folder is absent.
-pub fn shared_mesh(name: &str) -> Option<hitex::mesh::Mesh> {
+pub fn shared_mesh(name: &str) -> Option<hitex::texture::mesh::Mesh> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
     if !dir.is_dir() {
         eprintln!(
@@ -48,5 +48,5 @@ pub fn shared_mesh(name: &str) -> Option<hitex::mesh::Mesh> {
         );
         return None;
     }
-    Some(hitex::mesh::Mesh::load_obj(&dir.join(name)).expect("loading a shared mesh"))
+    Some(hitex::texture::mesh::Mesh::load_obj(&dir.join(name)).expect("loading a shared mesh"))
 }

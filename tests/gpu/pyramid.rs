@@ -2,16 +2,16 @@
 //! mirror and vs voxelizing coarser grids, the one-voxel wall, determinism.
 
 use crate::{gpu, shared_mesh};
-use hitex::cpu::format::{angle_deg, decode, Voxel};
 use hitex::cpu::payload::overlaps;
 use hitex::cpu::voxelize::{compare_with_ties, voxelize as mirror_voxelize, TIE_EPS};
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
-use hitex::pyramid::{Level, Pyramid};
+use hitex::texture::format::{angle_deg, decode, Voxel};
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
+use hitex::texture::pyramid::{Level, Pyramid};
 
 pub fn gpu_pyramid(m: &GridMesh) -> Pyramid {
     let g = gpu();
-    let p = hitex::pyramid::build(&g.ctx, &g.pipes, m).expect("GPU pyramid");
+    let p = hitex::texture::pyramid::build(&g.ctx, &g.pipes, m).expect("GPU pyramid");
     p.download(&g.ctx).expect("download")
 }
 
@@ -157,7 +157,7 @@ fn rho_error(m: &GridMesh) -> (f64, f64, f64) {
                 .map(|&(_, t)| t)
                 .collect();
             (0..3).map(move |a| {
-                (v.rho[a] - hitex::cpu::rays::voxel_coverage(m, &tris, *x, 1.0, a, 32)).abs()
+                (v.rho[a] - hitex::report::rays::voxel_coverage(m, &tris, *x, 1.0, a, 32)).abs()
             })
         })
         .collect();
@@ -274,7 +274,7 @@ fn saved_pyramid_round_trips_through_the_gpu() {
         return;
     };
     let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
-    let q = hitex::htex::decode("b.htex", &hitex::htex::encode(&p)).unwrap();
+    let q = hitex::texture::htex::decode("b.htex", &hitex::texture::htex::encode(&p)).unwrap();
     assert_eq!(p, q);
     let g = gpu();
     assert_eq!(q.upload(&g.ctx).unwrap().download(&g.ctx).unwrap(), p);
@@ -316,7 +316,7 @@ fn slab_bounds_the_surface_at_every_level() {
                 let off: f64 = (0..3)
                     .map(|a| n[a] * (((x0[a] - (xk[a] << k)) as f64 + 0.5) / scale - 0.5))
                     .sum();
-                let Some(e) = hitex::cpu::slab::clipped_extent(local, nk) else {
+                let Some(e) = hitex::model::slab::clipped_extent(local, nk) else {
                     continue;
                 };
                 let e = [e[0] + off, e[1] + off];

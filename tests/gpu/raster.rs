@@ -6,10 +6,10 @@ use crate::gpu;
 use crate::pyramid::gpu_pyramid;
 use crate::render::{gpu_render, settings};
 use glam::DVec3;
-use hitex::camera::Camera;
-use hitex::grid::GridMesh;
-use hitex::mesh::Mesh;
-use hitex::raster::{Raster, Shading};
+use hitex::render::camera::Camera;
+use hitex::render::raster::{Raster, Shading};
+use hitex::texture::grid::GridMesh;
+use hitex::texture::mesh::Mesh;
 use std::sync::OnceLock;
 
 fn raster() -> &'static Raster {
@@ -22,18 +22,18 @@ pub fn raster_render(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> 
     let g = gpu();
     let gm = r.upload(&g.ctx, mesh, cam.eye).unwrap();
     let sh = Shading {
-        light: hitex::light::Light::shadows(shadows),
+        light: hitex::render::light::Light::shadows(shadows),
         samples,
     };
     r.render(&g.ctx, &gm, cam, &sh, 1).unwrap().0
 }
 
 fn reference(mesh: &Mesh, cam: &Camera, shadows: bool, samples: u32) -> Vec<[f32; 4]> {
-    let sh = hitex::reference::Shading {
-        light: hitex::light::Light::shadows(shadows),
+    let sh = hitex::render::reference::Shading {
+        light: hitex::render::light::Light::shadows(shadows),
         samples,
     };
-    hitex::reference::render(mesh, cam, &sh)
+    hitex::render::reference::render(mesh, cam, &sh)
 }
 
 /// A sphere resting on a box: curved silhouette, a cast shadow, flat faces.
@@ -68,7 +68,7 @@ fn raster_at_16_samples_matches_the_reference() {
     for (shadows, rmse_max, alpha_max) in [(false, 0.0055, 0.001), (true, 0.0095, 0.001)] {
         let r = raster_render(&mesh, &cam, shadows, 16);
         let t = reference(&mesh, &cam, shadows, 8);
-        let e = hitex::metrics::compare(&t, &r, cam.width, cam.height).unwrap();
+        let e = hitex::report::metrics::compare(&t, &r, cam.width, cam.height).unwrap();
         eprintln!("raster 16 vs reference 8×8, shadows {shadows}: {e:?}");
         assert!(e.rmse <= rmse_max, "shadows {shadows}: rmse {}", e.rmse);
         assert!(
@@ -78,7 +78,7 @@ fn raster_at_16_samples_matches_the_reference() {
         );
         // One sample per pixel is visibly worse: the test can tell the two apart.
         let r1 = raster_render(&mesh, &cam, shadows, 1);
-        let e1 = hitex::metrics::compare(&t, &r1, cam.width, cam.height).unwrap();
+        let e1 = hitex::report::metrics::compare(&t, &r1, cam.width, cam.height).unwrap();
         assert!(
             e1.alpha_mae > 2.0 * e.alpha_mae,
             "1 sample {e1:?} vs 16 {e:?}"

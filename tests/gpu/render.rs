@@ -5,11 +5,11 @@ use crate::common::sphere;
 use crate::pyramid::gpu_pyramid;
 use crate::{gpu, shared_mesh};
 use glam::DVec3;
-use hitex::camera::Camera;
-use hitex::cone_march::{Renderer, Settings};
-use hitex::cpu::composite::Model;
-use hitex::grid::GridMesh;
-use hitex::pyramid::Pyramid;
+use hitex::model::composite::Model;
+use hitex::render::camera::Camera;
+use hitex::render::cone_march::{Renderer, Settings};
+use hitex::texture::grid::GridMesh;
+use hitex::texture::pyramid::Pyramid;
 use std::sync::OnceLock;
 
 fn renderer() -> &'static Renderer {
@@ -24,7 +24,7 @@ pub fn settings(camera: Camera) -> Settings {
         lod_bias: 0.0,
         model: Model::Correlated,
         isotropic: false,
-        light: hitex::light::Light::default(),
+        light: hitex::render::light::Light::default(),
     }
 }
 
@@ -66,7 +66,7 @@ fn shader_matches_mirror_on_every_pixel() {
                 let s = Settings {
                     level,
                     model,
-                    light: hitex::light::Light::shadows(shadows),
+                    light: hitex::render::light::Light::shadows(shadows),
                     ..settings(cam)
                 };
                 let g = gpu_render(&p, &s);
@@ -96,7 +96,7 @@ fn renders_are_deterministic_and_finite() {
     let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
     let (lo, hi) = mesh.bbox().unwrap();
     let s = Settings {
-        light: hitex::light::Light::shadows(true),
+        light: hitex::render::light::Light::shadows(true),
         ..settings(Camera::default_for(lo, hi, false, 40.0, 96, 64))
     };
     let a = gpu_render(&p, &s);
@@ -253,7 +253,7 @@ fn aligned_plates_transmit_half_on_screen() {
 fn culling_changes_no_image_from_outside() {
     let full = gpu_pyramid(&crate::cull::boxed_sphere());
     let mut culled = full.clone();
-    hitex::cull::cull(&mut culled).unwrap();
+    hitex::build::cull::cull(&mut culled).unwrap();
     let cam = Camera::default_for([4.3; 3], [59.7; 3], false, 40.0, 64, 64);
     let mut cases: Vec<Settings> = (0..=3)
         .map(|k| Settings {
@@ -268,7 +268,7 @@ fn culling_changes_no_image_from_outside() {
     for s in cases {
         for shadows in [false, true] {
             let s = Settings {
-                light: hitex::light::Light::shadows(shadows),
+                light: hitex::render::light::Light::shadows(shadows),
                 ..s
             };
             let (a, b) = (gpu_render(&full, &s), gpu_render(&culled, &s));
@@ -333,7 +333,7 @@ fn hard_views_give_finite_images() {
             let img = gpu_render(
                 &p,
                 &Settings {
-                    light: hitex::light::Light::shadows(shadows),
+                    light: hitex::render::light::Light::shadows(shadows),
                     ..settings(cam)
                 },
             );
@@ -341,7 +341,7 @@ fn hard_views_give_finite_images() {
             let cpu = hitex::cpu::cone_march::render(
                 &p,
                 &Settings {
-                    light: hitex::light::Light::shadows(shadows),
+                    light: hitex::render::light::Light::shadows(shadows),
                     ..settings(cam)
                 },
             );

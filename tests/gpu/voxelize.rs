@@ -1,15 +1,16 @@
 //! GPU voxelization against its CPU mirror and against exact counts.
 
 use crate::{gpu, shared_mesh};
-use hitex::brick_pool::BrickPool;
 use hitex::cpu::voxelize::{ambiguous_voxels, compare_with_ties, voxelize as mirror, TIE_EPS};
-use hitex::grid::{Grid, GridMesh};
-use hitex::mesh::Mesh;
+use hitex::texture::brick_pool::BrickPool;
+use hitex::texture::grid::{Grid, GridMesh};
+use hitex::texture::mesh::Mesh;
 
 fn gpu_pool(m: &GridMesh) -> BrickPool {
     let g = gpu();
-    let mut prof = hitex::gpu::Profiler::new(&g.ctx, 0);
-    let vox = hitex::voxelize::voxelize(&g.ctx, &g.pipes, m, &mut prof).expect("GPU voxelization");
+    let mut prof = hitex::gpu::context::Profiler::new(&g.ctx, 0);
+    let vox =
+        hitex::build::voxelize::voxelize(&g.ctx, &g.pipes, m, &mut prof).expect("GPU voxelization");
     vox.level.download(&g.ctx).expect("download").pool
 }
 
@@ -228,8 +229,8 @@ fn grid_over_device_limits_is_a_clear_error() {
     )
     .unwrap();
     let g = gpu();
-    let mut prof = hitex::gpu::Profiler::new(&g.ctx, 0);
-    let err = match hitex::voxelize::voxelize(&g.ctx, &g.pipes, &m, &mut prof) {
+    let mut prof = hitex::gpu::context::Profiler::new(&g.ctx, 0);
+    let err = match hitex::build::voxelize::voxelize(&g.ctx, &g.pipes, &m, &mut prof) {
         Ok(_) => panic!("an 8192³ grid must exceed lavapipe's 128 MiB binding"),
         Err(e) => format!("{e:#}"),
     };
@@ -261,7 +262,7 @@ fn zurich_offset_and_scale_invariance() {
     let image = |m: &Mesh, gm: &GridMesh| {
         let p = crate::pyramid::gpu_pyramid(gm);
         let (l, h) = m.bbox().unwrap();
-        let cam = hitex::camera::Camera::default_for(l, h, false, 40.0, 64, 64);
+        let cam = hitex::render::camera::Camera::default_for(l, h, false, 40.0, 64, 64);
         crate::render::gpu_render(&p, &crate::render::settings(cam))
     };
     let img = image(&mesh, &base);
@@ -287,8 +288,8 @@ fn zurich_offset_and_scale_invariance() {
 /// A lost device (here destroyed on purpose) turns the next GPU work into a clear error.
 #[test]
 fn a_lost_device_is_a_clear_error() {
-    let ctx = hitex::gpu::GpuContext::new().unwrap();
-    let pipes = hitex::voxelize::Pipelines::new(&ctx).unwrap();
+    let ctx = hitex::gpu::context::GpuContext::new().unwrap();
+    let pipes = hitex::build::voxelize::Pipelines::new(&ctx).unwrap();
     let m = GridMesh::new(
         &tri_mesh(
             "t",
@@ -300,7 +301,7 @@ fn a_lost_device_is_a_clear_error() {
     .unwrap();
     ctx.device.destroy();
     let _ = ctx.wait();
-    let e = match hitex::pyramid::build(&ctx, &pipes, &m) {
+    let e = match hitex::texture::pyramid::build(&ctx, &pipes, &m) {
         Ok(_) => panic!("built a pyramid on a destroyed device"),
         Err(e) => format!("{e:#}"),
     };

@@ -1,0 +1,145 @@
+//! Level-0 voxel payload on the GPU (`shaders/payload.wgsl`): directional union density,
+//! coverage masks, per-axis visible normals and (when the scene needs it) albedo, from the
+//! triangle pieces clipped to each voxel. Mirror: `src/cpu/payload.rs`.
+
+use crate::build::voxelize::{Pipelines, Voxelized};
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::texture::grid::GridMesh;
+use anyhow::Result;
+
+/// Uniform block of `payload.wgsl` (`PayloadParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PayloadParams {
+    pub slot_lo: u32,
+    pub slot_hi: u32,
+    pub voxel_lo: u32,
+    pub voxel_count: u32,
+    pub stride: u32,
+    pub has_albedo: u32,
+    pub hit_capacity: u32,
+    pub _pad: u32,
+}
+
+/// Scratch words per voxel: 3 × 16×16 coverage bits, then the fixed-point sums.
+const COVERAGE_WORDS: u64 = 24;
+const SUM_WORDS: u64 = 10;
+
+pub fn stage(ctx: &GpuContext) -> Stage {
+    use Bind::*;
+    Stage::new(
+        ctx,
+        "payload",
+        &[
+            Uniform, Read, Read, ReadWrite, // pair walk
+            Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform, ReadWrite, Read,
+        ],
+        &[
+            "payload_pairs",
+            "payload_raster",
+            "payload_finalize",
+            "payload_slab",
+            "payload_slab_pack",
+        ],
+    )
+}
+
+/// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
+/// when the scene's albedo is uniform (the pyramid then carries no albedo channel).
+pub fn compute(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mesh: &GridMesh,
+    vox: &mut Voxelized,
+    albedo: Option<&[u32]>,
+    prof: &mut Profiler,
+) -> Result<()> {
+    let has_albedo = albedo.is_some();
+    let stride = crate::texture::format::stride(has_albedo);
+    let level = &mut vox.level;
+    level.stride = stride;
+    let voxels = level.voxels as u64;
+    let bytes = voxels * stride as u64 * 4;
+    if bytes > ctx.max_binding() {
+        anyhow::bail!(
+            "the level-0 payload needs {} MiB, over the device's {} MiB storage binding limit; \
+             the largest resolution that fits is about {}",
+            bytes >> 20,
+            ctx.max_binding() >> 20,
+            crate::build::pool::largest_fitting(mesh.grid, bytes, ctx.max_binding(), 2.0)
+        );
+    }
+    ctx.scoped("voxel payload", || {
+        let payload = ctx.storage("payload", voxels * stride as u64 * 4);
+        let tri_albedo = ctx.storage_init(
+            "triangle albedo",
+            bytemuck::cast_slice(albedo.unwrap_or(&[])),
+        );
+        // Windows of slots whose scratch and hit list fit one binding each.
+        let vbudget = (ctx.max_binding() / (COVERAGE_WORDS * 4)).clamp(BRICK_VOXELS, 1 << 20);
+        let hbudget = (ctx.max_binding() / 12 - 1).min(1 << 23);
+        let offsets = ctx.read_u32s(&level.offsets, 0, level.bricks as u64)?;
+        let slot_hits = ctx.read_u32s(&vox.slot_hits, 0, level.bricks as u64)?;
+        let mut windows = Vec::new();
+        let mut s0 = 0usize;
+        while s0 < offsets.len() {
+            let v0 = offsets[s0] as u64;
+            let mut h = slot_hits[s0] as u64;
+            let mut s1 = s0 + 1;
+            while s1 < offsets.len()
+                && offsets[s1] as u64 - v0 <= vbudget - BRICK_VOXELS
+                && h + slot_hits[s1] as u64 <= hbudget
+            {
+                h += slot_hits[s1] as u64;
+                s1 += 1;
+            }
+            if h > hbudget {
+                anyhow::bail!("one brick has {h} triangle×voxel overlaps, over the {hbudget} one pass can hold");
+            }
+            let v1 = offsets.get(s1).map_or(voxels, |&o| o as u64);
+            windows.push((s0 as u32, s1 as u32, v0, v1 - v0, h));
+            s0 = s1;
+        }
+        let max_v = windows.iter().map(|w| w.3).max().unwrap_or(1).max(1);
+        let max_h = windows.iter().map(|w| w.4).max().unwrap_or(1).max(1);
+        let coverage = ctx.storage("coverage scratch", max_v * COVERAGE_WORDS * 4);
+        let sums = ctx.storage("sum scratch", max_v * SUM_WORDS * 4);
+        let hits = ctx.storage("hit list", (1 + 3 * max_h) * 4);
+        let i = &vox.inputs;
+        for (slot_lo, slot_hi, voxel_lo, count, nhits) in windows {
+            let wp = PayloadParams {
+                slot_lo,
+                slot_hi,
+                voxel_lo: voxel_lo as u32,
+                voxel_count: count as u32,
+                stride,
+                has_albedo: has_albedo as u32,
+                hit_capacity: nhits as u32,
+                _pad: 0,
+            };
+            let wbuf = ctx.uniform("payload window", &wp);
+            let bg = pipes.payload.bind(
+                ctx,
+                &[
+                    &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
+                    &level.offsets, &coverage, &sums, &tri_albedo, &payload, &wbuf, &hits,
+                    &level.slot_brick,
+                ],
+            );
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            enc.clear_buffer(&coverage, 0, None);
+            enc.clear_buffer(&sums, 0, None);
+            enc.clear_buffer(&hits, 0, Some(4));
+            pipes.payload.dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
+            pipes.payload.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
+            pipes.payload.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
+            pipes.payload.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);
+            pipes.payload.dispatch(&mut enc, prof, "payload_slab_pack", &bg, count);
+            ctx.queue.submit([enc.finish()]);
+        }
+        level.payload = payload;
+        Ok(())
+    })
+}
+
+const BRICK_VOXELS: u64 = crate::texture::grid::BRICK_VOXELS as u64;

@@ -1,0 +1,161 @@
+//! GPU bookkeeping of a brick pool (`shaders/pool.wgsl`), the same at every level: slots from
+//! the scanned brick flags (brick order), the slot → brick table, and per-slot voxel offsets of
+//! the compact voxel lists.
+
+use crate::build::scan::ScanPipelines;
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::texture::grid::{Grid, BRICK_WORDS};
+use anyhow::{bail, Result};
+
+/// Uniform block of `pool.wgsl` (`PoolParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PoolParams {
+    /// xyz: brick dims; w: allocated slots.
+    pub brick_dims: [u32; 4],
+}
+
+pub fn stage(ctx: &GpuContext) -> Stage {
+    use Bind::*;
+    Stage::new(
+        ctx,
+        "pool",
+        &[
+            Uniform, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        ],
+        &["assign_slots", "count_voxels"],
+    )
+}
+
+/// One level of the pyramid, resident on the GPU.
+pub struct GpuLevel {
+    pub grid: Grid,
+    pub bricks: u32,
+    pub voxels: u32,
+    /// Payload words per voxel.
+    pub stride: u32,
+    /// Slot per brick (dense at brick resolution), or EMPTY.
+    pub index: wgpu::Buffer,
+    /// BRICK_WORDS occupancy words per slot.
+    pub masks: wgpu::Buffer,
+    pub slot_brick: wgpu::Buffer,
+    /// First compact-list entry of each slot.
+    pub offsets: wgpu::Buffer,
+    pub payload: wgpu::Buffer,
+}
+
+impl GpuLevel {
+    pub fn index_bytes(&self) -> u64 {
+        self.grid.brick_count() * 4
+    }
+    pub fn mask_bytes(&self) -> u64 {
+        self.bricks as u64 * BRICK_WORDS as u64 * 4
+    }
+    pub fn payload_bytes(&self) -> u64 {
+        self.voxels as u64 * self.stride as u64 * 4
+    }
+    /// Index + masks + slot table + offsets + payload.
+    pub fn total_bytes(&self) -> u64 {
+        self.index_bytes() + self.mask_bytes() + 8 * self.bricks as u64 + self.payload_bytes()
+    }
+}
+
+/// Brick flags scanned into `index`; what `allocate` needs to finish the pool.
+pub struct Flagged {
+    pub flags: wgpu::Buffer,
+    pub index: wgpu::Buffer,
+    pub total: wgpu::Buffer,
+}
+
+/// Records: copy `flags` into a fresh index buffer and scan it (exclusive): slots in brick order.
+pub fn scan_flags(
+    ctx: &GpuContext,
+    scan: &ScanPipelines,
+    enc: &mut wgpu::CommandEncoder,
+    prof: &mut Profiler,
+    grid: &Grid,
+    flags: wgpu::Buffer,
+) -> Flagged {
+    let nb = grid.brick_count();
+    let index = ctx.storage("brick index", nb * 4);
+    enc.copy_buffer_to_buffer(&flags, 0, &index, 0, nb * 4);
+    let total = scan.scan(ctx, enc, prof, "scan_bricks", &index, nb);
+    Flagged {
+        flags,
+        index,
+        total,
+    }
+}
+
+/// Masks, slot table and offsets of a pool whose flags were scanned; `fill` records what writes
+/// the occupancy masks (it gets the masks buffer and the slot count). Returns the level without
+/// payload.
+pub fn allocate(
+    ctx: &GpuContext,
+    pool_stage: &Stage,
+    scan: &ScanPipelines,
+    prof: &mut Profiler,
+    grid: Grid,
+    flagged: Flagged,
+    fill: impl FnOnce(&mut wgpu::CommandEncoder, &mut Profiler, &wgpu::Buffer, u32),
+) -> Result<(GpuLevel, wgpu::Buffer)> {
+    let bricks = ctx.read_u32s(&flagged.total, 0, 1)?[0];
+    let limit = ctx.max_binding();
+    let mask_bytes = bricks as u64 * BRICK_WORDS as u64 * 4;
+    if mask_bytes > limit {
+        bail!(
+            "the brick pool needs {} MiB, over the device's {} MiB storage binding limit; \
+             the largest resolution that fits is about {}",
+            mask_bytes >> 20,
+            limit >> 20,
+            largest_fitting(grid, mask_bytes, limit, 2.0)
+        );
+    }
+    let masks = ctx.storage("brick masks", mask_bytes);
+    let slot_brick = ctx.storage("slot brick", bricks as u64 * 4);
+    let offsets = ctx.storage("voxel offsets", bricks as u64 * 4);
+    let bd = grid.brick_dims();
+    let params = ctx.uniform(
+        "pool params",
+        &PoolParams {
+            brick_dims: [bd[0], bd[1], bd[2], bricks],
+        },
+    );
+    let bg = pool_stage.bind(
+        ctx,
+        &[
+            &params,
+            &flagged.flags,
+            &flagged.index,
+            &slot_brick,
+            &masks,
+            &offsets,
+        ],
+    );
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    pool_stage.dispatch(&mut enc, prof, "assign_slots", &bg, grid.brick_count());
+    enc.clear_buffer(&masks, 0, None);
+    fill(&mut enc, prof, &masks, bricks);
+    pool_stage.dispatch(&mut enc, prof, "count_voxels", &bg, bricks as u64);
+    let total = scan.scan(ctx, &mut enc, prof, "scan_voxels", &offsets, bricks as u64);
+    ctx.queue.submit([enc.finish()]);
+    let voxels = ctx.read_u32s(&total, 0, 1)?[0];
+    let level = GpuLevel {
+        grid,
+        bricks,
+        voxels,
+        stride: 0,
+        index: flagged.index,
+        masks,
+        slot_brick,
+        offsets,
+        payload: ctx.storage("payload (none yet)", 4),
+    };
+    Ok((level, flagged.flags))
+}
+
+/// Largest resolution whose buffer of `bytes` (growing as n^exponent) fits `limit`.
+pub fn largest_fitting(grid: Grid, bytes: u64, limit: u64, exponent: f64) -> u32 {
+    let longest = *grid.dims.iter().max().unwrap_or(&1) as f64;
+    (longest * (limit as f64 / bytes as f64).powf(1.0 / exponent)).floor() as u32
+}

@@ -1,0 +1,131 @@
+//! Level k+1 from level k on the GPU (`shaders/reduce.wgsl`): occupancy OR, union directional
+//! density, OR-ed masks, coverage-weighted normals and albedo. Mirror: `src/cpu/reduce.rs`.
+
+use crate::build::pool::{allocate, scan_flags, GpuLevel};
+use crate::build::voxelize::Pipelines;
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use anyhow::Result;
+
+/// Uniform block of `reduce.wgsl` (`ReduceParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ReduceParams {
+    pub child_bricks: [u32; 4],
+    pub parent_bricks: [u32; 4],
+    pub child_dims: [u32; 4],
+    pub flags: [u32; 4],
+}
+
+pub fn stage(ctx: &GpuContext) -> Stage {
+    use Bind::*;
+    Stage::new(
+        ctx,
+        "reduce",
+        &[
+            Uniform, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite, Read, Read,
+            ReadWrite,
+        ],
+        &["reduce_mark", "reduce_occupancy", "reduce_payload"],
+    )
+}
+
+/// Reduces `child` (level k) into level k+1 of the same origin.
+pub fn reduce(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    child: &GpuLevel,
+    k1: u32,
+    level0: crate::texture::grid::Grid,
+    prof: &mut Profiler,
+) -> Result<GpuLevel> {
+    let pgrid = level0.level(k1);
+    let has_albedo = child.stride > crate::texture::format::PAYLOAD_WORDS;
+    ctx.scoped(&format!("reducing to level {k1}"), || {
+        let cb = child.grid.brick_dims();
+        let pb = pgrid.brick_dims();
+        let mut params = ReduceParams {
+            child_bricks: [cb[0], cb[1], cb[2], child.bricks],
+            parent_bricks: [pb[0], pb[1], pb[2], 0],
+            child_dims: [
+                child.grid.dims[0],
+                child.grid.dims[1],
+                child.grid.dims[2],
+                child.stride,
+            ],
+            flags: [has_albedo as u32, 0, 0, 0],
+        };
+        let nb = pgrid.brick_count();
+        let flags = ctx.storage("parent flags", nb * 4);
+        // Unused bindings get placeholders; read and read-write ones must be distinct buffers.
+        let none_r = ctx.storage("none (read)", 64);
+        let none_w = ctx.storage("none (write)", 64);
+        let pbuf = ctx.uniform("reduce params", &params);
+        let bind = |p: &wgpu::Buffer, l: [&wgpu::Buffer; 5]| {
+            pipes.reduce.bind(
+                ctx,
+                &[
+                    p,
+                    &child.index,
+                    &child.masks,
+                    &child.slot_brick,
+                    &child.offsets,
+                    &child.payload,
+                    &flags,
+                    l[0],
+                    l[1],
+                    l[2],
+                    l[3],
+                    l[4],
+                ],
+            )
+        };
+        let bg = bind(&pbuf, [&none_r, &none_w, &none_r, &none_r, &none_w]);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&flags, 0, None);
+        pipes
+            .reduce
+            .dispatch(&mut enc, prof, "reduce_mark", &bg, child.bricks as u64);
+        let flagged = scan_flags(ctx, &pipes.scan, &mut enc, prof, &pgrid, flags.clone());
+        ctx.queue.submit([enc.finish()]);
+        let pindex = flagged.index.clone();
+        let (mut level, _) = allocate(
+            ctx,
+            &pipes.pool,
+            &pipes.scan,
+            prof,
+            pgrid,
+            flagged,
+            |enc, prof, masks, _| {
+                let bg = bind(&pbuf, [&pindex, masks, &none_r, &none_r, &none_w]);
+                pipes
+                    .reduce
+                    .dispatch(enc, prof, "reduce_occupancy", &bg, child.bricks as u64);
+            },
+        )?;
+        ctx.check_binding(
+            &format!("the level-{k1} payload"),
+            level.voxels as u64 * child.stride as u64 * 4,
+        )?;
+        level.stride = child.stride;
+        level.payload = ctx.storage("payload", level.voxels as u64 * child.stride as u64 * 4);
+        params.parent_bricks[3] = level.bricks;
+        let pbuf = ctx.uniform("reduce params", &params);
+        let bg = bind(
+            &pbuf,
+            [
+                &level.index,
+                &level.masks,
+                &level.slot_brick,
+                &level.offsets,
+                &level.payload,
+            ],
+        );
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let n = level.bricks as u64 * crate::texture::grid::BRICK_VOXELS as u64;
+        pipes
+            .reduce
+            .dispatch(&mut enc, prof, "reduce_payload", &bg, n);
+        ctx.queue.submit([enc.finish()]);
+        Ok(level)
+    })
+}

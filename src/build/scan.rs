@@ -1,0 +1,49 @@
+//! GPU exclusive prefix sum over u32 (`shaders/scan.wgsl`), recursive over block sums.
+
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+
+/// Values per workgroup (256 threads × 4).
+const BLOCK: u64 = 1024;
+
+pub struct ScanPipelines {
+    stage: Stage,
+}
+
+impl ScanPipelines {
+    pub fn new(ctx: &GpuContext) -> Self {
+        use Bind::*;
+        let stage = Stage::new(
+            ctx,
+            "scan",
+            &[Uniform, ReadWrite, ReadWrite],
+            &["scan_blocks", "add_block_offsets"],
+        );
+        Self { stage }
+    }
+
+    /// Scans the first `n` words of `data` in place (exclusive) and returns a one-word buffer
+    /// holding their total.
+    pub fn scan(
+        &self,
+        ctx: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        name: &str,
+        data: &wgpu::Buffer,
+        n: u64,
+    ) -> wgpu::Buffer {
+        let blocks = n.div_ceil(BLOCK).max(1);
+        let sums = ctx.storage("scan sums", blocks * 4);
+        let params = ctx.uniform("scan params", &[n as u32, 0, 0, 0]);
+        let bg = self.stage.bind(ctx, &[&params, data, &sums]);
+        self.stage
+            .dispatch_groups(enc, prof, "scan_blocks", name, &bg, blocks);
+        if blocks == 1 {
+            return sums;
+        }
+        let total = self.scan(ctx, enc, prof, name, &sums, blocks);
+        self.stage
+            .dispatch_groups(enc, prof, "add_block_offsets", name, &bg, blocks);
+        total
+    }
+}

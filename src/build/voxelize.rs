@@ -1,0 +1,177 @@
+//! GPU voxelization (`shaders/pairs.wgsl` + `shaders/voxelize.wgsl`) into the level-0 brick pool.
+//!
+//! Scheme: triangle×brick pairs via a prefix sum. Each triangle owns the bricks of its integer voxel
+//! range; one invocation per pair tests only the voxels of that brick near the triangle's plane.
+//! Why: one triangle spanning the grid becomes thousands of small, equal jobs instead of one
+//! invocation looping over millions of voxels, and the work per pair is a brick face (O(B²)), so
+//! total time grows with surface area (n²), not volume. Brick slots come from a prefix sum over
+//! the brick flags in brick order, so the pool is byte-identical run to run.
+
+use crate::build::pool::{allocate, largest_fitting, scan_flags, GpuLevel};
+use crate::build::scan::ScanPipelines;
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::texture::grid::GridMesh;
+use crate::texture::pairs::pair_counts;
+use anyhow::{bail, Result};
+
+/// Uniform block of `pairs.wgsl` (`VoxelizeParams`); a test checks the layout against naga.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct VoxelizeParams {
+    /// xyz: level-0 dims; w: triangle count.
+    pub dims: [u32; 4],
+    /// xyz: brick dims; w: triangle×brick pair count.
+    pub brick_dims: [u32; 4],
+}
+
+/// Pair totals beyond this are refused (u32 offsets, with headroom).
+const MAX_PAIRS: u64 = 1 << 31;
+
+/// Storage buffers the largest stage binds at once (payload.wgsl); checked against the device.
+const STORAGE_BUFFERS_NEEDED: u32 = 12;
+
+/// All compiled pipelines, built once per device (lavapipe compiles slowly).
+pub struct Pipelines {
+    pub scan: ScanPipelines,
+    pub pool: Stage,
+    pub voxelize: Stage,
+    pub payload: Stage,
+    pub reduce: Stage,
+}
+
+impl Pipelines {
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        let have = ctx.limits.max_storage_buffers_per_shader_stage;
+        if have < STORAGE_BUFFERS_NEEDED {
+            bail!("the GPU allows {have} storage buffers per shader stage; hitex needs {STORAGE_BUFFERS_NEEDED}");
+        }
+        use Bind::*;
+        ctx.scoped("compiling shaders", || {
+            Ok(Self {
+                scan: ScanPipelines::new(ctx),
+                pool: crate::build::pool::stage(ctx),
+                voxelize: Stage::new(
+                    ctx,
+                    "voxelize",
+                    &[
+                        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+                    ],
+                    &["count_pairs", "mark_bricks", "fill_bricks"],
+                ),
+                payload: crate::build::payload::stage(ctx),
+                reduce: crate::build::reduce::stage(ctx),
+            })
+        })
+    }
+}
+
+/// The triangles on the GPU, as the pair walk reads them (bindings 0–3 of pairs.wgsl).
+pub struct PairInputs {
+    pub params: wgpu::Buffer,
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub offsets: wgpu::Buffer,
+    pub pairs: u64,
+}
+
+/// The level-0 pool (payload not yet computed) and what the payload pass needs again.
+pub struct Voxelized {
+    pub level: GpuLevel,
+    pub inputs: PairInputs,
+    pub pairs: u64,
+    /// Triangle×voxel overlaps per slot.
+    pub slot_hits: wgpu::Buffer,
+}
+
+/// Voxelizes `mesh` on the GPU into the level-0 brick pool.
+pub fn voxelize(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mesh: &GridMesh,
+    prof: &mut Profiler,
+) -> Result<Voxelized> {
+    let grid = mesh.grid;
+    let nb = grid.brick_count();
+    let limit = ctx.max_binding();
+    if nb * 4 > limit {
+        bail!(
+            "the brick index of a {:?} grid needs {} MiB, over the device's {} MiB storage binding \
+             limit; the largest resolution that fits is about {}",
+            grid.dims,
+            (nb * 4) >> 20,
+            limit >> 20,
+            largest_fitting(grid, nb * 4, limit, 3.0)
+        );
+    }
+    let pairs: u64 = pair_counts(mesh).iter().sum();
+    if pairs >= MAX_PAIRS {
+        bail!("the mesh needs {pairs} triangle×brick pairs on this grid, over the {MAX_PAIRS} supported; lower --resolution");
+    }
+    let tris = mesh.triangles.len() as u64;
+    ctx.check_binding("the vertex buffer", mesh.vertices.len() as u64 * 32)?;
+    ctx.check_binding("the index buffer", tris * 12)?;
+
+    ctx.scoped("voxelization", || {
+        let st = &pipes.voxelize;
+        let bd = grid.brick_dims();
+        let params = VoxelizeParams {
+            dims: [grid.dims[0], grid.dims[1], grid.dims[2], tris as u32],
+            brick_dims: [bd[0], bd[1], bd[2], pairs as u32],
+        };
+        let inputs = PairInputs {
+            params: ctx.uniform("voxelize params", &params),
+            vertices: ctx.storage_init("vertices", bytemuck::cast_slice(&mesh.vertices)),
+            indices: ctx.storage_init("indices", bytemuck::cast_slice(&mesh.triangles)),
+            offsets: ctx.storage("pair offsets", tris * 4),
+            pairs,
+        };
+        let flags = ctx.storage("brick flags", nb * 4);
+        let no_index = ctx.storage("no index yet", 4);
+        let no_pool = ctx.storage("no pool yet", 64);
+        let no_hits = ctx.storage("no hits yet", 64);
+        let bind = |index: &wgpu::Buffer, pool: &wgpu::Buffer, hits: &wgpu::Buffer| {
+            let i = &inputs;
+            let bufs = [
+                &i.params,
+                &i.vertices,
+                &i.indices,
+                &i.offsets,
+                &flags,
+                index,
+                pool,
+                hits,
+            ];
+            st.bind(ctx, &bufs)
+        };
+        let bg = bind(&no_index, &no_pool, &no_hits);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&flags, 0, None);
+        st.dispatch(&mut enc, prof, "count_pairs", &bg, tris);
+        pipes
+            .scan
+            .scan(ctx, &mut enc, prof, "scan_pairs", &inputs.offsets, tris);
+        st.dispatch(&mut enc, prof, "mark_bricks", &bg, pairs);
+        let flagged = scan_flags(ctx, &pipes.scan, &mut enc, prof, &grid, flags.clone());
+        ctx.queue.submit([enc.finish()]);
+        let index = flagged.index.clone();
+        let mut slot_hits = None;
+        let fill = |enc: &mut wgpu::CommandEncoder,
+                    prof: &mut Profiler,
+                    masks: &wgpu::Buffer,
+                    slots: u32| {
+            let hits = ctx.storage("slot hits", slots as u64 * 4);
+            enc.clear_buffer(&hits, 0, None);
+            let bg = bind(&index, masks, &hits);
+            st.dispatch(enc, prof, "fill_bricks", &bg, pairs);
+            slot_hits = Some(hits);
+        };
+        let (level, _) = allocate(ctx, &pipes.pool, &pipes.scan, prof, grid, flagged, fill)?;
+        let slot_hits = slot_hits.expect("allocate runs the fill");
+        Ok(Voxelized {
+            level,
+            inputs,
+            pairs,
+            slot_hits,
+        })
+    })
+}

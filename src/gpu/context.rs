@@ -1,0 +1,512 @@
+//! The GPU context: one headless device shared by every stage, plus the small amount of plumbing
+//! (error scopes, read-back, timestamp queries) that keeps wgpu's failure modes out of the stages.
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use std::sync::{Arc, Mutex};
+use wgpu::util::DeviceExt;
+
+/// The line printed when no adapter exists; CI and users grep for it.
+pub const NO_ADAPTER: &str =
+    "no Vulkan adapter: install mesa-vulkan-drivers (lavapipe) or a GPU driver";
+
+pub struct GpuContext {
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    /// Timestamp queries are optional: without them stage timings are simply absent.
+    pub timestamps: bool,
+    /// Errors that escaped every error scope (the default handler would panic instead).
+    uncaptured: Arc<Mutex<Vec<String>>>,
+    /// Why the device was lost, once it is.
+    lost: Arc<Mutex<Option<String>>>,
+}
+
+impl GpuContext {
+    /// Creates the headless device. Vulkan first (lavapipe in CI), then whatever else wgpu offers.
+    pub fn new() -> Result<Self> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Self> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        // WGPU_BACKEND (e.g. "vulkan", "gl") narrows the search, as in wgpu's own tools.
+        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
+        let instance = wgpu::Instance::new(desc);
+        Self::from_instance(&instance, None).await
+    }
+
+    /// The device for a window: an adapter that can present to `surface` (the viewer).
+    pub fn for_surface(instance: &wgpu::Instance, surface: &wgpu::Surface<'_>) -> Result<Self> {
+        pollster::block_on(Self::from_instance(instance, Some(surface)))
+    }
+
+    async fn from_instance(
+        instance: &wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self> {
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                compatible_surface: surface,
+                ..Default::default()
+            })
+            .await
+            .map_err(|_| anyhow!(NO_ADAPTER))?;
+        let info = adapter.get_info();
+        let adapter_limits = adapter.limits();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut features = wgpu::Features::empty();
+        if timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        // Ask for the adapter's own limits: the stages check their buffers against these before
+        // dispatch, so a too-large grid becomes a clear error rather than a validation panic.
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("hitex"),
+                required_features: features,
+                required_limits: adapter_limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .context("creating the GPU device")?;
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        let sink = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut v) = sink.lock() {
+                v.push(e.to_string());
+            }
+        }));
+        let lost = Arc::new(Mutex::new(None));
+        let lost_sink = lost.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            if let Ok(mut l) = lost_sink.lock() {
+                *l = Some(format!("{reason:?}: {msg}"));
+            }
+        });
+        let limits = device.limits();
+        Ok(Self {
+            adapter,
+            device,
+            queue,
+            info,
+            limits,
+            timestamps,
+            uncaptured,
+            lost,
+        })
+    }
+
+    /// One line naming the adapter, for stderr and `--json`.
+    pub fn adapter_line(&self) -> String {
+        format!(
+            "{} ({:?}, {})",
+            self.info.name, self.info.backend, self.info.driver_info
+        )
+    }
+
+    /// Largest buffer that can be bound as one storage binding.
+    pub fn max_binding(&self) -> u64 {
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
+    }
+
+    /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.
+    pub fn check_binding(&self, what: &str, bytes: u64) -> Result<()> {
+        if bytes > self.max_binding() {
+            bail!(
+                "{what} needs {} MiB in one storage binding, over this device's limit of {} MiB",
+                bytes.div_ceil(1 << 20),
+                self.max_binding() >> 20
+            );
+        }
+        Ok(())
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and turns what they catch
+    /// into an error naming `what`.
+    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        self.check_lost(what)?;
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(val.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v {
+            bail!(
+                "GPU validation error in {what}: {}",
+                one_line(&e.to_string())
+            );
+        }
+        if let Some(e) = o {
+            bail!("GPU out of memory in {what}: {}", one_line(&e.to_string()));
+        }
+        if let Some(e) = self.uncaptured.lock().ok().and_then(|mut v| v.pop()) {
+            bail!("GPU error in {what}: {}", one_line(&e));
+        }
+        self.check_lost(what)?;
+        out
+    }
+
+    /// An error once the device is lost (driver reset, or destroyed): no work can follow.
+    pub fn check_lost(&self, what: &str) -> Result<()> {
+        if let Some(why) = self.lost.lock().ok().and_then(|l| l.clone()) {
+            bail!("GPU device lost in {what} ({})", one_line(&why));
+        }
+        Ok(())
+    }
+
+    pub fn storage_init(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
+        // Zero-length bindings are invalid; a 4-byte dummy stands in for empty inputs.
+        let padded;
+        let contents = if data.is_empty() {
+            padded = [0u8; 4];
+            &padded[..]
+        } else {
+            data
+        };
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    pub fn storage(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.max(4).next_multiple_of(4),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(value),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    /// Copies `bytes` bytes of `src` (from `offset`) back to the CPU, waiting for the GPU.
+    pub fn read_bytes(&self, src: &wgpu::Buffer, offset: u64, bytes: u64) -> Result<Vec<u8>> {
+        if bytes == 0 {
+            return Ok(Vec::new());
+        }
+        let size = bytes.next_multiple_of(4);
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, offset, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|_| anyhow!("GPU read-back was dropped"))?
+            .map_err(|e| anyhow!("GPU read-back failed: {e}"))?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| anyhow!("GPU read-back mapping failed: {e:?}"))?;
+        let out = view[..bytes as usize].to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// Copies a 2D texture of `w`×`h` texels of `bpp` bytes back to the CPU, rows packed.
+    pub fn read_texture(&self, tex: &wgpu::Texture, w: u32, h: u32, bpp: u32) -> Result<Vec<u8>> {
+        let row = (w as u64 * bpp as u64).next_multiple_of(256);
+        let buf = self.storage("image readback", row * h as u64);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            tex.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buf,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row as u32),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let bytes = self.read_bytes(&buf, 0, row * h as u64)?;
+        let packed = (w * bpp) as usize;
+        Ok(bytes
+            .chunks_exact(row as usize)
+            .flat_map(|r| &r[..packed])
+            .copied()
+            .collect())
+    }
+
+    pub fn read_u32s(&self, src: &wgpu::Buffer, offset_words: u64, words: u64) -> Result<Vec<u32>> {
+        let b = self.read_bytes(src, offset_words * 4, words * 4)?;
+        Ok(bytemuck::pod_collect_to_vec(&b))
+    }
+
+    /// Blocks until all submitted work is done.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        self.check_lost("waiting for the GPU")
+    }
+}
+
+/// Collapses a message (wgpu's span multi-line errors) onto one line: the CLI's error contract.
+pub fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Timestamp queries around compute passes, resolved into milliseconds per named pass.
+pub struct Profiler {
+    set: Option<wgpu::QuerySet>,
+    names: Vec<String>,
+    capacity: u32,
+    /// Prepended to pass names (e.g. "L2/"), so levels can be told apart.
+    pub scope: String,
+}
+
+impl Profiler {
+    pub fn new(ctx: &GpuContext, capacity: u32) -> Self {
+        let set = (ctx.timestamps && capacity > 0).then(|| {
+            ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: capacity * 2,
+            })
+        });
+        Self {
+            set,
+            names: Vec::new(),
+            capacity,
+            scope: String::new(),
+        }
+    }
+
+    /// Timestamp writes for the next pass, named `name`; `None` when the device has no timestamps
+    /// or the profiler is full.
+    pub fn pass(&mut self, name: &str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        let set = self.set.as_ref()?;
+        let i = self.names.len() as u32;
+        if i >= self.capacity {
+            return None;
+        }
+        self.names.push(format!("{}{name}", self.scope));
+        Some(wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(2 * i),
+            end_of_pass_write_index: Some(2 * i + 1),
+        })
+    }
+
+    /// The same for a render pass.
+    pub fn render_pass(&mut self, name: &str) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        let w = self.pass(name)?;
+        Some(wgpu::RenderPassTimestampWrites {
+            query_set: w.query_set,
+            beginning_of_pass_write_index: w.beginning_of_pass_write_index,
+            end_of_pass_write_index: w.end_of_pass_write_index,
+        })
+    }
+
+    /// Resolves the recorded passes; passes sharing a name are summed.
+    pub fn finish(self, ctx: &GpuContext) -> Result<Vec<(String, f64)>> {
+        let Some(set) = self.set else {
+            return Ok(Vec::new());
+        };
+        let n = self.names.len() as u32;
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16 * n as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.resolve_query_set(&set, 0..2 * n, &buf, 0);
+        ctx.queue.submit([enc.finish()]);
+        let raw: Vec<u64> =
+            bytemuck::pod_collect_to_vec(&ctx.read_bytes(&buf, 0, 16 * n as u64)?);
+        let period = ctx.queue.get_timestamp_period() as f64;
+        let mut out: Vec<(String, f64)> = Vec::new();
+        for (i, name) in self.names.into_iter().enumerate() {
+            let ms = raw[2 * i + 1].saturating_sub(raw[2 * i]) as f64 * period * 1e-6;
+            match out.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, t)) => *t += ms,
+                None => out.push((name, ms)),
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Kinds of binding a compute stage declares, in binding order.
+#[derive(Clone, Copy)]
+pub enum Bind {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// A stage's bind-group layout and its compiled entry points.
+pub struct Stage {
+    pub layout: wgpu::BindGroupLayout,
+    pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+}
+
+impl Stage {
+    /// Compiles `entries` of the composed WGSL `stage` against one layout of `binds`.
+    pub fn new(ctx: &GpuContext, stage: &str, binds: &[Bind], entries: &[&'static str]) -> Self {
+        let module = ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(stage),
+                source: wgpu::ShaderSource::Wgsl(crate::gpu::shaders::source(stage).into()),
+            });
+        let layout_entries: Vec<_> = binds
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match b {
+                        Bind::Uniform => wgpu::BufferBindingType::Uniform,
+                        Bind::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Bind::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(stage),
+                entries: &layout_entries,
+            });
+        let pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(stage),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipelines = entries
+            .iter()
+            .map(|&name| {
+                let p = ctx
+                    .device
+                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(name),
+                        layout: Some(&pl),
+                        module: &module,
+                        entry_point: Some(name),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    });
+                (name, p)
+            })
+            .collect();
+        Self { layout, pipelines }
+    }
+
+    pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Records one pass of entry point `name` over `n` invocations (workgroups of 64).
+    pub fn dispatch(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        name: &str,
+        bg: &wgpu::BindGroup,
+        n: u64,
+    ) {
+        if n > 0 {
+            self.dispatch_groups(enc, prof, name, name, bg, n.div_ceil(64));
+        }
+    }
+
+    /// Records one pass of entry point `entry` over `groups` workgroups (wrapping into y),
+    /// timed under `label`.
+    pub fn dispatch_groups(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        entry: &str,
+        label: &str,
+        bg: &wgpu::BindGroup,
+        groups: u64,
+    ) {
+        let pipe = &self
+            .pipelines
+            .iter()
+            .find(|(n, _)| *n == entry)
+            .unwrap_or_else(|| panic!("no entry point {entry}"))
+            .1;
+        let (gx, gy) = dispatch_dims(groups);
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: prof.pass(label),
+        });
+        pass.set_pipeline(pipe);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
+    }
+}
+
+/// Workgroups per dispatch row (`ROW_GROUPS` in common.wgsl): wider dispatches wrap into y.
+pub const ROW_GROUPS: u32 = 32768;
+
+/// Workgroup counts for `groups` groups, wrapping into y past ROW_GROUPS.
+pub fn dispatch_dims(groups: u64) -> (u32, u32) {
+    if groups <= ROW_GROUPS as u64 {
+        (groups.max(1) as u32, 1)
+    } else {
+        (ROW_GROUPS, groups.div_ceil(ROW_GROUPS as u64) as u32)
+    }
+}

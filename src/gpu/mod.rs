@@ -1,0 +1,4 @@
+//! The GPU context over a wgpu device, and the compiled shader stages.
+
+pub mod context;
+pub mod shaders;

@@ -1,0 +1,5 @@
+//! Models shared by the GPU stages and their mirrors: the separating-axis test, the surface slab and beam compositing.
+
+pub mod composite;
+pub mod sat;
+pub mod slab;

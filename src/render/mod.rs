@@ -1,0 +1,9 @@
+//! Rendering: the camera, the light and scenes of instances, the cone march over pyramids, and the two baselines (mesh raster, reference ray tracer).
+
+pub mod camera;
+pub mod cone_march;
+pub mod image;
+pub mod light;
+pub mod raster;
+pub mod reference;
+pub mod scene;

@@ -1,0 +1,452 @@
+//! Scenes of instances (DESIGN step 11): a TOML file names 3D textures (a mesh or a `.htex` each)
+//! and places instances of them (translation, rotation, uniform scale, albedo tint). Every
+//! renderer takes the same placement: the cone march enters each instance's pyramid through its
+//! transform, the raster draws the mesh instanced, the reference traces a BVH over instances.
+//!
+//! ```toml
+//! [[texture]]
+//! name = "bamboo"
+//! mesh = "bamboo.obj"        # or: htex = "bamboo.htex"; paths are relative to this file
+//! resolution = 256           # voxels along the longest side (default: from the camera)
+//!
+//! [[instance]]
+//! texture = "bamboo"
+//! translate = [1.0, 0.0, 2.0]
+//! rotate = [0.0, 30.0, 0.0]  # degrees about x, then y, then z (R = Rz·Ry·Rx)
+//! scale = 1.1                # uniform
+//! tint = [1.0, 0.9, 0.8]     # multiplies the albedo, each in [0, 1]
+//! ```
+
+use crate::gen::rng::SplitMix64;
+use anyhow::{bail, Result};
+use glam::{DMat3, DVec3};
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One placement of a texture: world = scale · rotation · local + translation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Instance {
+    pub texture: u32,
+    pub rotation: DMat3,
+    pub scale: f64,
+    pub translation: DVec3,
+    pub tint: [f32; 3],
+}
+
+impl Instance {
+    /// The texture as it is: what a plain mesh or `.htex` is rendered as.
+    pub fn identity(texture: u32) -> Self {
+        Self {
+            texture,
+            rotation: DMat3::IDENTITY,
+            scale: 1.0,
+            translation: DVec3::ZERO,
+            tint: [1.0; 3],
+        }
+    }
+
+    pub fn to_world(&self, p: DVec3) -> DVec3 {
+        self.rotation * p * self.scale + self.translation
+    }
+
+    /// The inverse of `to_world`: a world point in the texture's own coordinates.
+    pub fn to_local(&self, p: DVec3) -> DVec3 {
+        self.rotation.transpose() * (p - self.translation) / self.scale
+    }
+
+    /// The world box around the transformed local box [lo, hi].
+    pub fn world_box(&self, lo: DVec3, hi: DVec3) -> (DVec3, DVec3) {
+        let mut a = DVec3::splat(f64::INFINITY);
+        let mut b = DVec3::splat(f64::NEG_INFINITY);
+        for c in 0..8 {
+            let p = DVec3::new(
+                if c & 1 != 0 { hi.x } else { lo.x },
+                if c & 2 != 0 { hi.y } else { lo.y },
+                if c & 4 != 0 { hi.z } else { lo.z },
+            );
+            let w = self.to_world(p);
+            a = a.min(w);
+            b = b.max(w);
+        }
+        (a, b)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Mesh(PathBuf),
+    Htex(PathBuf),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TextureSpec {
+    pub name: String,
+    pub source: Source,
+    /// None: chosen from the camera (`--resolution auto`), 256 where there is none.
+    pub resolution: Option<u32>,
+}
+
+/// A parsed scene file: paths resolved against its folder, instances checked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneFile {
+    pub textures: Vec<TextureSpec>,
+    pub instances: Vec<Instance>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileToml {
+    #[serde(default)]
+    texture: Vec<toml::Spanned<TextureToml>>,
+    #[serde(default)]
+    instance: Vec<toml::Spanned<InstanceToml>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TextureToml {
+    name: String,
+    mesh: Option<String>,
+    htex: Option<String>,
+    resolution: Option<u32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InstanceToml {
+    texture: String,
+    translate: Option<[f64; 3]>,
+    rotate: Option<[f64; 3]>,
+    scale: Option<f64>,
+    tint: Option<[f64; 3]>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// R = Rz·Ry·Rx from degrees; exactly the identity for zeros.
+pub fn rotation_from_degrees(r: [f64; 3]) -> DMat3 {
+    let [x, y, z] = r.map(f64::to_radians);
+    DMat3::from_rotation_z(z) * DMat3::from_rotation_y(y) * DMat3::from_rotation_x(x)
+}
+
+impl SceneFile {
+    pub fn load(path: &Path) -> Result<Self> {
+        let name = path.display().to_string();
+        let bytes =
+            std::fs::read(path).map_err(|e| anyhow::anyhow!("{name}: cannot read it ({e})"))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| anyhow::anyhow!("{name}: not a text file (invalid UTF-8)"))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::parse(&name, &text, dir)
+    }
+
+    /// Parses scene text; `dir` is what relative paths are resolved against. Every error is one
+    /// line naming `name` and the line of the file.
+    pub fn parse(name: &str, text: &str, dir: &Path) -> Result<Self> {
+        let file: FileToml = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            let msg = crate::gpu::context::one_line(e.message());
+            match line {
+                Some(l) => anyhow::anyhow!("{name}:{l}: {msg}"),
+                None => anyhow::anyhow!("{name}: {msg}"),
+            }
+        })?;
+        let mut textures: Vec<TextureSpec> = Vec::new();
+        for t in &file.texture {
+            let line = line_of(text, t.span().start);
+            let t = t.get_ref();
+            let at = |msg: String| anyhow::anyhow!("{name}:{line}: texture \"{}\": {msg}", t.name);
+            if t.name.is_empty() {
+                bail!("{name}:{line}: a texture needs a non-empty name");
+            }
+            if textures.iter().any(|x| x.name == t.name) {
+                return Err(at("named twice".into()));
+            }
+            let source = match (&t.mesh, &t.htex) {
+                (Some(m), None) => Source::Mesh(dir.join(m)),
+                (None, Some(h)) => Source::Htex(dir.join(h)),
+                _ => return Err(at("give exactly one of mesh = \"…\" or htex = \"…\"".into())),
+            };
+            let resolution = t.resolution;
+            if let Some(n) = resolution {
+                crate::texture::grid::check_resolution(n).map_err(|e| at(e.to_string()))?;
+            }
+            textures.push(TextureSpec {
+                name: t.name.clone(),
+                source,
+                resolution,
+            });
+        }
+        let mut instances = Vec::new();
+        for (i, s) in file.instance.iter().enumerate() {
+            let line = line_of(text, s.span().start);
+            let s = s.get_ref();
+            let at = |msg: String| anyhow::anyhow!("{name}:{line}: instance {i}: {msg}");
+            let texture = textures
+                .iter()
+                .position(|t| t.name == s.texture)
+                .ok_or_else(|| at(format!("no texture named \"{}\"", s.texture)))?;
+            let translate = s.translate.unwrap_or([0.0; 3]);
+            let rotate = s.rotate.unwrap_or([0.0; 3]);
+            let scale = s.scale.unwrap_or(1.0);
+            let tint = s.tint.unwrap_or([1.0; 3]);
+            if !translate.iter().chain(&rotate).all(|v| v.is_finite()) {
+                return Err(at("translate and rotate must be finite".into()));
+            }
+            if !(scale.is_finite() && scale > 0.0) {
+                return Err(at(format!("scale {scale} must be finite and > 0")));
+            }
+            if !tint.iter().all(|c| (0.0..=1.0).contains(c)) {
+                return Err(at(format!("tint {tint:?} must lie in [0, 1]")));
+            }
+            instances.push(Instance {
+                texture: texture as u32,
+                rotation: rotation_from_degrees(rotate),
+                scale,
+                translation: DVec3::from(translate),
+                tint: tint.map(|c| c as f32),
+            });
+        }
+        if instances.is_empty() {
+            bail!("{name}: no [[instance]]: the scene would be empty");
+        }
+        Ok(Self {
+            textures,
+            instances,
+        })
+    }
+}
+
+/// `--resolution auto` for a texture placed by `instances`: the voxel that matches the pixel
+/// footprint at the nearest point of any instance (in the texture's own units: the footprint
+/// over the instance's scale), capped at `max`. Returns (resolution, world distance to that
+/// point). Instances whose box is farther than the best so far are not searched.
+pub fn auto_resolution(
+    mesh: &crate::texture::mesh::Mesh,
+    instances: &[&Instance],
+    cam: &crate::render::camera::Camera,
+    max: u32,
+) -> (u32, f64) {
+    let Some((lo, hi)) = mesh.bbox() else {
+        return (8, f64::INFINITY);
+    };
+    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+    let longest = (hi - lo).max_element();
+    // The finest need over the instances: longest / (distance · pixel angle / scale).
+    let (mut best_need, mut best_d) = (0.0f64, f64::INFINITY);
+    for i in instances {
+        let eye = i.to_local(cam.eye);
+        let box_d = (eye.clamp(lo, hi) - eye).length() * i.scale;
+        let bound = longest * i.scale / (box_d * cam.pixel_angle());
+        if bound <= best_need {
+            continue;
+        }
+        let d = mesh
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| (DVec3::from(mesh.positions[v as usize]) - eye).length_squared())
+            .fold(f64::INFINITY, f64::min)
+            .sqrt()
+            * i.scale;
+        let need = longest * i.scale / (d * cam.pixel_angle());
+        if need > best_need {
+            best_need = need;
+            best_d = d;
+        }
+    }
+    let n = if best_need.is_finite() {
+        best_need.ceil()
+    } else {
+        f64::INFINITY
+    };
+    (n.clamp(8.0, max as f64) as u32, best_d)
+}
+
+/// The world box around every instance, given each texture's own box.
+pub fn world_box(
+    instances: &[Instance],
+    local_box: impl Fn(u32) -> (DVec3, DVec3),
+) -> (DVec3, DVec3) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for i in instances {
+        let (a, b) = local_box(i.texture);
+        let (a, b) = i.world_box(a, b);
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    (lo, hi)
+}
+
+/// Is this path a scene file (by extension)?
+pub fn is_scene_file(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+}
+
+/// The ground under the grove: height at (x, z) of a hillside `width` across, rising toward −z
+/// with two soft bumps.
+pub fn grove_height(x: f64, z: f64, width: f64) -> f64 {
+    let u = x / width;
+    let v = z / width;
+    width * (-0.18 * v + 0.03 * (6.0 * u).sin() * (5.0 * v).cos() + 0.02 * (9.0 * u + 3.0).cos())
+}
+
+/// `hitex gen grove`: the scene text, the ground mesh (OBJ) and its MTL for `count` bamboo
+/// clumps, on a stratified jittered grid (about 2 units apart) over a hillside, each turned about
+/// the vertical, tilted up to 4°, scaled 0.8–1.25 and tinted. `stem` names the files the scene
+/// refers to (`{stem}.bamboo.obj`, `{stem}.ground.obj`).
+pub fn grove(count: u32, seed: u64, stem: &str) -> (String, String, String) {
+    let mut rng = SplitMix64(seed ^ 0x0067_726f_7665);
+    let side = (count as f64).sqrt().ceil().max(1.0) as u32;
+    let spacing = 2.0;
+    let width = side as f64 * spacing;
+    let mut scene = String::new();
+    let _ = writeln!(
+        scene,
+        "# hitex grove: {count} bamboo clumps on a hillside, seed {seed}\n"
+    );
+    // No resolutions: each texture's is chosen from the camera (`--resolution auto`).
+    let _ = writeln!(
+        scene,
+        "[[texture]]\nname = \"bamboo\"\nmesh = \"{stem}.bamboo.obj\"\n"
+    );
+    let _ = writeln!(
+        scene,
+        "[[texture]]\nname = \"ground\"\nmesh = \"{stem}.ground.obj\"\n"
+    );
+    let _ = writeln!(scene, "[[instance]]\ntexture = \"ground\"\n");
+    // Cells in a random order, the first `count` planted: the grove thins out evenly when count
+    // is not a square.
+    let mut cells: Vec<u32> = (0..side * side).collect();
+    for i in (1..cells.len()).rev() {
+        let j = rng.below(i as u64 + 1) as usize;
+        cells.swap(i, j);
+    }
+    let mut planted: Vec<u32> = cells[..count as usize].to_vec();
+    planted.sort_unstable();
+    for c in planted {
+        let (cx, cz) = ((c % side) as f64, (c / side) as f64);
+        let x = (cx + rng.range(0.2, 0.8)) * spacing - width / 2.0;
+        let z = (cz + rng.range(0.2, 0.8)) * spacing - width / 2.0;
+        let y = grove_height(x, z, width) - 0.05;
+        let rot = [
+            rng.range(-4.0, 4.0),
+            rng.range(0.0, 360.0),
+            rng.range(-4.0, 4.0),
+        ];
+        let scale = rng.range(0.8, 1.25);
+        let g = rng.range(0.75, 1.0);
+        let tint = [rng.range(0.7, 1.0) * g, g, rng.range(0.7, 1.0) * g];
+        let _ = writeln!(
+            scene,
+            "[[instance]]\ntexture = \"bamboo\"\ntranslate = [{x:.4}, {y:.4}, {z:.4}]\nrotate = [{:.2}, {:.2}, {:.2}]\nscale = {scale:.4}\ntint = [{:.3}, {:.3}, {:.3}]\n",
+            rot[0], rot[1], rot[2], tint[0], tint[1], tint[2]
+        );
+    }
+    // The ground: a heightfield one cell per unit, a little wider than the grove.
+    let half = width / 2.0 + 2.0;
+    let n = (2.0 * half).ceil() as u32;
+    let mut obj =
+        format!("# hitex grove ground, {n}x{n} cells\nmtllib {stem}.ground.mtl\nusemtl ground\n");
+    for j in 0..=n {
+        for i in 0..=n {
+            let x = -half + 2.0 * half * i as f64 / n as f64;
+            let z = -half + 2.0 * half * j as f64 / n as f64;
+            let _ = writeln!(obj, "v {x:.4} {:.4} {z:.4}", grove_height(x, z, width));
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i + 1;
+            let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
+            let _ = writeln!(obj, "f {a} {c} {d}\nf {a} {d} {b}");
+        }
+    }
+    let mtl = "# hitex grove ground\nnewmtl ground\nKd 0.42 0.36 0.27\n".to_string();
+    (scene, obj, mtl)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<SceneFile> {
+        SceneFile::parse("s.toml", text, Path::new("/d"))
+    }
+
+    const OK: &str = "[[texture]]\nname = \"a\"\nmesh = \"a.obj\"\n\n[[instance]]\ntexture = \"a\"\nrotate = [0, 90, 0]\nscale = 2\n";
+
+    #[test]
+    fn parses_and_resolves_paths() {
+        let s = parse(OK).unwrap();
+        assert_eq!(
+            s.textures[0].source,
+            Source::Mesh(PathBuf::from("/d/a.obj"))
+        );
+        assert_eq!(s.textures[0].resolution, None);
+        let i = s.instances[0];
+        let p = i.to_world(DVec3::X);
+        assert!((p - DVec3::new(0.0, 0.0, -2.0)).length() < 1e-12, "{p}");
+        assert_eq!(rotation_from_degrees([0.0; 3]), DMat3::IDENTITY);
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let cases = [
+            (
+                OK.replace("texture = \"a\"", "texture = \"b\""),
+                ":5:",
+                "no texture named",
+            ),
+            (OK.replace("scale = 2", "scale = -1"), ":5:", "scale"),
+            (
+                OK.replace("scale = 2", "scale = 2\ntint = [2, 0, 0]"),
+                ":5:",
+                "tint",
+            ),
+            (OK.replace("scale = 2", "sclae = 2"), ":8:", "unknown field"),
+            (
+                OK.replace("rotate = [0, 90, 0]", "rotate = [0, 90]"),
+                ":7:",
+                "",
+            ),
+            (OK.replace("mesh = \"a.obj\"", ""), ":1:", "exactly one of"),
+            (
+                OK.replace("name = \"a\"\n", "name = \"a\"\nresolution = 0\n"),
+                ":1:",
+                "resolution",
+            ),
+            (
+                "[[texture]]\nname = \"a\"\nmesh = \"a.obj\"\n".to_string(),
+                "",
+                "no [[instance]]",
+            ),
+            ("[[instance]\n".to_string(), ":1:", ""),
+        ];
+        for (text, line, what) in cases {
+            let e = parse(&text).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("s.toml{line}")), "{e}");
+            assert!(e.contains(what), "{e}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+
+    #[test]
+    fn grove_parses_and_counts() {
+        let (text, obj, _) = grove(37, 3, "g");
+        let s = parse(&text).unwrap();
+        assert_eq!(s.instances.len(), 38);
+        assert_eq!(s.textures.len(), 2);
+        assert!(s.instances[1..].iter().all(|i| i.texture == 0));
+        let m = crate::texture::mesh::Mesh::parse_obj("ground", obj.as_bytes(), None).unwrap();
+        assert!(m.triangles.len() > 100);
+        assert_eq!(grove(37, 3, "g").0, text, "deterministic");
+        assert_ne!(grove(37, 4, "g").0, text, "the seed matters");
+    }
+}

@@ -1,0 +1,8 @@
+//! Measurements: beam transmittance, image metrics, per-level statistics and the speed-error report.
+
+pub mod beams;
+pub mod bench;
+pub mod metrics;
+pub mod plot;
+pub mod rays;
+pub mod stats;
