@@ -115,8 +115,8 @@ impl Look {
         level: Option<u32>,
         irradiance: f64,
         ambient: f64,
-    ) -> hitex::render::cone_march::Settings {
-        hitex::render::cone_march::Settings {
+    ) -> hitex::render::march_layout::Settings {
+        hitex::render::march_layout::Settings {
             camera,
             level,
             lod_bias: self.lod_bias,
@@ -429,7 +429,7 @@ fn view(a: ViewArgs) -> Result<()> {
     };
     let levels = pyramids.iter().map(|p| p.levels.len()).max().unwrap_or(1);
     check_level(level, levels)?;
-    let (lo, hi) = hitex::render::cone_march::Instanced {
+    let (lo, hi) = hitex::render::march_layout::Instanced {
         pyramids: pyramids.iter().collect(),
         instances: instances.clone(),
     }
@@ -578,7 +578,7 @@ impl Textures {
     fn build(
         &mut self,
         ctx: &GpuContext,
-        pipes: &hitex::build::voxelize::Pipelines,
+        pipes: &hitex::build::pipelines::Pipelines,
         resolution: Option<u32>,
         auto: Option<(&hitex::render::camera::Camera, u32)>,
         cull_from: Option<glam::DVec3>,
@@ -641,8 +641,8 @@ impl Textures {
         Ok(serde_json::Value::Object(report))
     }
 
-    fn instanced(&self) -> hitex::render::cone_march::Instanced<'_> {
-        hitex::render::cone_march::Instanced {
+    fn instanced(&self) -> hitex::render::march_layout::Instanced<'_> {
+        hitex::render::march_layout::Instanced {
             pyramids: self
                 .items
                 .iter()
@@ -699,10 +699,10 @@ fn grid_mesh(mesh: &Mesh, name: &str, resolution: u32) -> Result<GridMesh> {
     Ok(gm)
 }
 
-fn gpu() -> Result<(GpuContext, hitex::build::voxelize::Pipelines)> {
+fn gpu() -> Result<(GpuContext, hitex::build::pipelines::Pipelines)> {
     let ctx = GpuContext::new()?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
-    let pipes = hitex::build::voxelize::Pipelines::new(&ctx)?;
+    let pipes = hitex::build::pipelines::Pipelines::new(&ctx)?;
     Ok((ctx, pipes))
 }
 

@@ -8,7 +8,8 @@
 use crate::gpu::context::GpuContext;
 use crate::model::composite::Model;
 use crate::render::camera::Camera;
-use crate::render::cone_march::{GpuScene, Instanced, Renderer, Settings};
+use crate::render::cone_march::{GpuScene, Renderer};
+use crate::render::march_layout::{Instanced, Settings};
 use crate::render::scene::Instance;
 use crate::texture::grid::GridMesh;
 use crate::texture::mesh::Mesh;
@@ -106,7 +107,7 @@ struct Gfx {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     ctx: Arc<GpuContext>,
-    pipes: Arc<crate::build::voxelize::Pipelines>,
+    pipes: Arc<crate::build::pipelines::Pipelines>,
     renderer: Renderer,
     display: wgpu::RenderPipeline,
     scene: GpuScene,
@@ -268,7 +269,7 @@ impl App {
             view_formats: vec![],
         };
         surface.configure(&ctx.device, &config);
-        let pipes = Arc::new(crate::build::voxelize::Pipelines::new(&ctx)?);
+        let pipes = Arc::new(crate::build::pipelines::Pipelines::new(&ctx)?);
         let renderer = Renderer::new(&ctx)?;
         let display = renderer.display_pipeline(&ctx, format);
         let scene = renderer.upload_instanced(&ctx, &self.opts.instanced())?;

@@ -135,13 +135,13 @@ fn uniform_blocks_match_their_rust_twins() {
     );
     assert_eq!(
         wgsl_size("cone_march", "LevelInfo"),
-        size_of::<hitex::render::cone_march::LevelInfo>()
+        size_of::<hitex::render::march_layout::LevelInfo>()
     );
     assert_eq!(
         wgsl_size("cone_march", "RenderParams"),
-        size_of::<hitex::render::cone_march::RenderParams>()
+        size_of::<hitex::render::march_layout::RenderParams>()
     );
-    use hitex::render::cone_march as c;
+    use hitex::render::march_layout as c;
     use std::mem::offset_of;
     let fields = |name: &str| -> Vec<(String, usize)> {
         wgsl_layout("cone_march", name)
@@ -230,16 +230,16 @@ fn shader_constants_match_their_rust_twins() {
     let cm = hitex::gpu::shaders::source("cone_march");
     assert!(cm.contains(&format!(
         "const EDGE_CLOSE: f32 = {};",
-        hitex::cpu::reduce::EDGE_CLOSE
+        hitex::model::composite::EDGE_CLOSE
     )));
     assert!(cm.contains(&format!(
         "const EDGE_OVERLAP: f32 = {};",
-        hitex::cpu::reduce::EDGE_OVERLAP
+        hitex::model::composite::EDGE_OVERLAP
     )));
     let r = hitex::gpu::shaders::source("reduce");
     assert!(r.contains(&format!(
         "const EDGE_CLOSE: f32 = {};",
-        hitex::cpu::reduce::EDGE_CLOSE
+        hitex::model::composite::EDGE_CLOSE
     )));
     let f = hitex::gpu::shaders::source("payload");
     assert!(f.contains(&format!(

@@ -2,6 +2,7 @@
 
 pub mod cull;
 pub mod payload;
+pub mod pipelines;
 pub mod pool;
 pub mod reduce;
 pub mod scan;

@@ -2,8 +2,9 @@
 //! coverage masks, per-axis visible normals and (when the scene needs it) albedo, from the
 //! triangle pieces clipped to each voxel. Mirror: `src/cpu/payload.rs`.
 
-use crate::build::voxelize::{Pipelines, Voxelized};
-use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::build::pipelines::Pipelines;
+use crate::build::voxelize::Voxelized;
+use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::grid::GridMesh;
 use anyhow::Result;
 
@@ -24,25 +25,6 @@ pub struct PayloadParams {
 /// Scratch words per voxel: 3 × 16×16 coverage bits, then the fixed-point sums.
 const COVERAGE_WORDS: u64 = 24;
 const SUM_WORDS: u64 = 10;
-
-pub fn stage(ctx: &GpuContext) -> Stage {
-    use Bind::*;
-    Stage::new(
-        ctx,
-        "payload",
-        &[
-            Uniform, Read, Read, ReadWrite, // pair walk
-            Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform, ReadWrite, Read,
-        ],
-        &[
-            "payload_pairs",
-            "payload_raster",
-            "payload_finalize",
-            "payload_slab",
-            "payload_slab_pack",
-        ],
-    )
-}
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
 /// when the scene's albedo is uniform (the pyramid then carries no albedo channel).

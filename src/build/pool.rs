@@ -3,7 +3,7 @@
 //! the compact voxel lists.
 
 use crate::build::scan::ScanPipelines;
-use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::gpu::context::{GpuContext, Profiler, Stage};
 use crate::texture::grid::{Grid, BRICK_WORDS};
 use anyhow::{bail, Result};
 
@@ -13,18 +13,6 @@ use anyhow::{bail, Result};
 pub struct PoolParams {
     /// xyz: brick dims; w: allocated slots.
     pub brick_dims: [u32; 4],
-}
-
-pub fn stage(ctx: &GpuContext) -> Stage {
-    use Bind::*;
-    Stage::new(
-        ctx,
-        "pool",
-        &[
-            Uniform, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-        ],
-        &["assign_slots", "count_voxels"],
-    )
 }
 
 /// One level of the pyramid, resident on the GPU.

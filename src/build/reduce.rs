@@ -1,9 +1,9 @@
 //! Level k+1 from level k on the GPU (`shaders/reduce.wgsl`): occupancy OR, union directional
 //! density, OR-ed masks, coverage-weighted normals and albedo. Mirror: `src/cpu/reduce.rs`.
 
+use crate::build::pipelines::Pipelines;
 use crate::build::pool::{allocate, scan_flags, GpuLevel};
-use crate::build::voxelize::Pipelines;
-use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::gpu::context::{GpuContext, Profiler};
 use anyhow::Result;
 
 /// Uniform block of `reduce.wgsl` (`ReduceParams`).
@@ -14,19 +14,6 @@ pub struct ReduceParams {
     pub parent_bricks: [u32; 4],
     pub child_dims: [u32; 4],
     pub flags: [u32; 4],
-}
-
-pub fn stage(ctx: &GpuContext) -> Stage {
-    use Bind::*;
-    Stage::new(
-        ctx,
-        "reduce",
-        &[
-            Uniform, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite, Read, Read,
-            ReadWrite,
-        ],
-        &["reduce_mark", "reduce_occupancy", "reduce_payload"],
-    )
 }
 
 /// Reduces `child` (level k) into level k+1 of the same origin.

@@ -7,9 +7,9 @@
 //! total time grows with surface area (n²), not volume. Brick slots come from a prefix sum over
 //! the brick flags in brick order, so the pool is byte-identical run to run.
 
+use crate::build::pipelines::Pipelines;
 use crate::build::pool::{allocate, largest_fitting, scan_flags, GpuLevel};
-use crate::build::scan::ScanPipelines;
-use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::grid::GridMesh;
 use crate::texture::pairs::pair_counts;
 use anyhow::{bail, Result};
@@ -26,44 +26,6 @@ pub struct VoxelizeParams {
 
 /// Pair totals beyond this are refused (u32 offsets, with headroom).
 const MAX_PAIRS: u64 = 1 << 31;
-
-/// Storage buffers the largest stage binds at once (payload.wgsl); checked against the device.
-const STORAGE_BUFFERS_NEEDED: u32 = 12;
-
-/// All compiled pipelines, built once per device (lavapipe compiles slowly).
-pub struct Pipelines {
-    pub scan: ScanPipelines,
-    pub pool: Stage,
-    pub voxelize: Stage,
-    pub payload: Stage,
-    pub reduce: Stage,
-}
-
-impl Pipelines {
-    pub fn new(ctx: &GpuContext) -> Result<Self> {
-        let have = ctx.limits.max_storage_buffers_per_shader_stage;
-        if have < STORAGE_BUFFERS_NEEDED {
-            bail!("the GPU allows {have} storage buffers per shader stage; hitex needs {STORAGE_BUFFERS_NEEDED}");
-        }
-        use Bind::*;
-        ctx.scoped("compiling shaders", || {
-            Ok(Self {
-                scan: ScanPipelines::new(ctx),
-                pool: crate::build::pool::stage(ctx),
-                voxelize: Stage::new(
-                    ctx,
-                    "voxelize",
-                    &[
-                        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-                    ],
-                    &["count_pairs", "mark_bricks", "fill_bricks"],
-                ),
-                payload: crate::build::payload::stage(ctx),
-                reduce: crate::build::reduce::stage(ctx),
-            })
-        })
-    }
-}
 
 /// The triangles on the GPU, as the pair walk reads them (bindings 0–3 of pairs.wgsl).
 pub struct PairInputs {

@@ -1,9 +1,9 @@
 //! Mirror of `shaders/cone_march.wgsl`: the same march, in f32 with the same operations, so a
 //! test can compare every pixel (DDA ties may flip a voxel on a few).
 
-use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
-use crate::render::cone_march::Settings;
-use crate::render::cone_march::{
+use crate::model::composite::{EDGE_CLOSE, EDGE_OVERLAP};
+use crate::render::march_layout::Settings;
+use crate::render::march_layout::{
     params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
 };
 use crate::texture::format::partial_fill;

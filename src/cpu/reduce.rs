@@ -1,18 +1,11 @@
 //! Mirror of `shaders/reduce.wgsl`: level k+1 from level k, 2×2×2 (see the shader for the model).
 
+use crate::model::composite::EDGE_CLOSE;
 use crate::texture::brick_pool::BrickPool;
 use crate::texture::format;
 use crate::texture::grid::Grid;
 use crate::texture::pyramid::Level;
 use std::collections::HashMap;
-
-/// Edge fills summing to at least this close their cell, in the reduction and along a beam: the
-/// fills are per-voxel means of ρ quantized in 1/255 steps, so sides that meet fall a little short.
-/// Mirror: `EDGE_CLOSE` in shaders/reduce.wgsl.
-pub const EDGE_CLOSE: f64 = 0.97;
-/// Edge fills summing past this along a beam overlap too much to be the sides of one surface (the
-/// fills are per-voxel means, so sides that meet can sum past 1): they then combine independently.
-pub const EDGE_OVERLAP: f64 = 1.9;
 
 /// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
 /// cells are the two sides of a surface crossing between the children and add up; else the fills

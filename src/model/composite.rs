@@ -19,8 +19,15 @@
 //!   add up; specks far smaller than a cell touch cells at random and combine independently, so a
 //!   fog stays as good as exponential.
 
-use crate::cpu::reduce::{EDGE_CLOSE, EDGE_OVERLAP};
 use crate::texture::format::{partial_fill, Voxel};
+
+/// Edge fills summing to at least this close their cell, in the reduction and along a beam: the
+/// fills are per-voxel means of ρ quantized in 1/255 steps, so sides that meet fall a little short.
+/// The shaders take it from the generated prelude.
+pub const EDGE_CLOSE: f64 = 0.97;
+/// Edge fills summing past this along a beam overlap too much to be the sides of one surface (the
+/// fills are per-voxel means, so sides that meet can sum past 1): they then combine independently.
+pub const EDGE_OVERLAP: f64 = 1.9;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Model {

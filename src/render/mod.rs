@@ -4,6 +4,7 @@ pub mod camera;
 pub mod cone_march;
 pub mod image;
 pub mod light;
+pub mod march_layout;
 pub mod raster;
 pub mod reference;
 pub mod scene;

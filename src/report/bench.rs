@@ -7,8 +7,9 @@
 use crate::gpu::context::GpuContext;
 use crate::model::composite::Model;
 use crate::render::camera::Camera;
-use crate::render::cone_march::{Renderer, Settings};
-use crate::report::metrics::ImageError;
+use crate::render::cone_march::Renderer;
+use crate::render::march_layout::Settings;
+use crate::report::row::Row;
 use crate::texture::grid::GridMesh;
 use crate::texture::mesh::Mesh;
 use anyhow::{bail, Context as _, Result};
@@ -97,18 +98,6 @@ const FULL_SCENES: &[&str] = &[
 
 /// Scenes the quick run takes.
 const QUICK_SCENES: &[&str] = &["bunny", "bamboo", "grove16"];
-
-/// One row of the report.
-#[derive(Clone, Debug)]
-pub struct Row {
-    pub scene: String,
-    pub camera: String,
-    pub method: String,
-    pub variant: String,
-    pub gpu_ms: f64,
-    pub levels: String,
-    pub err: ImageError,
-}
 
 #[derive(Clone, Copy)]
 enum Method {
@@ -345,7 +334,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     };
     let ctx = GpuContext::new()?;
     eprintln!("hitex: bench on {}", ctx.adapter_line());
-    let pipes = crate::build::voxelize::Pipelines::new(&ctx)?;
+    let pipes = crate::build::pipelines::Pipelines::new(&ctx)?;
     let cone = Renderer::new(&ctx)?;
     let raster = crate::render::raster::Raster::new(&ctx)?;
     let mut rows = Vec::new();
@@ -613,7 +602,7 @@ impl Bench<'_> {
 /// folder and rendered by every method from inside the grove and from far above.
 fn grove(
     b: &Bench,
-    pipes: &crate::build::voxelize::Pipelines,
+    pipes: &crate::build::pipelines::Pipelines,
     name: &str,
     count: u32,
     rows: &mut Vec<Row>,
@@ -679,7 +668,7 @@ type Cameras<'a> = &'a dyn Fn(DVec3, DVec3, u32, bool) -> Vec<(String, Camera)>;
 /// `--resolution auto` picks for it, every method measured.
 fn scene_file(
     b: &Bench,
-    pipes: &crate::build::voxelize::Pipelines,
+    pipes: &crate::build::pipelines::Pipelines,
     name: &str,
     path: &Path,
     cameras: Cameras,
@@ -753,7 +742,7 @@ fn scene_file(
             .enumerate()
             .map(|(ti, n)| &built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().1)
             .collect();
-        let inst = crate::render::cone_march::Instanced {
+        let inst = crate::render::march_layout::Instanced {
             pyramids,
             instances: sf.instances.clone(),
         };
@@ -971,6 +960,7 @@ fn report(
 
 #[cfg(test)]
 mod tests {
+    use crate::report::metrics::ImageError;
     use super::*;
 
     #[test]

@@ -5,4 +5,5 @@ pub mod bench;
 pub mod metrics;
 pub mod plot;
 pub mod rays;
+pub mod row;
 pub mod stats;

@@ -2,7 +2,7 @@
 //! curve per method (cone over LOD bias, cone over forced levels, raster over samples) and the
 //! ablations as labelled points. Fonts come from egui's bundled set, so no system fonts are read.
 
-use crate::report::bench::Row;
+use crate::report::row::Row;
 use anyhow::{anyhow, Result};
 use plotters::prelude::*;
 use std::path::Path;

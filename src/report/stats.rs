@@ -1,6 +1,6 @@
 //! `hitex stats`: what the build made and what it cost, per level, as text or one JSON object.
 
-use crate::build::voxelize::Pipelines;
+use crate::build::pipelines::Pipelines;
 use crate::gpu::context::GpuContext;
 use crate::texture::grid::{GridMesh, BRICK};
 use crate::texture::pyramid::{build, GpuPyramid};

@@ -1,8 +1,8 @@
 //! The hierarchical 3D texture: level 0 from the mesh (voxelize + payload), then levels reduced
 //! 2×2×2 until one brick holds everything (DESIGN steps 3–6).
 
+use crate::build::pipelines::Pipelines;
 use crate::build::pool::GpuLevel;
-use crate::build::voxelize::Pipelines;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::brick_pool::BrickPool;
 use crate::texture::grid::{Grid, GridMesh, BRICK};

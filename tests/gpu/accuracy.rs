@@ -53,7 +53,7 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
         };
         let truth = hitex::render::reference::render(&mesh, &cam, &sh);
         let run = |model, isotropic| -> ImageError {
-            let s = hitex::render::cone_march::Settings {
+            let s = hitex::render::march_layout::Settings {
                 model,
                 isotropic,
                 light: hitex::render::light::Light::shadows(true),

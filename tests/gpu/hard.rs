@@ -10,7 +10,7 @@ use crate::raster::raster_render;
 use crate::render::{gpu_render, settings};
 use glam::DVec3;
 use hitex::render::camera::Camera;
-use hitex::render::cone_march::Settings;
+use hitex::render::march_layout::Settings;
 use hitex::texture::grid::{Grid, GridMesh};
 use hitex::texture::mesh::Mesh;
 

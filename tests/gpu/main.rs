@@ -14,7 +14,7 @@ mod raster;
 mod render;
 mod voxelize;
 
-use hitex::build::voxelize::Pipelines;
+use hitex::build::pipelines::Pipelines;
 use hitex::gpu::context::GpuContext;
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};

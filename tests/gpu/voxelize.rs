@@ -289,7 +289,7 @@ fn zurich_offset_and_scale_invariance() {
 #[test]
 fn a_lost_device_is_a_clear_error() {
     let ctx = hitex::gpu::context::GpuContext::new().unwrap();
-    let pipes = hitex::build::voxelize::Pipelines::new(&ctx).unwrap();
+    let pipes = hitex::build::pipelines::Pipelines::new(&ctx).unwrap();
     let m = GridMesh::new(
         &tri_mesh(
             "t",
