@@ -28,7 +28,7 @@ struct TextureInfo {
     info: vec4<u32>,
     // xyz: the texture's albedo where the payload has none
     albedo: vec4<f32>,
-    levels: array<LevelInfo, 16>,
+    levels: array<LevelInfo, MAX_LEVELS>,
 }
 
 struct Instance {
@@ -63,7 +63,7 @@ struct RenderParams {
     top_lo: vec4<f32>,
     top_cell: vec4<f32>,
     top_dims: vec4<u32>,
-    textures: array<TextureInfo, 16>,
+    textures: array<TextureInfo, MAX_TEXTURES>,
 }
 
 @group(0) @binding(0) var<uniform> rp: RenderParams;
@@ -77,17 +77,10 @@ struct RenderParams {
 // The top grid's cells: cell c lists cells[cells[c]] .. cells[cells[c + 1]] (instance numbers).
 @group(0) @binding(7) var<storage, read> cells: array<u32>;
 
-const AUTO_LEVEL: u32 = 0xffffffffu;
-const MAX_STEPS: u32 = 4096u;
-const T_MIN: f32 = 1.0e-3;
 // Instances marched at once along a ray; more overlapping is finished oldest first.
-const ACTIVE: u32 = 8u;
 // Mirror: src/cpu/reduce.rs EDGE_CLOSE, EDGE_OVERLAP.
-const EDGE_CLOSE: f32 = 0.97;
-const EDGE_OVERLAP: f32 = 1.9;
 // The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
 // Mirror: src/cpu/cone_march.rs BEAM_HALF.
-const BEAM_HALF: f32 = 0.1;
 
 // ---- transmittance state (src/cpu/composite.rs): one 4×4 cell state per axis (the cells are
 // that axis's cross-section), all restarted when the instance or the level changes ----
@@ -400,7 +393,6 @@ var<private> r_ins: Instance;
 var<private> r_first: bool;
 
 // Steps of a run per turn of the march loop.
-const BURST: u32 = 16u;
 const GO: u32 = 0u;
 const WAIT: u32 = 1u;
 const OPAQUE: u32 = 2u;

@@ -31,9 +31,6 @@ struct PayloadParams {
 @group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
 @group(0) @binding(13) var<storage, read> slot_brick: array<u32>;
 
-const COVERAGE_WORDS: u32 = 24u; // 3 axes × 16×16 bits
-const SUM_WORDS: u32 = 10u;      // area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz)
-const FIX: f32 = 65536.0;
 
 var<private> slot: u32;
 // The brick's occupancy words and, per word, the count of set bits before it (for ranks), kept
@@ -132,12 +129,12 @@ fn raster_piece(q0: vec3<f32>, q1: vec3<f32>, q2: vec3<f32>, n: vec3<f32>, base:
     let b4 = make_bound(-wu, 1.0 - w0, -wv);
     let vmin = min(q0.y, min(q1.y, q2.y));
     let vmax = max(q0.y, max(q1.y, q2.y));
-    let r0 = max(0, i32(ceil(clamp(vmin * 16.0 - 0.5, -1.0, 17.0))));
-    let r1 = min(15, i32(floor(clamp(vmax * 16.0 - 0.5, -1.0, 17.0))));
+    let r0 = max(0, i32(ceil(clamp(vmin * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
+    let r1 = min(i32(SAMPLES) - 1, i32(floor(clamp(vmax * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
     var total = 0u;
     var word = 0u;
     for (var r = r0; r <= r1; r++) {
-        let vs = (f32(r) + 0.5) / 16.0;
+        let vs = (f32(r) + 0.5) / f32(SAMPLES);
         var iv = vec2<f32>(0.0, 1.0);
         iv = apply_bound(iv, b0, vs);
         iv = apply_bound(iv, b1, vs);
@@ -145,8 +142,8 @@ fn raster_piece(q0: vec3<f32>, q1: vec3<f32>, q2: vec3<f32>, n: vec3<f32>, base:
         iv = apply_bound(iv, b3, vs);
         iv = apply_bound(iv, b4, vs);
         if (iv.x <= iv.y) {
-            let c0 = max(0, i32(ceil(clamp(iv.x * 16.0 - 0.5, -1.0, 17.0))));
-            let c1 = min(15, i32(floor(clamp(iv.y * 16.0 - 0.5, -1.0, 17.0))));
+            let c0 = max(0, i32(ceil(clamp(iv.x * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
+            let c1 = min(i32(SAMPLES) - 1, i32(floor(clamp(iv.y * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
             if (c0 <= c1) {
                 word |= (((2u << u32(c1)) - 1u) & ~((1u << u32(c0)) - 1u)) << (16u * u32(r & 1));
             }
@@ -206,7 +203,7 @@ fn hit_at(h: u32) -> Hit {
     return hit;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     let h = invocation_index(gid);
     if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
@@ -266,7 +263,7 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn payload_pairs(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = invocation_index(gid);
     if (p < params.brick_dims.w) {
@@ -283,7 +280,7 @@ fn axis_normal(m: vec3<f32>, a: u32) -> vec3<f32> {
     return e;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     let v = invocation_index(gid);
     if (v >= wp.voxel_count) {
@@ -389,7 +386,7 @@ fn clipped_extent(p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, n: vec3<f32>) -> 
 
 // Per overlap, after payload_finalize: the piece's extent along the voxel's slab normal (the
 // stored visible normal of its densest axis), gathered with integer min/max (order-free).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
     let h = invocation_index(gid);
     if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
@@ -411,7 +408,7 @@ fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // Per voxel: the gathered extent into the free half of word 5 (the whole voxel when no piece
 // survived clipping).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn payload_slab_pack(@builtin(global_invocation_id) gid: vec3<u32>) {
     let v = invocation_index(gid);
     if (v >= wp.voxel_count) {

@@ -41,7 +41,7 @@ fn brick_linear(c: vec3<u32>, bd: vec3<u32>) -> u32 {
     return c.x + bd.x * (c.y + bd.y * c.z);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn reduce_mark(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = invocation_index(gid);
     if (s >= rp.child_bricks.w) {
@@ -51,7 +51,7 @@ fn reduce_mark(@builtin(global_invocation_id) gid: vec3<u32>) {
     atomicOr(&parent_flags[brick_linear(cb / 2u, rp.parent_bricks.xyz)], 1u);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = invocation_index(gid);
     if (s >= rp.child_bricks.w) {
@@ -80,7 +80,6 @@ fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // Mirror: src/cpu/reduce.rs EDGE_CLOSE.
-const EDGE_CLOSE: f32 = 0.97;
 
 // Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
 // cells are the two sides of a surface crossing between the children and add up; else the fills
@@ -252,7 +251,7 @@ fn child_extent(nc: vec3<f32>, slab: vec2<f32>, off: vec3<f32>, np: vec3<f32>) -
 // One invocation per (parent slot, voxel bit). Children j = dx + 2dy + 4dz; along axis a a child
 // lies in layer d_a of quadrant q = d_u + 2·d_v, (u, v) = (a+1, a+2). Quadrant values live in
 // vec4 lanes rather than private arrays (which llvmpipe spills to memory).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation_index(gid);
     let ps = i / BRICK_VOXELS;

@@ -14,13 +14,10 @@ struct ScanParams {
 @group(0) @binding(1) var<storage, read_write> data: array<u32>;
 @group(0) @binding(2) var<storage, read_write> sums: array<u32>;
 
-const SCAN_THREADS: u32 = 256u;
-const PER_THREAD: u32 = 4u;
-const BLOCK: u32 = 1024u;
 
-var<workgroup> partial: array<u32, 256>;
+var<workgroup> partial: array<u32, SCAN_THREADS>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(SCAN_THREADS)
 fn scan_blocks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let block = wid.x + wid.y * ROW_GROUPS;
     if (block * BLOCK >= sp.n) {
@@ -62,7 +59,7 @@ fn scan_blocks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     }
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(SCAN_THREADS)
 fn add_block_offsets(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let block = wid.x + wid.y * ROW_GROUPS;
     if (block * BLOCK >= sp.n) {

@@ -9,6 +9,7 @@
 
 pub mod build;
 pub mod cpu;
+pub mod error;
 pub mod gen;
 pub mod gpu;
 pub mod model;

@@ -245,7 +245,11 @@ impl App {
         let ctx = Arc::new(GpuContext::for_surface(&instance, &surface)?);
         eprintln!("hitex: adapter {}", ctx.adapter_line());
         let size = window.inner_size();
-        let caps = surface.get_capabilities(&ctx.adapter);
+        let caps = surface.get_capabilities(
+            ctx.adapter
+                .as_ref()
+                .expect("the viewer makes its own device"),
+        );
         let format = caps
             .formats
             .iter()
@@ -581,7 +585,7 @@ impl App {
                 ui.end_row();
             }
         });
-        ui.label(format!("adapter {}", g.ctx.info.name));
+        ui.label(format!("adapter {}", g.ctx.adapter_line()));
         ui.separator();
         egui::CollapsingHeader::new("keys")
             .default_open(true)

@@ -96,21 +96,62 @@ fn voxelize_params_layout_matches() {
     );
 }
 
+/// The constants Rust and WGSL share are written once, in Rust: the prelude defines them and no
+/// shader file writes its own copy; naga sees the values the Rust code uses.
 #[test]
-fn shared_constants_match() {
-    let common = hitex::gpu::shaders::COMMON;
-    assert!(common.contains(&format!(
-        "const BRICK: u32 = {}u;",
-        hitex::texture::grid::BRICK
-    )));
-    assert!(common.contains(&format!(
-        "const BRICK_WORDS: u32 = {}u;",
-        hitex::texture::grid::BRICK_WORDS
-    )));
-    assert!(common.contains(&format!(
-        "const EMPTY: u32 = 0x{:x}u;",
-        hitex::texture::brick_pool::EMPTY
-    )));
+fn shared_constants_are_defined_once() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut files: Vec<std::path::PathBuf> = Vec::new();
+    for sub in ["", "shared"] {
+        for e in std::fs::read_dir(dir.join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "wgsl") {
+                files.push(p);
+            }
+        }
+    }
+    let consts = hitex::gpu::shaders::shared_constants();
+    assert!(consts.len() >= 20);
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        for (name, _) in &consts {
+            assert!(
+                !text.contains(&format!("const {name}:")),
+                "{} defines {name}, which the prelude generates",
+                f.display()
+            );
+        }
+    }
+    // The values naga sees in a composed stage are the Rust ones.
+    let module = validate("cone_march").unwrap();
+    let value = |name: &str| -> naga::Literal {
+        let (_, c) = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("{name} not in cone_march"));
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(l) => l,
+            ref e => panic!("{name}: {e:?}"),
+        }
+    };
+    use hitex::render::march_layout as m;
+    assert_eq!(value("MAX_STEPS"), naga::Literal::U32(m::MAX_STEPS));
+    assert_eq!(value("T_MIN"), naga::Literal::F32(m::T_MIN));
+    assert_eq!(value("BEAM_HALF"), naga::Literal::F32(m::BEAM_HALF));
+    assert_eq!(value("ACTIVE"), naga::Literal::U32(m::ACTIVE));
+    assert_eq!(
+        value("EDGE_CLOSE"),
+        naga::Literal::F32(hitex::model::composite::EDGE_CLOSE as f32)
+    );
+    assert_eq!(
+        value("BRICK_WORDS"),
+        naga::Literal::U32(hitex::texture::grid::BRICK_WORDS)
+    );
+    assert_eq!(
+        value("EMPTY"),
+        naga::Literal::U32(hitex::texture::brick_pool::EMPTY)
+    );
 }
 
 /// Size of struct `name` in `stage`, for the uniform blocks shared with Rust.
@@ -223,27 +264,4 @@ fn raster_params_match_the_shader() {
             ("shade", offset_of!(P, shade)),
         ]
     );
-}
-
-#[test]
-fn shader_constants_match_their_rust_twins() {
-    let cm = hitex::gpu::shaders::source("cone_march");
-    assert!(cm.contains(&format!(
-        "const EDGE_CLOSE: f32 = {};",
-        hitex::model::composite::EDGE_CLOSE
-    )));
-    assert!(cm.contains(&format!(
-        "const EDGE_OVERLAP: f32 = {};",
-        hitex::model::composite::EDGE_OVERLAP
-    )));
-    let r = hitex::gpu::shaders::source("reduce");
-    assert!(r.contains(&format!(
-        "const EDGE_CLOSE: f32 = {};",
-        hitex::model::composite::EDGE_CLOSE
-    )));
-    let f = hitex::gpu::shaders::source("payload");
-    assert!(f.contains(&format!(
-        "const PAYLOAD_WORDS: u32 = {}u;",
-        hitex::texture::format::PAYLOAD_WORDS
-    )));
 }

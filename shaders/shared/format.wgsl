@@ -17,7 +17,6 @@
 //                                      normal of the densest axis (slab_axis); it tells a ray
 //                                      that passes the voxel's surface from one that crosses it
 
-const PAYLOAD_WORDS: u32 = 6u;
 
 fn quantize_unit(x: f32) -> u32 {
     return u32(round(clamp(x, 0.0, 1.0) * 255.0));

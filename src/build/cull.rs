@@ -30,12 +30,13 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
     }
     let g0 = p.levels[0].grid();
     if g0.voxel_count() > MAX_CULL_VOXELS {
-        bail!(
-            "culling a {:?} grid needs {} MiB of flood state, over the {} MiB supported; build without --cull-hidden or at a lower resolution",
+        return Err(crate::error::Error::GridTooLarge(format!(
+            "culling a {:?} grid needs {} MiB of flood state, over the {} MiB supported (or build without culling)",
             g0.dims,
             g0.voxel_count() >> 20,
             MAX_CULL_VOXELS >> 20
-        );
+        ))
+        .into());
     }
     let mut culled = Vec::new();
     let mut prev_reached: Option<(Vec<u8>, [u32; 3])> = None;

@@ -2,8 +2,12 @@
 
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 
-/// Values per workgroup (256 threads × 4).
-const BLOCK: u64 = 1024;
+/// Threads per scan workgroup.
+pub const SCAN_THREADS: u32 = 256;
+/// Values each thread scans.
+pub const PER_THREAD: u32 = 4;
+/// Values per workgroup.
+pub const BLOCK: u64 = (SCAN_THREADS * PER_THREAD) as u64;
 
 pub struct ScanPipelines {
     stage: Stage,

@@ -67,7 +67,10 @@ pub fn voxelize(
     }
     let pairs: u64 = pair_counts(mesh).iter().sum();
     if pairs >= MAX_PAIRS {
-        bail!("the mesh needs {pairs} triangle×brick pairs on this grid, over the {MAX_PAIRS} supported; lower --resolution");
+        return Err(crate::error::Error::GridTooLarge(format!(
+            "the mesh needs {pairs} triangle×brick pairs on this grid, over the {MAX_PAIRS} supported"
+        ))
+        .into());
     }
     let tris = mesh.triangles.len() as u64;
     ctx.check_binding("the vertex buffer", mesh.vertices.len() as u64 * 32)?;

@@ -10,11 +10,7 @@ use crate::texture::format::partial_fill;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-const MAX_STEPS: u32 = 4096;
-const T_MIN: f32 = 1.0e-3;
-/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab (see the
-/// shader).
-const BEAM_HALF: f32 = 0.1;
+use crate::render::march_layout::{BEAM_HALF, MAX_STEPS, T_MIN};
 
 struct State {
     exponential: bool,
@@ -138,7 +134,7 @@ struct March {
     hit_n: Vec3,
 }
 
-const ACTIVE: usize = 8;
+const ACTIVE: usize = crate::render::march_layout::ACTIVE as usize;
 
 /// What one step of a run did.
 enum Step {

@@ -9,9 +9,7 @@ use crate::texture::pairs::triangle_voxel_range;
 use crate::texture::pyramid::Level;
 use rayon::prelude::*;
 
-const FIX: f64 = 65536.0;
-/// Coverage samples per voxel edge.
-pub const SAMPLES: usize = 16;
+use crate::texture::format::{FIX, SAMPLES};
 
 /// u >= α + β·v (kind 1), u <= α + β·v (kind −1), or the row condition α + β·v >= 0 (kind 0):
 /// the closed half-plane A·u + B0 + Bv·v >= 0 (mirror of `Bound` in payload.wgsl).

@@ -1,7 +1,9 @@
 //! The GPU context: one headless device shared by every stage, plus the small amount of plumbing
 //! (error scopes, read-back, timestamp queries) that keeps wgpu's failure modes out of the stages.
 
-use anyhow::{anyhow, bail, Context as _, Result};
+use crate::error::Error;
+use crate::gpu::shaders::WORKGROUP;
+use anyhow::{anyhow, Result};
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
@@ -10,42 +12,139 @@ pub const NO_ADAPTER: &str =
     "no Vulkan adapter: install mesa-vulkan-drivers (lavapipe) or a GPU driver";
 
 pub struct GpuContext {
-    pub adapter: wgpu::Adapter,
+    /// The adapter, when this context made the device (None over a caller's device).
+    pub adapter: Option<wgpu::Adapter>,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
-    pub info: wgpu::AdapterInfo,
+    /// The adapter's description, when known.
+    pub info: Option<wgpu::AdapterInfo>,
     pub limits: wgpu::Limits,
     /// Timestamp queries are optional: without them stage timings are simply absent.
     pub timestamps: bool,
-    /// Errors that escaped every error scope (the default handler would panic instead).
+    /// Errors that escaped every error scope (the default handler would panic instead); only on
+    /// a device this context made, since the handler belongs to whoever made the device.
     uncaptured: Arc<Mutex<Vec<String>>>,
-    /// Why the device was lost, once it is.
+    /// Why the device was lost, once it is (likewise only on our own device).
     lost: Arc<Mutex<Option<String>>>,
 }
 
+/// Storage buffers the largest stage binds at once (payload.wgsl).
+pub const STORAGE_BUFFERS_NEEDED: u32 = 12;
+
+/// The limits hitex's pipelines need of a device, beside wgpu's defaults; everything larger only
+/// raises the grids it can hold. A caller making a device for hitex asks for at least these
+/// (ideally the adapter's own limits, which bound the resolution).
+pub fn required_limits() -> wgpu::Limits {
+    wgpu::Limits {
+        max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED,
+        max_compute_workgroup_size_x: crate::build::scan::SCAN_THREADS,
+        max_compute_invocations_per_workgroup: crate::build::scan::SCAN_THREADS,
+        max_compute_workgroups_per_dimension: ROW_GROUPS,
+        max_bind_groups: 1,
+        max_uniform_buffer_binding_size: std::mem::size_of::<
+            crate::render::march_layout::RenderParams,
+        >() as u64,
+        ..wgpu::Limits::downlevel_defaults()
+    }
+}
+
+/// What `device_limits` lacks of `required_limits()`, one line per shortfall.
+pub fn missing_limits(have: &wgpu::Limits) -> Vec<String> {
+    let need = required_limits();
+    let mut out = Vec::new();
+    let mut check = |name: &str, have: u64, need: u64| {
+        if have < need {
+            out.push(format!("{name}: {have} < {need}"));
+        }
+    };
+    check(
+        "max_storage_buffers_per_shader_stage",
+        have.max_storage_buffers_per_shader_stage as u64,
+        need.max_storage_buffers_per_shader_stage as u64,
+    );
+    check(
+        "max_compute_workgroup_size_x",
+        have.max_compute_workgroup_size_x as u64,
+        need.max_compute_workgroup_size_x as u64,
+    );
+    check(
+        "max_compute_invocations_per_workgroup",
+        have.max_compute_invocations_per_workgroup as u64,
+        need.max_compute_invocations_per_workgroup as u64,
+    );
+    check(
+        "max_compute_workgroups_per_dimension",
+        have.max_compute_workgroups_per_dimension as u64,
+        need.max_compute_workgroups_per_dimension as u64,
+    );
+    check(
+        "max_compute_workgroup_storage_size",
+        have.max_compute_workgroup_storage_size as u64,
+        need.max_compute_workgroup_storage_size as u64,
+    );
+    check("max_bind_groups", have.max_bind_groups as u64, 1);
+    check(
+        "max_uniform_buffer_binding_size",
+        have.max_uniform_buffer_binding_size,
+        need.max_uniform_buffer_binding_size,
+    );
+    check(
+        "max_storage_buffer_binding_size",
+        have.max_storage_buffer_binding_size,
+        need.max_storage_buffer_binding_size,
+    );
+    out
+}
+
 impl GpuContext {
-    /// Creates the headless device. Vulkan first (lavapipe in CI), then whatever else wgpu offers.
-    pub fn new() -> Result<Self> {
+    /// Creates its own headless device. Vulkan first (lavapipe in CI), then whatever else wgpu
+    /// offers; `WGPU_BACKEND` narrows the search.
+    pub fn new() -> Result<Self, Error> {
         pollster::block_on(Self::new_async())
     }
 
-    async fn new_async() -> Result<Self> {
+    async fn new_async() -> Result<Self, Error> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        // WGPU_BACKEND (e.g. "vulkan", "gl") narrows the search, as in wgpu's own tools.
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
         let instance = wgpu::Instance::new(desc);
         Self::from_instance(&instance, None).await
     }
 
     /// The device for a window: an adapter that can present to `surface` (the viewer).
-    pub fn for_surface(instance: &wgpu::Instance, surface: &wgpu::Surface<'_>) -> Result<Self> {
+    pub fn for_surface(
+        instance: &wgpu::Instance,
+        surface: &wgpu::Surface<'_>,
+    ) -> Result<Self, Error> {
         pollster::block_on(Self::from_instance(instance, Some(surface)))
+    }
+
+    /// A context over the caller's device and queue (an engine's own). The device's limits are
+    /// checked against `required_limits()` here, so a shortfall is one `Error::Unsupported`
+    /// listing what is missing rather than a validation error mid-build. Timestamps are used
+    /// when the device was created with `Features::TIMESTAMP_QUERY`. hitex installs no error
+    /// handler on a device it does not own: it reports through error scopes only.
+    pub fn from_device(device: &wgpu::Device, queue: &wgpu::Queue) -> Result<Self, Error> {
+        let limits = device.limits();
+        let missing = missing_limits(&limits);
+        if !missing.is_empty() {
+            return Err(Error::Unsupported { missing });
+        }
+        Ok(Self {
+            adapter: None,
+            device: device.clone(),
+            queue: queue.clone(),
+            info: None,
+            timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            limits,
+            uncaptured: Arc::new(Mutex::new(Vec::new())),
+            lost: Arc::new(Mutex::new(None)),
+        })
     }
 
     async fn from_instance(
         instance: &wgpu::Instance,
         surface: Option<&wgpu::Surface<'_>>,
-    ) -> Result<Self> {
+    ) -> Result<Self, Error> {
         let adapter = instance
             .request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
@@ -53,9 +152,13 @@ impl GpuContext {
                 ..Default::default()
             })
             .await
-            .map_err(|_| anyhow!(NO_ADAPTER))?;
+            .map_err(|_| Error::NoAdapter)?;
         let info = adapter.get_info();
         let adapter_limits = adapter.limits();
+        let missing = missing_limits(&adapter_limits);
+        if !missing.is_empty() {
+            return Err(Error::Unsupported { missing });
+        }
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let mut features = wgpu::Features::empty();
         if timestamps {
@@ -71,7 +174,7 @@ impl GpuContext {
                 ..Default::default()
             })
             .await
-            .context("creating the GPU device")?;
+            .map_err(|e| Error::DeviceRequest(one_line(&e.to_string())))?;
         let uncaptured = Arc::new(Mutex::new(Vec::new()));
         let sink = uncaptured.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -88,10 +191,10 @@ impl GpuContext {
         });
         let limits = device.limits();
         Ok(Self {
-            adapter,
+            adapter: Some(adapter),
             device,
             queue,
-            info,
+            info: Some(info),
             limits,
             timestamps,
             uncaptured,
@@ -101,10 +204,10 @@ impl GpuContext {
 
     /// One line naming the adapter, for stderr and `--json`.
     pub fn adapter_line(&self) -> String {
-        format!(
-            "{} ({:?}, {})",
-            self.info.name, self.info.backend, self.info.driver_info
-        )
+        match &self.info {
+            Some(i) => format!("{} ({:?}, {})", i.name, i.backend, i.driver_info),
+            None => "the caller's device".to_string(),
+        }
     }
 
     /// Largest buffer that can be bound as one storage binding.
@@ -117,11 +220,12 @@ impl GpuContext {
     /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.
     pub fn check_binding(&self, what: &str, bytes: u64) -> Result<()> {
         if bytes > self.max_binding() {
-            bail!(
-                "{what} needs {} MiB in one storage binding, over this device's limit of {} MiB",
-                bytes.div_ceil(1 << 20),
-                self.max_binding() >> 20
-            );
+            return Err(Error::BindingTooLarge {
+                what: what.to_string(),
+                bytes,
+                limit: self.max_binding(),
+            }
+            .into());
         }
         Ok(())
     }
@@ -135,17 +239,19 @@ impl GpuContext {
         let out = f();
         let v = pollster::block_on(val.pop());
         let o = pollster::block_on(oom.pop());
+        let gpu = |kind, message: &str| Error::Gpu {
+            kind,
+            what: what.to_string(),
+            message: one_line(message),
+        };
         if let Some(e) = v {
-            bail!(
-                "GPU validation error in {what}: {}",
-                one_line(&e.to_string())
-            );
+            return Err(gpu("validation error", &e.to_string()).into());
         }
         if let Some(e) = o {
-            bail!("GPU out of memory in {what}: {}", one_line(&e.to_string()));
+            return Err(gpu("out of memory", &e.to_string()).into());
         }
         if let Some(e) = self.uncaptured.lock().ok().and_then(|mut v| v.pop()) {
-            bail!("GPU error in {what}: {}", one_line(&e));
+            return Err(gpu("error", &e).into());
         }
         self.check_lost(what)?;
         out
@@ -154,7 +260,12 @@ impl GpuContext {
     /// An error once the device is lost (driver reset, or destroyed): no work can follow.
     pub fn check_lost(&self, what: &str) -> Result<()> {
         if let Some(why) = self.lost.lock().ok().and_then(|l| l.clone()) {
-            bail!("GPU device lost in {what} ({})", one_line(&why));
+            return Err(Error::Gpu {
+                kind: "device lost",
+                what: what.to_string(),
+                message: one_line(&why),
+            }
+            .into());
         }
         Ok(())
     }
@@ -457,7 +568,7 @@ impl Stage {
         })
     }
 
-    /// Records one pass of entry point `name` over `n` invocations (workgroups of 64).
+    /// Records one pass of entry point `name` over `n` invocations (workgroups of WORKGROUP).
     pub fn dispatch(
         &self,
         enc: &mut wgpu::CommandEncoder,
@@ -467,7 +578,7 @@ impl Stage {
         n: u64,
     ) {
         if n > 0 {
-            self.dispatch_groups(enc, prof, name, name, bg, n.div_ceil(64));
+            self.dispatch_groups(enc, prof, name, name, bg, n.div_ceil(WORKGROUP as u64));
         }
     }
 

@@ -1,4 +1,5 @@
-//! WGSL sources. WGSL has no includes, so each stage is prefixed with the shared files it uses;
+//! WGSL sources. WGSL has no includes, so each stage is prefixed with a prelude of the constants
+//! Rust and WGSL share (generated from their one Rust definition) and the shared files it uses;
 //! the naga test validates exactly these composed sources.
 
 pub const COMMON: &str = include_str!("../../shaders/shared/common.wgsl");
@@ -36,13 +37,70 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
     ("raster", &[], include_str!("../../shaders/raster.wgsl")),
 ];
 
-/// The composed source of `stage`: common, its includes, then its own file.
+/// Invocations per compute workgroup of every stage but the scan.
+pub const WORKGROUP: u32 = 64;
+
+/// The constants Rust and WGSL share, each written once in Rust: (name, WGSL literal).
+pub fn shared_constants() -> Vec<(&'static str, String)> {
+    use crate::build::{payload, scan};
+    use crate::model::composite as c;
+    use crate::render::march_layout as m;
+    use crate::texture::{brick_pool, format, grid};
+    let u = |v: u64| format!("{v}u");
+    let f = |v: f64| {
+        let t = format!("{v:?}");
+        if t.contains(['.', 'e']) {
+            t
+        } else {
+            format!("{t}.0")
+        }
+    };
+    vec![
+        ("BRICK", u(grid::BRICK as u64)),
+        ("BRICK_WORDS", u(grid::BRICK_WORDS as u64)),
+        ("BRICK_VOXELS", u(grid::BRICK_VOXELS as u64)),
+        ("EMPTY", format!("0x{:x}u", brick_pool::EMPTY)),
+        ("WORKGROUP", u(WORKGROUP as u64)),
+        ("ROW_GROUPS", u(crate::gpu::context::ROW_GROUPS as u64)),
+        ("SCAN_THREADS", u(scan::SCAN_THREADS as u64)),
+        ("PER_THREAD", u(scan::PER_THREAD as u64)),
+        ("BLOCK", u(scan::BLOCK)),
+        ("PAYLOAD_WORDS", u(format::PAYLOAD_WORDS as u64)),
+        ("SAMPLES", u(format::SAMPLES as u64)),
+        ("FIX", f(format::FIX)),
+        ("COVERAGE_WORDS", u(payload::COVERAGE_WORDS)),
+        ("SUM_WORDS", u(payload::SUM_WORDS)),
+        ("EDGE_CLOSE", f(c::EDGE_CLOSE)),
+        ("EDGE_OVERLAP", f(c::EDGE_OVERLAP)),
+        ("AUTO_LEVEL", format!("0x{:x}u", m::AUTO_LEVEL)),
+        ("MAX_STEPS", u(m::MAX_STEPS as u64)),
+        ("T_MIN", f(m::T_MIN as f64)),
+        ("BEAM_HALF", f(m::BEAM_HALF as f64)),
+        ("ACTIVE", u(m::ACTIVE as u64)),
+        ("BURST", u(m::BURST as u64)),
+        ("MAX_LEVELS", u(m::MAX_LEVELS as u64)),
+        ("MAX_TEXTURES", u(m::MAX_TEXTURES as u64)),
+    ]
+}
+
+/// The prelude every stage starts with: one `const` per shared constant.
+pub fn prelude() -> String {
+    let mut s = String::from("// Generated from the Rust definitions (src/gpu/shaders.rs).\n");
+    for (name, value) in shared_constants() {
+        let ty = if value.ends_with('u') { "u32" } else { "f32" };
+        s.push_str(&format!("const {name}: {ty} = {value};\n"));
+    }
+    s
+}
+
+/// The composed source of `stage`: the prelude, common, its includes, then its own file.
 pub fn source(stage: &str) -> String {
     let (_, includes, body) = STAGES
         .iter()
         .find(|(n, _, _)| *n == stage)
         .unwrap_or_else(|| panic!("unknown shader stage {stage}"));
-    let mut s = String::from(COMMON);
+    let mut s = prelude();
+    s.push_str(COMMON);
     for inc in includes.iter() {
         s.push('\n');
         s.push_str(inc);

@@ -1,6 +1,7 @@
 //! The pinhole camera every renderer shares (DESIGN "Three renderers, one camera"): pixel centres
 //! at +0.5, row 0 at the top, +x right and +y up on screen.
 
+use crate::error::Error;
 use anyhow::{bail, Result};
 use glam::DVec3;
 
@@ -56,14 +57,15 @@ impl Camera {
 
     pub fn validate(&self) -> Result<()> {
         if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
-            bail!(
-                "--size {}x{}: width and height must be 1..=16384",
-                self.width,
-                self.height
-            );
+            return Err(Error::ImageSize {
+                width: self.width,
+                height: self.height,
+                max: 16384,
+            }
+            .into());
         }
         if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
-            bail!("--fov-y {}: the vertical field of view must lie strictly between 0 and 180 degrees", self.fov_y);
+            return Err(Error::FieldOfView(self.fov_y).into());
         }
         let v = [self.eye, self.target, self.up];
         if v.iter().any(|x| !x.is_finite()) {
@@ -71,10 +73,10 @@ impl Camera {
         }
         let fwd = self.target - self.eye;
         if fwd.length() == 0.0 {
-            bail!("--eye and --target coincide");
+            return Err(Error::EyeAtTarget.into());
         }
         if fwd.normalize().cross(self.up.normalize_or_zero()).length() < 1e-9 {
-            bail!("--up is parallel to the view direction");
+            return Err(Error::UpParallel.into());
         }
         Ok(())
     }

@@ -9,7 +9,7 @@ use crate::render::march_layout::{
 use crate::render::scene::Instance;
 use crate::texture::grid::Grid;
 use crate::texture::pyramid::Pyramid;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use glam::DVec3;
 use wgpu::util::DeviceExt;
 
@@ -234,7 +234,12 @@ impl Renderer {
         let (w, h) = (s.camera.width, s.camera.height);
         let max_dim = ctx.limits.max_texture_dimension_2d;
         if w > max_dim || h > max_dim {
-            bail!("--size {w}x{h} exceeds the device's {max_dim}-pixel texture limit");
+            return Err(crate::error::Error::ImageSize {
+                width: w,
+                height: h,
+                max: max_dim,
+            }
+            .into());
         }
         ctx.scoped("rendering", || {
             let (_bufs, bg) = self.bind(ctx, scene, s);

@@ -47,7 +47,7 @@ pub fn supersampling(samples: u32) -> Result<(u32, u32)> {
     }
     let n = ((samples / 4) as f64).sqrt().round() as u32;
     if n == 0 || 4 * n * n != samples || n > 8 {
-        bail!("--samples {samples} for raster: use 1, or 4·n² up to 256 (4, 16, 64, …): 4× MSAA on an n×n supersampled image");
+        return Err(crate::error::Error::Samples(samples).into());
     }
     Ok((4, n))
 }
@@ -356,7 +356,12 @@ impl Raster {
         let (bw, bh) = (w * ss, h * ss);
         let max_dim = ctx.limits.max_texture_dimension_2d;
         if bw > max_dim || bh > max_dim {
-            bail!("--size {w}x{h} at {} samples needs a {bw}x{bh} target, over the device's {max_dim}-pixel limit", sh.samples);
+            return Err(crate::error::Error::ImageSize {
+                width: w,
+                height: h,
+                max: max_dim / ss,
+            }
+            .into());
         }
         let params = params(gm.bbox, cam, sh);
         ctx.scoped("rasterizing", || {

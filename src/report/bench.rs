@@ -960,8 +960,8 @@ fn report(
 
 #[cfg(test)]
 mod tests {
-    use crate::report::metrics::ImageError;
     use super::*;
+    use crate::report::metrics::ImageError;
 
     #[test]
     fn reference_cache_round_trips_and_refuses_damage() {

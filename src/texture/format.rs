@@ -1,6 +1,11 @@
 //! The voxel payload format (mirror of `shaders/format.wgsl`; see there for the word layout).
 
 pub const PAYLOAD_WORDS: u32 = 6;
+/// Coverage samples per voxel edge: the level-0 densities and masks come from SAMPLES² points of
+/// each cross-section (two rows of 16 bits per word in the payload pass's scratch).
+pub const SAMPLES: usize = 16;
+/// Fixed-point scale of the payload pass's integer sums (area, albedo·area, normal moments).
+pub const FIX: f64 = 65536.0;
 
 /// Payload words per voxel: the albedo word only when the scene's albedo varies.
 pub fn stride(has_albedo: bool) -> u32 {

@@ -97,7 +97,11 @@ impl Grid {
 
 pub fn check_resolution(n: u32) -> Result<()> {
     if n == 0 || n > MAX_RESOLUTION {
-        bail!("--resolution {n} is out of range: use 1..={MAX_RESOLUTION}");
+        return Err(crate::error::Error::Resolution {
+            n,
+            max: MAX_RESOLUTION,
+        }
+        .into());
     }
     Ok(())
 }
