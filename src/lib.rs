@@ -7,6 +7,7 @@
 // The CPU mirrors index axes and words the way the shaders do; iterator rewrites would hide that.
 #![allow(clippy::needless_range_loop)]
 
+pub mod auto;
 pub mod build;
 pub mod cpu;
 pub mod error;
@@ -17,4 +18,5 @@ pub mod output;
 pub mod render;
 pub mod report;
 pub mod texture;
+#[cfg(feature = "viewer")]
 pub mod viewer;

@@ -5,15 +5,15 @@
 //! changed, so an idle window costs no CPU. `--screenshot` renders N frames into the window and
 //! saves the last (scene and panel) for tests and docs.
 
+use crate::auto::AutoOr;
 use crate::gpu::context::GpuContext;
 use crate::model::composite::Model;
 use crate::render::camera::Camera;
 use crate::render::cone_march::{GpuScene, Renderer};
-use crate::render::march_layout::{Instanced, Settings};
-use crate::render::scene::Instance;
+use crate::render::march_layout::Settings;
+use crate::render::textures::{BuildOptions, CullPolicy, Textures};
 use crate::texture::grid::GridMesh;
-use crate::texture::mesh::Mesh;
-use crate::texture::pyramid::Pyramid;
+use crate::texture::pyramid::GpuPyramid;
 use anyhow::{anyhow, bail, Result};
 use glam::DVec3;
 use std::path::PathBuf;
@@ -47,14 +47,16 @@ const BACKGROUND: wgpu::Color = wgpu::Color {
     a: 1.0,
 };
 
+/// What the window shows: the scene (built on the window's own device when the viewer opens,
+/// and kept there) and the initial settings.
 pub struct Options {
     pub name: String,
-    /// The mesh, when the scene is one (the resolution can then be changed and rebuilt).
-    pub mesh: Option<Mesh>,
-    /// The textures and their instances (one identity instance for a mesh or a `.htex`).
-    pub pyramids: Vec<Pyramid>,
-    pub instances: Vec<Instance>,
-    pub resolution: Option<u32>,
+    /// The textures and their instances, loaded; mesh textures are built when the window opens
+    /// (a single mesh can then be rebuilt at another resolution).
+    pub textures: Textures,
+    /// The build resolution (`Auto`: from the view the window opens with).
+    pub resolution: AutoOr<u32>,
+    pub max_resolution: u32,
     /// Initial shading and LOD (its camera is replaced by the orbit camera).
     pub settings: Settings,
     pub size: (u32, u32),
@@ -130,7 +132,7 @@ struct App {
     sun_azimuth: f32,
     sun_elevation: f32,
     resolution: u32,
-    building: Option<(Receiver<Result<Pyramid>>, Instant, u32)>,
+    building: Option<(Receiver<Result<GpuPyramid>>, Instant, u32)>,
     frame_ms: Option<f64>,
     frames: u32,
     buttons: [bool; 3],
@@ -152,12 +154,12 @@ pub fn run(opts: Options) -> Result<()> {
     let event_loop =
         EventLoop::new().map_err(|e| anyhow!("no display: cannot open the window system ({e})"))?;
     event_loop.set_control_flow(ControlFlow::Wait);
-    let (lo, hi) = opts.instanced().world_box();
+    let (lo, hi) = opts.textures.world_box();
     let home = Orbit::framing(lo.into(), hi.into());
     let s = opts.settings;
     let l = s.light.sun;
     let mut app = App {
-        resolution: opts.resolution.unwrap_or(256),
+        resolution: opts.resolution.value().unwrap_or(256),
         orbit: home,
         home,
         lod_bias: s.lod_bias as f32,
@@ -186,17 +188,11 @@ pub fn run(opts: Options) -> Result<()> {
 }
 
 impl Options {
-    pub fn instanced(&self) -> Instanced<'_> {
-        Instanced {
-            pyramids: self.pyramids.iter().collect(),
-            instances: self.instances.clone(),
-        }
-    }
-
     fn levels(&self) -> u32 {
-        self.pyramids
+        self.textures
+            .textures
             .iter()
-            .map(|p| p.levels.len() as u32)
+            .map(|t| t.levels() as u32)
             .max()
             .unwrap_or(1)
     }
@@ -276,7 +272,28 @@ impl App {
         let pipes = Arc::new(crate::build::pipelines::Pipelines::new(&ctx)?);
         let renderer = Renderer::new(&ctx)?;
         let display = renderer.display_pipeline(&ctx, format);
-        let scene = renderer.upload_instanced(&ctx, &self.opts.instanced())?;
+        // Resolution auto: from the view the window opens with. The viewer never culls: its
+        // camera can go anywhere.
+        let (lo, hi) = self.opts.textures.world_box();
+        let (w, h) = self.opts.size;
+        let camera = Camera::default_for(lo, hi, false, 40.0, w, h);
+        let reports = self.opts.textures.build(
+            &ctx,
+            &pipes,
+            &BuildOptions {
+                resolution: self.opts.resolution,
+                max_resolution: self.opts.max_resolution,
+                camera: Some(&camera),
+                cull: CullPolicy::Off,
+            },
+        )?;
+        for r in &reports {
+            if let Some(res) = r.resolution {
+                eprintln!("hitex: built {} at {res}", r.name);
+                self.resolution = res;
+            }
+        }
+        let scene = self.opts.textures.upload(&ctx, &renderer)?;
         let egui = egui::Context::default();
         let egui_state = egui_winit::State::new(
             egui.clone(),
@@ -303,8 +320,17 @@ impl App {
         Ok(())
     }
 
+    /// The mesh of a scene that is one mesh as it is: the panel can rebuild it.
+    fn rebuildable(&self) -> Option<&crate::texture::mesh::Mesh> {
+        let t = &self.opts.textures;
+        match (&t.textures[..], t.instances.len()) {
+            ([one], 1) => one.mesh.as_ref(),
+            _ => None,
+        }
+    }
+
     fn rebuild(&mut self) {
-        let (Some(g), Some(mesh)) = (&self.gfx, &self.opts.mesh) else {
+        let (Some(g), Some(mesh)) = (&self.gfx, self.rebuildable()) else {
             return;
         };
         let (ctx, pipes, mesh, res) = (
@@ -318,7 +344,7 @@ impl App {
         std::thread::spawn(move || {
             let r = (|| {
                 let gm = GridMesh::fit(&mesh, res)?;
-                crate::texture::pyramid::build(&ctx, &pipes, &gm)?.download(&ctx)
+                crate::texture::pyramid::build(&ctx, &pipes, &gm)
             })();
             let _ = tx.send(r);
             window.request_redraw();
@@ -334,9 +360,10 @@ impl App {
                 self.building = None;
                 let p = r?;
                 let g = self.gfx.as_mut().unwrap();
-                g.scene = g.renderer.upload(&g.ctx, &p)?;
-                self.opts.pyramids = vec![p];
-                self.opts.resolution = Some(res);
+                let t = &mut self.opts.textures.textures[0];
+                t.gpu = Some(p);
+                t.resolution = Some(res);
+                g.scene = self.opts.textures.upload(&g.ctx, &g.renderer)?;
                 if let Some(k) = self.level {
                     self.level = Some(k.min(self.opts.levels() - 1));
                 }
@@ -517,7 +544,7 @@ impl App {
         ui.checkbox(&mut self.isotropic, "isotropic density");
         ui.add(egui::Slider::new(&mut self.sun_azimuth, -180.0..=180.0).text("sun azimuth °"));
         ui.add(egui::Slider::new(&mut self.sun_elevation, -89.0..=89.0).text("sun elevation °"));
-        if self.opts.mesh.is_some() {
+        if self.rebuildable().is_some() {
             ui.horizontal(|ui| {
                 ui.add(
                     egui::DragValue::new(&mut self.resolution)
@@ -543,7 +570,7 @@ impl App {
             }
         } else {
             ui.label(
-                if self.opts.instances.len() > 1 || self.opts.pyramids.len() > 1 {
+                if self.opts.textures.instances.len() > 1 || self.opts.textures.textures.len() > 1 {
                     "(a scene file: its textures are built once, at their resolutions)"
                 } else {
                     "(a saved pyramid: its resolution is fixed)"
@@ -563,9 +590,13 @@ impl App {
         ui.label(format!("levels used {k0}..={k1} of 0..={}", levels - 1));
         ui.label(format!(
             "resolution {}",
-            self.opts
-                .resolution
-                .map_or("(saved)".into(), |r| r.to_string())
+            if self.opts.textures.textures.len() == 1 {
+                self.opts.textures.textures[0]
+                    .resolution
+                    .map_or("(saved)".into(), |r| r.to_string())
+            } else {
+                "(per texture)".into()
+            }
         ));
         egui::Grid::new("levels").striped(true).show(ui, |ui| {
             ui.label("level");
@@ -575,9 +606,11 @@ impl App {
             // Summed over the textures (a scene file may have several).
             for k in 0..self.opts.levels() as usize {
                 let (mut voxels, mut bytes) = (0, 0);
-                for l in self.opts.pyramids.iter().filter_map(|p| p.levels.get(k)) {
-                    voxels += l.voxels();
-                    bytes += (l.pool.index.len() + l.pool.masks.len() + l.payload.len()) * 4;
+                for t in &self.opts.textures.textures {
+                    if let Some(&(v, b)) = t.level_sizes().get(k) {
+                        voxels += v;
+                        bytes += b;
+                    }
                 }
                 ui.label(k.to_string());
                 ui.label(voxels.to_string());

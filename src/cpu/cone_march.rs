@@ -732,7 +732,7 @@ pub fn render_instanced(scene: &Instanced, s: &Settings) -> Vec<[f32; 4]> {
     use rayon::prelude::*;
     let top = top_grid(scene);
     // The mirror reads the pyramids themselves; the shader's texture table is all it needs.
-    let textures = texture_table(scene).unwrap_or_default();
+    let textures = texture_table(&scene.shapes()).unwrap_or_default();
     let ctx = Ctx {
         tex: scene
             .pyramids

@@ -168,3 +168,16 @@ pub fn generate(seed: u64, mtl_name: &str) -> (String, String) {
     }
     (obj, mtl)
 }
+
+/// Writes the bamboo to `out` (OBJ) with its MTL beside it (same stem), the MTL first.
+pub fn write(seed: u64, out: &std::path::Path) -> anyhow::Result<std::path::PathBuf> {
+    let mtl_path = out.with_extension("mtl");
+    let mtl_name = mtl_path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("bamboo.mtl");
+    let (obj, mtl) = generate(seed, mtl_name);
+    crate::output::write_atomic(&mtl_path, mtl.as_bytes())?;
+    crate::output::write_atomic(out, obj.as_bytes())?;
+    Ok(mtl_path)
+}

@@ -1,4 +1,5 @@
-//! Procedural test assets: the bamboo and its seeded random numbers.
+//! Procedural test assets: the bamboo, the grove of bamboo instances and their seeded random numbers.
 
 pub mod bamboo;
+pub mod grove;
 pub mod rng;

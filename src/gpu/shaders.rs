@@ -35,6 +35,7 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
         include_str!("../../shaders/cone_march.wgsl"),
     ),
     ("raster", &[], include_str!("../../shaders/raster.wgsl")),
+    ("ranks", &[], include_str!("../../shaders/ranks.wgsl")),
 ];
 
 /// Invocations per compute workgroup of every stage but the scan.

@@ -1,16 +1,23 @@
-//! The cone-march renderer on the GPU (`shaders/cone_march.wgsl`): uploads a pyramid, renders an
-//! image into an Rgba32Float target (linear, premultiplied; alpha = coverage) and reads it back.
+//! The cone-march renderer on the GPU (`shaders/cone_march.wgsl`): places pyramids (built on the
+//! GPU, or uploaded from the CPU) into one scene, and records the march into a colour target the
+//! caller owns, through the caller's encoder; or renders an image and reads it back. The target
+//! receives linear premultiplied RGBA (alpha = coverage); an sRGB target format encodes it.
 //! CPU mirror: `src/cpu/cone_march.rs`.
 
-use crate::gpu::context::GpuContext;
+use crate::build::pipelines::Layout;
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 use crate::render::march_layout::{
-    params, records, scene_arrays, top_grid, InstanceGpu, Instanced, Settings, TextureInfo, TopGrid,
+    params, records, scene_arrays, texture_table, top_grid, top_grid_over, InstanceGpu, Instanced,
+    LevelShape, Settings, TextureInfo, TextureShape, TopGrid,
 };
 use crate::render::scene::Instance;
 use crate::texture::grid::Grid;
+use crate::texture::pyramid::GpuPyramid;
 use crate::texture::pyramid::Pyramid;
 use anyhow::Result;
 use glam::DVec3;
+use std::collections::HashMap;
+use std::sync::Mutex;
 use wgpu::util::DeviceExt;
 
 /// The pyramids and the top grid resident on the GPU, with what each frame's instance records
@@ -25,14 +32,81 @@ pub struct GpuScene {
     pub instances: Vec<Instance>,
 }
 
+/// The cone march's pipelines on one device: one render pipeline per target format (made on
+/// first use), and the small compute pass that places GPU-built pyramids into a scene.
 pub struct Renderer {
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
     module: wgpu::ShaderModule,
     pl: wgpu::PipelineLayout,
+    /// Pipelines for the caller's target formats.
+    targets: Mutex<HashMap<wgpu::TextureFormat, wgpu::RenderPipeline>>,
+    ranks: Stage,
 }
 
+/// The format `render` reads back (full precision; the image writers quantize).
 pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
+/// Target formats `encode` draws into (any renderable colour format works; these are tested).
+pub const TARGET_FORMATS: [wgpu::TextureFormat; 3] = [
+    wgpu::TextureFormat::Rgba8UnormSrgb,
+    wgpu::TextureFormat::Rgba16Float,
+    wgpu::TextureFormat::Rgba32Float,
+];
+
+/// Bindings of `shaders/ranks.wgsl`.
+pub const RANKS_LAYOUT: Layout = (
+    "ranks",
+    &[Bind::Uniform, Bind::Read, Bind::Read, Bind::ReadWrite],
+    &["mask_ranks"],
+);
+
+/// Uniform block of `ranks.wgsl` (`RankParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RankParams {
+    /// Slots of the level.
+    pub slots: u32,
+    /// Texture-local number of the level's first voxel.
+    pub voxel_base: u32,
+    /// First rank of the level in the scene's array.
+    pub out_base: u32,
+    /// Padding to 16 bytes.
+    pub _pad: u32,
+}
+
+/// Timestamp queries around one render pass recorded into the caller's encoder: `encode` writes
+/// and resolves them, `read_ms` (after the caller's submit) returns the pass's GPU time.
+pub struct RenderTimer {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+}
+
+impl RenderTimer {
+    /// None when the device has no timestamp queries.
+    pub fn new(ctx: &GpuContext) -> Option<Self> {
+        ctx.timestamps.then(|| Self {
+            set: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("cone march timer"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolve: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("cone march timer"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+        })
+    }
+
+    /// The GPU milliseconds of the last pass `encode` timed; call after its submission.
+    pub fn read_ms(&self, ctx: &GpuContext) -> Result<f64> {
+        let raw: Vec<u64> = bytemuck::pod_collect_to_vec(&ctx.read_bytes(&self.resolve, 0, 16)?);
+        let period = ctx.queue.get_timestamp_period() as f64;
+        Ok(raw[1].saturating_sub(raw[0]) as f64 * period * 1e-6)
+    }
+}
 
 fn make_pipeline(
     ctx: &GpuContext,
@@ -178,11 +252,14 @@ impl Renderer {
                     immediate_size: 0,
                 });
             let pipeline = make_pipeline(ctx, &module, &pl, FORMAT, None);
+            let (name, binds, entries) = RANKS_LAYOUT;
             Ok(Self {
                 layout,
                 pipeline,
                 module,
                 pl,
+                targets: Mutex::new(HashMap::new()),
+                ranks: Stage::new(ctx, name, binds, entries),
             })
         })
     }
@@ -222,6 +299,158 @@ impl Renderer {
         })
     }
 
+    /// Pyramids built on the GPU placed into one scene without leaving the GPU: their levels are
+    /// copied into the scene's concatenated arrays and the per-word ranks computed there
+    /// (byte-identical to `upload_instanced` of the same pyramids downloaded).
+    pub fn upload_built(
+        &self,
+        ctx: &GpuContext,
+        pyramids: &[&GpuPyramid],
+        instances: Vec<Instance>,
+    ) -> Result<GpuScene> {
+        let shapes: Vec<TextureShape> = pyramids.iter().map(|p| shape_of(p)).collect();
+        let textures = texture_table(&shapes)?;
+        let grids: Vec<Grid> = shapes.iter().map(|t| t.levels[0].grid).collect();
+        let top = top_grid_over(&grids, &instances);
+        let levels = || pyramids.iter().flat_map(|p| p.levels.iter());
+        let index_bytes: u64 = levels().map(|l| l.index_bytes()).sum();
+        let mask_bytes: u64 = levels().map(|l| l.mask_bytes()).sum();
+        let payload_bytes: u64 = levels().map(|l| l.payload_bytes()).sum();
+        let records = (instances.len() * std::mem::size_of::<InstanceGpu>()) as u64;
+        let top_bytes = top.cells.len() as u64 * 4;
+        let sizes = [
+            ("brick index", index_bytes),
+            ("occupancy masks", mask_bytes),
+            ("payload masks", mask_bytes),
+            ("payload ranks", mask_bytes),
+            ("payload", payload_bytes),
+            ("instances", records),
+            ("top grid", top_bytes),
+        ];
+        for (what, b) in sizes {
+            ctx.check_binding(&format!("the scene's {what}"), b)?;
+        }
+        ctx.scoped("placing the pyramids", || {
+            let [index, masks, kept, ranks, payload] =
+                [0, 1, 2, 3, 4].map(|i| ctx.storage(sizes[i].0, sizes[i].1));
+            let top_buf = ctx.storage_init("top grid", bytemuck::cast_slice(&top.cells));
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            let mut prof = Profiler::new(ctx, 0);
+            let (mut at_index, mut at_masks, mut at_payload) = (0u64, 0u64, 0u64);
+            let mut uniforms = Vec::new();
+            for p in pyramids {
+                let mut voxel_base = 0u32;
+                for l in &p.levels {
+                    let copy = |enc: &mut wgpu::CommandEncoder, src, dst, at, n| {
+                        if n > 0 {
+                            enc.copy_buffer_to_buffer(src, 0, dst, at, n);
+                        }
+                    };
+                    copy(&mut enc, &l.index, &index, at_index, l.index_bytes());
+                    copy(&mut enc, &l.masks, &masks, at_masks, l.mask_bytes());
+                    copy(&mut enc, &l.masks, &kept, at_masks, l.mask_bytes());
+                    copy(
+                        &mut enc,
+                        &l.payload,
+                        &payload,
+                        at_payload,
+                        l.payload_bytes(),
+                    );
+                    let rp = RankParams {
+                        slots: l.bricks,
+                        voxel_base,
+                        out_base: (at_masks / 4) as u32,
+                        _pad: 0,
+                    };
+                    let u = ctx.uniform("rank params", &rp);
+                    let bg = self.ranks.bind(ctx, &[&u, &l.masks, &l.offsets, &ranks]);
+                    self.ranks
+                        .dispatch(&mut enc, &mut prof, "mask_ranks", &bg, l.bricks as u64);
+                    uniforms.push(u);
+                    at_index += l.index_bytes();
+                    at_masks += l.mask_bytes();
+                    at_payload += l.payload_bytes();
+                    voxel_base += l.voxels;
+                }
+            }
+            ctx.queue.submit([enc.finish()]);
+            ctx.wait()?;
+            Ok(GpuScene {
+                buffers: [index, masks, kept, ranks, payload, top_buf],
+                textures,
+                bytes: sizes.iter().map(|(_, b)| b).sum(),
+                top,
+                grids,
+                levels: pyramids.iter().map(|p| p.levels.len() as u32).collect(),
+                instances,
+            })
+        })
+    }
+
+    /// The render pipeline for a caller's target `format` (premultiplied colour written as is).
+    fn target_pipeline(
+        &self,
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+    ) -> wgpu::RenderPipeline {
+        let mut t = self.targets.lock().unwrap_or_else(|p| p.into_inner());
+        t.entry(format)
+            .or_insert_with(|| make_pipeline(ctx, &self.module, &self.pl, format, None))
+            .clone()
+    }
+
+    /// Records the cone march of `scene` into `target` (a view of a `format` texture with
+    /// RENDER_ATTACHMENT usage, the camera's size) through the caller's `encoder`: the pass
+    /// clears the target to transparent black and writes linear premultiplied RGBA. With a
+    /// `timer`, the pass is timed and resolved in the same encoder. Nothing is submitted.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode(
+        &self,
+        ctx: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        scene: &GpuScene,
+        s: &Settings,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        timer: Option<&RenderTimer>,
+    ) -> Result<()> {
+        let pipeline = if format == FORMAT {
+            self.pipeline.clone()
+        } else {
+            self.target_pipeline(ctx, format)
+        };
+        let (_bufs, bg) = self.bind(ctx, scene, s);
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("cone_march"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: timer.map(|t| wgpu::RenderPassTimestampWrites {
+                    query_set: &t.set,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        if let Some(t) = timer {
+            encoder.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
+        }
+        Ok(())
+    }
+
     /// Renders `runs` times (timing the last with timestamp queries) and returns the image as
     /// linear premultiplied RGBA rows (row 0 at the top) and the GPU ms of the last run.
     pub fn render(
@@ -242,7 +471,6 @@ impl Renderer {
             .into());
         }
         ctx.scoped("rendering", || {
-            let (_bufs, bg) = self.bind(ctx, scene, s);
             let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("image"),
                 size: wgpu::Extent3d {
@@ -258,34 +486,17 @@ impl Renderer {
                 view_formats: &[],
             });
             let view = tex.create_view(&Default::default());
-            let mut prof = crate::gpu::context::Profiler::new(ctx, runs);
-            for run in 0..runs {
+            let timer = RenderTimer::new(ctx);
+            let mut times = Vec::new();
+            for _ in 0..runs {
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
-                {
-                    let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                        label: Some("cone_march"),
-                        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                            view: &view,
-                            depth_slice: None,
-                            resolve_target: None,
-                            ops: wgpu::Operations {
-                                load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                                store: wgpu::StoreOp::Store,
-                            },
-                        })],
-                        depth_stencil_attachment: None,
-                        timestamp_writes: prof.render_pass(&format!("run {run}")),
-                        occlusion_query_set: None,
-                        multiview_mask: None,
-                    });
-                    pass.set_pipeline(&self.pipeline);
-                    pass.set_bind_group(0, &bg, &[]);
-                    pass.draw(0..3, 0..1);
-                }
+                self.encode(ctx, &mut enc, scene, s, &view, FORMAT, timer.as_ref())?;
                 ctx.queue.submit([enc.finish()]);
                 ctx.wait()?;
+                if let Some(t) = &timer {
+                    times.push(t.read_ms(ctx)?);
+                }
             }
-            let times = prof.finish(ctx)?.into_iter().map(|(_, ms)| ms).collect();
             let bytes = ctx.read_texture(&tex, w, h, 16)?;
             let img = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
                 .chunks_exact(4)
@@ -334,4 +545,21 @@ pub fn levels_used(scene: &GpuScene, s: &Settings) -> (u32, u32) {
         k1 = k1.max(b);
     }
     (k0, k1)
+}
+
+/// The sizes of a pyramid built on the GPU.
+pub fn shape_of(p: &GpuPyramid) -> TextureShape {
+    TextureShape {
+        levels: p
+            .levels
+            .iter()
+            .map(|l| LevelShape {
+                grid: l.grid,
+                bricks: l.bricks,
+                payload_words: l.voxels as u64 * l.stride as u64,
+            })
+            .collect(),
+        stride: p.levels[0].stride,
+        albedo: p.albedo,
+    }
 }

@@ -105,10 +105,7 @@ impl<'a> Instanced<'a> {
 
     /// The texture's grid box in its own (mesh) coordinates.
     pub fn local_box(&self, texture: u32) -> (DVec3, DVec3) {
-        let g = self.pyramids[texture as usize].levels[0].grid();
-        let lo = DVec3::from(g.origin);
-        let size = DVec3::new(g.dims[0] as f64, g.dims[1] as f64, g.dims[2] as f64) * g.h;
-        (lo, lo + size)
+        grid_box(&self.pyramids[texture as usize].levels[0].grid())
     }
 
     /// The world box around every instance.
@@ -119,6 +116,18 @@ impl<'a> Instanced<'a> {
     pub fn grids(&self) -> Vec<Grid> {
         self.pyramids.iter().map(|p| p.levels[0].grid()).collect()
     }
+
+    /// The pyramids' sizes.
+    pub fn shapes(&self) -> Vec<TextureShape> {
+        self.pyramids.iter().map(|p| TextureShape::of(p)).collect()
+    }
+}
+
+/// A grid's box in its own (mesh) coordinates.
+pub fn grid_box(g: &Grid) -> (DVec3, DVec3) {
+    let lo = DVec3::from(g.origin);
+    let size = DVec3::new(g.dims[0] as f64, g.dims[1] as f64, g.dims[2] as f64) * g.h;
+    (lo, lo + size)
 }
 
 /// The per-frame instance records: everything relative to `eye`, computed in f64 (a scene far
@@ -155,11 +164,15 @@ pub struct TopGrid {
 }
 
 pub fn top_grid(s: &Instanced) -> TopGrid {
-    let boxes: Vec<(DVec3, DVec3)> = s
-        .instances
+    top_grid_over(&s.grids(), &s.instances)
+}
+
+/// The top-level grid over `instances` of textures with level-0 `grids`.
+pub fn top_grid_over(grids: &[Grid], instances: &[Instance]) -> TopGrid {
+    let boxes: Vec<(DVec3, DVec3)> = instances
         .iter()
         .map(|i| {
-            let (a, b) = s.local_box(i.texture);
+            let (a, b) = grid_box(&grids[i.texture as usize]);
             let (a, b) = i.world_box(a, b);
             let pad = (b - a).length() * 1e-4;
             (a - DVec3::splat(pad), b + DVec3::splat(pad))
@@ -231,18 +244,60 @@ pub struct SceneArrays {
     pub textures: Vec<TextureInfo>,
 }
 
+/// One level's sizes: what the texture table needs of it.
+#[derive(Clone, Copy, Debug)]
+pub struct LevelShape {
+    /// The level's grid.
+    pub grid: Grid,
+    /// Allocated bricks (slots).
+    pub bricks: u32,
+    /// Payload words (voxels × stride).
+    pub payload_words: u64,
+}
+
+/// A pyramid's sizes, wherever it lives (CPU or GPU): the texture table is made from these.
+#[derive(Clone, Debug)]
+pub struct TextureShape {
+    /// Finest level first.
+    pub levels: Vec<LevelShape>,
+    /// Payload words per voxel.
+    pub stride: u32,
+    /// The albedo where the payload carries none.
+    pub albedo: [f32; 3],
+}
+
+impl TextureShape {
+    /// The shape of a pyramid on the CPU.
+    pub fn of(p: &Pyramid) -> Self {
+        Self {
+            levels: p
+                .levels
+                .iter()
+                .map(|l| LevelShape {
+                    grid: l.grid(),
+                    bricks: (l.pool.masks.len() / crate::texture::grid::BRICK_WORDS as usize)
+                        as u32,
+                    payload_words: l.payload.len() as u64,
+                })
+                .collect(),
+            stride: p.levels[0].stride,
+            albedo: p.albedo,
+        }
+    }
+}
+
 /// Per texture: its level table into the concatenated arrays (`scene_arrays` lays them out in
-/// this order), from the arrays' lengths alone — the CPU mirror needs the table, not the copies.
-pub fn texture_table(s: &Instanced) -> Result<Vec<TextureInfo>> {
-    if s.pyramids.len() > MAX_TEXTURES {
+/// this order), from the sizes alone — the CPU mirror needs the table, not the copies.
+pub fn texture_table(shapes: &[TextureShape]) -> Result<Vec<TextureInfo>> {
+    if shapes.len() > MAX_TEXTURES {
         bail!(
             "the scene has {} textures; the renderer takes at most {MAX_TEXTURES}",
-            s.pyramids.len()
+            shapes.len()
         );
     }
     let (mut index, mut slots, mut words) = (0u32, 0u32, 0u32);
     let mut table = Vec::new();
-    for p in &s.pyramids {
+    for p in shapes {
         if p.levels.len() > MAX_LEVELS {
             bail!(
                 "the pyramid has {} levels; the renderer takes at most {MAX_LEVELS}",
@@ -252,17 +307,17 @@ pub fn texture_table(s: &Instanced) -> Result<Vec<TextureInfo>> {
         let mut levels = [LevelInfo::default(); MAX_LEVELS];
         let first_word = words;
         for (k, l) in p.levels.iter().enumerate() {
-            let (g, bd) = (l.grid(), l.grid().brick_dims());
+            let (g, bd) = (l.grid, l.grid.brick_dims());
             levels[k] = LevelInfo {
                 dims: [g.dims[0], g.dims[1], g.dims[2], index],
                 bricks: [bd[0], bd[1], bd[2], slots],
             };
-            index += l.pool.index.len() as u32;
-            slots += (l.pool.masks.len() / 16) as u32;
-            words += l.payload.len() as u32;
+            index += g.brick_count() as u32;
+            slots += l.bricks;
+            words += l.payload_words as u32;
         }
         table.push(TextureInfo {
-            info: [p.levels.len() as u32, p.levels[0].stride, first_word, 0],
+            info: [p.levels.len() as u32, p.stride, first_word, 0],
             albedo: [p.albedo[0], p.albedo[1], p.albedo[2], 0.0],
             levels,
         });
@@ -277,7 +332,7 @@ pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
         kept: Vec::new(),
         ranks: Vec::new(),
         payload: Vec::new(),
-        textures: texture_table(s)?,
+        textures: texture_table(&s.shapes())?,
     };
     for p in &s.pyramids {
         let mut voxel_base = 0u32;

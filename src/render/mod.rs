@@ -8,3 +8,4 @@ pub mod march_layout;
 pub mod raster;
 pub mod reference;
 pub mod scene;
+pub mod textures;

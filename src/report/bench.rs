@@ -610,7 +610,7 @@ fn grove(
 ) -> Result<()> {
     let dir = b.out.join("cache");
     let stem = format!("grove{count}");
-    let (text, ground, ground_mtl) = crate::render::scene::grove(count, 1, &stem);
+    let (text, ground, ground_mtl) = crate::gen::grove::grove(count, 1, &stem);
     let (bamboo, bamboo_mtl) = crate::gen::bamboo::generate(1, &format!("{stem}.bamboo.mtl"));
     for (file, body) in [
         (format!("{stem}.bamboo.mtl"), &bamboo_mtl),
@@ -626,8 +626,7 @@ fn grove(
         let width = hi.x - lo.x;
         // Inside: eye height 1.7 above the ground near the middle, looking uphill, a little up.
         let (ex, ez) = (0.37, 0.5 + width * 0.12);
-        let ey =
-            crate::render::scene::grove_height(ex, ez, (count as f64).sqrt().ceil() * 2.0) + 1.7;
+        let ey = crate::gen::grove::grove_height(ex, ez, (count as f64).sqrt().ceil() * 2.0) + 1.7;
         let eye = DVec3::new(ex, ey, ez);
         let inside = Camera {
             eye,

@@ -191,3 +191,106 @@ pub fn beam_report(p: &crate::texture::pyramid::Pyramid, mesh: &GridMesh) -> Res
         })
         .collect())
 }
+
+/// `hitex stats` of any scene (`scene_file`: a scene file, even of one instance): one mesh (built at `resolution`; with `beams`, the beam
+/// transmittance measured on its triangles), one saved pyramid (its culling per level), or a
+/// scene file (each texture at its own resolution, the instances and everything the renderer
+/// keeps).
+#[allow(clippy::too_many_arguments)]
+pub fn scene_stats(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mut t: crate::render::textures::Textures,
+    name: &str,
+    scene_file: bool,
+    resolution: u32,
+    beams: bool,
+    load_ms: f64,
+) -> Result<Value> {
+    if !scene_file {
+        let x = &t.textures[0];
+        if let Some(mesh) = &x.mesh {
+            let gm = GridMesh::fit(mesh, resolution)?;
+            let (gp, mut report) = build_report(ctx, pipes, &gm, name, load_ms)?;
+            if beams {
+                let p = gp.download(ctx)?;
+                report["beams"] = beam_report(&p, &gm)?;
+            }
+            return Ok(report);
+        }
+        let p = x.pyramid.as_ref().expect("a loaded pyramid");
+        if beams {
+            anyhow::bail!("{name}: beam transmittance needs the mesh (the truth is measured on its triangles)");
+        }
+        let gp = p.upload(ctx)?;
+        let mut report = self::report(ctx, &gp, None, name, load_ms, None);
+        report["culled"] = json!(p.culled);
+        for (l, c) in report["levels"]
+            .as_array_mut()
+            .unwrap()
+            .iter_mut()
+            .zip(crate::build::cull::culled_per_level(p))
+        {
+            l["culled"] = json!(c);
+        }
+        return Ok(report);
+    }
+    if beams {
+        anyhow::bail!("{name}: beam transmittance measures one mesh; give it the mesh");
+    }
+    t.build(ctx, pipes, &Default::default())?;
+    let mut textures = Vec::new();
+    let mut bytes = 0u64;
+    for x in &t.textures {
+        let uploaded;
+        let gp = match (&x.gpu, &x.pyramid) {
+            (Some(g), _) => g,
+            (None, Some(p)) => {
+                uploaded = p.upload(ctx)?;
+                &uploaded
+            }
+            _ => unreachable!("built above"),
+        };
+        let mut r = self::report(ctx, gp, None, &x.name, 0.0, None);
+        let count = t
+            .instances
+            .iter()
+            .filter(|i| t.textures[i.texture as usize].name == x.name)
+            .count();
+        r["instances"] = json!(count);
+        r["resolution"] = json!(x.resolution);
+        bytes += r["bytes"].as_u64().unwrap_or(0);
+        textures.push(r);
+    }
+    let r = crate::render::cone_march::Renderer::new(ctx)?;
+    let gs = t.upload(ctx, &r)?;
+    Ok(json!({
+        "scene": name, "load_ms": load_ms, "textures": textures,
+        "instances": t.instances.len(), "triangles": t.triangles(),
+        "top_grid": {"dims": gs.top.dims, "bytes": gs.top.cells.len() * 4},
+        "pyramid_bytes": bytes, "render_bytes": gs.bytes,
+    }))
+}
+
+/// The text `hitex stats` prints for what `scene_stats` reports.
+pub fn format_scene(report: &Value) -> String {
+    let Some(textures) = report["textures"].as_array() else {
+        return format_text(report);
+    };
+    let mut s = String::new();
+    for t in textures {
+        s += &format_text(t);
+        s += &format!("instances  {} of this texture\n\n", t["instances"]);
+    }
+    s += &format!(
+        "scene      {}: {} instances standing for {} triangles; top grid {} ({} bytes); pyramids {} bytes, on the GPU {} bytes\n",
+        report["scene"].as_str().unwrap_or(""),
+        report["instances"],
+        report["triangles"],
+        report["top_grid"]["dims"],
+        report["top_grid"]["bytes"],
+        report["pyramid_bytes"],
+        report["render_bytes"]
+    );
+    s
+}

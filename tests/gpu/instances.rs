@@ -390,7 +390,7 @@ fn more_overlapping_instances_than_active_slots() {
 /// dropped most shadows.
 #[test]
 fn grove_shadows_match_the_reference() {
-    let (text, ground, _) = hitex::render::scene::grove(4, 2, "g");
+    let (text, ground, _) = hitex::gen::grove::grove(4, 2, "g");
     let sf =
         hitex::render::scene::SceneFile::parse("g.toml", &text, std::path::Path::new(".")).unwrap();
     let (bamboo, _) = hitex::gen::bamboo::generate(2, "none.mtl");
