@@ -98,7 +98,12 @@ impl From<anyhow::Error> for Error {
     fn from(e: anyhow::Error) -> Self {
         match e.downcast::<Error>() {
             Ok(e) => e,
-            Err(e) => Error::Input(crate::gpu::context::one_line(&format!("{e:#}"))),
+            Err(e) => Error::Input(one_line(&format!("{e:#}"))),
         }
     }
+}
+
+/// Collapses a message (wgpu's span multi-line errors) onto one line: the CLI's error contract.
+pub fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

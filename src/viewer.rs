@@ -155,7 +155,7 @@ pub fn run(opts: Options) -> Result<()> {
         EventLoop::new().map_err(|e| anyhow!("no display: cannot open the window system ({e})"))?;
     event_loop.set_control_flow(ControlFlow::Wait);
     let (lo, hi) = opts.textures.world_box();
-    let home = Orbit::framing(lo.into(), hi.into());
+    let home = Orbit::framing(lo, hi);
     let s = opts.settings;
     let l = s.light.sun;
     let mut app = App {

@@ -135,7 +135,7 @@ fn shared_constants_are_defined_once() {
             ref e => panic!("{name}: {e:?}"),
         }
     };
-    use hitex::render::march_layout as m;
+    use hitex::model::march as m;
     assert_eq!(value("MAX_STEPS"), naga::Literal::U32(m::MAX_STEPS));
     assert_eq!(value("T_MIN"), naga::Literal::F32(m::T_MIN));
     assert_eq!(value("BEAM_HALF"), naga::Literal::F32(m::BEAM_HALF));
@@ -237,9 +237,14 @@ fn uniform_blocks_match_their_rust_twins() {
             ("tint", offset_of!(c::InstanceGpu, tint)),
         ])
     );
-    assert_eq!(c::MAX_LEVELS, 16, "array<LevelInfo, 16> in cone_march.wgsl");
+    // The arrays take their lengths from the prelude; the uniform block fits what the device
+    // is asked for.
+    assert!(
+        std::mem::size_of::<c::RenderParams>() as u64 <= hitex::gpu::context::UNIFORM_BYTES_NEEDED
+    );
+    assert_eq!(hitex::model::march::MAX_LEVELS, 16);
     assert_eq!(
-        c::MAX_TEXTURES,
+        hitex::model::march::MAX_TEXTURES,
         16,
         "array<TextureInfo, 16> in cone_march.wgsl"
     );

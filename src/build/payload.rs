@@ -5,7 +5,7 @@
 use crate::build::pipelines::Pipelines;
 use crate::build::voxelize::Voxelized;
 use crate::gpu::context::{GpuContext, Profiler};
-use crate::texture::format::SAMPLES;
+use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
 use crate::texture::grid::GridMesh;
 use anyhow::Result;
 
@@ -22,11 +22,6 @@ pub struct PayloadParams {
     pub hit_capacity: u32,
     pub _pad: u32,
 }
-
-/// Scratch words per voxel: 3 axes × SAMPLES² coverage bits, then the fixed-point sums.
-pub const COVERAGE_WORDS: u64 = (3 * SAMPLES * SAMPLES / 32) as u64;
-/// Area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz).
-pub const SUM_WORDS: u64 = 10;
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
 /// when the scene's albedo is uniform (the pyramid then carries no albedo channel).

@@ -2,7 +2,7 @@
 //! the bind-group layout of each stage in one table that a test checks against naga's reflection.
 
 use crate::build::scan::ScanPipelines;
-use crate::gpu::context::{Bind, GpuContext, Stage};
+use crate::gpu::context::{Bind, GpuContext, Stage, STORAGE_BUFFERS_NEEDED};
 use anyhow::{bail, Result};
 
 /// (stage, its bindings in order, its entry points).
@@ -50,9 +50,6 @@ pub const LAYOUTS: [Layout; 4] = [
         &["reduce_mark", "reduce_occupancy", "reduce_payload"],
     ),
 ];
-
-/// Storage buffers the largest stage binds at once (payload.wgsl); checked against the device.
-const STORAGE_BUFFERS_NEEDED: u32 = 12;
 
 /// All compiled pipelines, built once per device (lavapipe compiles slowly).
 pub struct Pipelines {

@@ -2,12 +2,7 @@
 
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 
-/// Threads per scan workgroup.
-pub const SCAN_THREADS: u32 = 256;
-/// Values each thread scans.
-pub const PER_THREAD: u32 = 4;
-/// Values per workgroup.
-pub const BLOCK: u64 = (SCAN_THREADS * PER_THREAD) as u64;
+use crate::gpu::shaders::BLOCK;
 
 pub struct ScanPipelines {
     stage: Stage,

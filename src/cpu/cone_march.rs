@@ -4,13 +4,13 @@
 use crate::model::composite::{EDGE_CLOSE, EDGE_OVERLAP};
 use crate::render::march_layout::Settings;
 use crate::render::march_layout::{
-    params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams, AUTO_LEVEL,
+    params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams,
 };
 use crate::texture::format::partial_fill;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::render::march_layout::{BEAM_HALF, MAX_STEPS, T_MIN};
+use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, T_MIN};
 
 struct State {
     exponential: bool,
@@ -134,7 +134,7 @@ struct March {
     hit_n: Vec3,
 }
 
-const ACTIVE: usize = crate::render::march_layout::ACTIVE as usize;
+const ACTIVE: usize = crate::model::march::ACTIVE as usize;
 
 /// What one step of a run did.
 enum Step {

@@ -1,8 +1,8 @@
 //! The GPU context: one headless device shared by every stage, plus the small amount of plumbing
 //! (error scopes, read-back, timestamp queries) that keeps wgpu's failure modes out of the stages.
 
-use crate::error::Error;
-use crate::gpu::shaders::WORKGROUP;
+use crate::error::{one_line, Error};
+use crate::gpu::shaders::{ROW_GROUPS, SCAN_THREADS, WORKGROUP};
 use anyhow::{anyhow, Result};
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
@@ -30,6 +30,8 @@ pub struct GpuContext {
 
 /// Storage buffers the largest stage binds at once (payload.wgsl).
 pub const STORAGE_BUFFERS_NEEDED: u32 = 12;
+/// The largest uniform block (the cone march's `RenderParams`; a test checks it fits).
+pub const UNIFORM_BYTES_NEEDED: u64 = 16 << 10;
 
 /// The limits hitex's pipelines need of a device, beside wgpu's defaults; everything larger only
 /// raises the grids it can hold. A caller making a device for hitex asks for at least these
@@ -37,13 +39,11 @@ pub const STORAGE_BUFFERS_NEEDED: u32 = 12;
 pub fn required_limits() -> wgpu::Limits {
     wgpu::Limits {
         max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED,
-        max_compute_workgroup_size_x: crate::build::scan::SCAN_THREADS,
-        max_compute_invocations_per_workgroup: crate::build::scan::SCAN_THREADS,
+        max_compute_workgroup_size_x: SCAN_THREADS,
+        max_compute_invocations_per_workgroup: SCAN_THREADS,
         max_compute_workgroups_per_dimension: ROW_GROUPS,
         max_bind_groups: 1,
-        max_uniform_buffer_binding_size: std::mem::size_of::<
-            crate::render::march_layout::RenderParams,
-        >() as u64,
+        max_uniform_buffer_binding_size: UNIFORM_BYTES_NEEDED,
         ..wgpu::Limits::downlevel_defaults()
     }
 }
@@ -389,11 +389,6 @@ impl GpuContext {
     }
 }
 
-/// Collapses a message (wgpu's span multi-line errors) onto one line: the CLI's error contract.
-pub fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
 /// Timestamp queries around compute passes, resolved into milliseconds per named pass.
 pub struct Profiler {
     set: Option<wgpu::QuerySet>,
@@ -609,9 +604,6 @@ impl Stage {
         pass.dispatch_workgroups(gx, gy, 1);
     }
 }
-
-/// Workgroups per dispatch row (`ROW_GROUPS` in common.wgsl): wider dispatches wrap into y.
-pub const ROW_GROUPS: u32 = 32768;
 
 /// Workgroup counts for `groups` groups, wrapping into y past ROW_GROUPS.
 pub fn dispatch_dims(groups: u64) -> (u32, u32) {

@@ -40,12 +40,19 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
 
 /// Invocations per compute workgroup of every stage but the scan.
 pub const WORKGROUP: u32 = 64;
+/// Workgroups per dispatch row: wider dispatches wrap into y.
+pub const ROW_GROUPS: u32 = 32768;
+/// Threads per scan workgroup.
+pub const SCAN_THREADS: u32 = 256;
+/// Values each thread scans.
+pub const PER_THREAD: u32 = 4;
+/// Values per workgroup.
+pub const BLOCK: u64 = (SCAN_THREADS * PER_THREAD) as u64;
 
 /// The constants Rust and WGSL share, each written once in Rust: (name, WGSL literal).
 pub fn shared_constants() -> Vec<(&'static str, String)> {
-    use crate::build::{payload, scan};
     use crate::model::composite as c;
-    use crate::render::march_layout as m;
+    use crate::model::march as m;
     use crate::texture::{brick_pool, format, grid};
     let u = |v: u64| format!("{v}u");
     let f = |v: f64| {
@@ -62,15 +69,15 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("BRICK_VOXELS", u(grid::BRICK_VOXELS as u64)),
         ("EMPTY", format!("0x{:x}u", brick_pool::EMPTY)),
         ("WORKGROUP", u(WORKGROUP as u64)),
-        ("ROW_GROUPS", u(crate::gpu::context::ROW_GROUPS as u64)),
-        ("SCAN_THREADS", u(scan::SCAN_THREADS as u64)),
-        ("PER_THREAD", u(scan::PER_THREAD as u64)),
-        ("BLOCK", u(scan::BLOCK)),
+        ("ROW_GROUPS", u(ROW_GROUPS as u64)),
+        ("SCAN_THREADS", u(SCAN_THREADS as u64)),
+        ("PER_THREAD", u(PER_THREAD as u64)),
+        ("BLOCK", u(BLOCK)),
         ("PAYLOAD_WORDS", u(format::PAYLOAD_WORDS as u64)),
         ("SAMPLES", u(format::SAMPLES as u64)),
         ("FIX", f(format::FIX)),
-        ("COVERAGE_WORDS", u(payload::COVERAGE_WORDS)),
-        ("SUM_WORDS", u(payload::SUM_WORDS)),
+        ("COVERAGE_WORDS", u(format::COVERAGE_WORDS)),
+        ("SUM_WORDS", u(format::SUM_WORDS)),
         ("EDGE_CLOSE", f(c::EDGE_CLOSE)),
         ("EDGE_OVERLAP", f(c::EDGE_OVERLAP)),
         ("AUTO_LEVEL", format!("0x{:x}u", m::AUTO_LEVEL)),

@@ -29,9 +29,13 @@ pub const EDGE_CLOSE: f64 = 0.97;
 /// fills are per-voxel means, so sides that meet can sum past 1): they then combine independently.
 pub const EDGE_OVERLAP: f64 = 1.9;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How a beam composites the voxels it crosses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Model {
+    /// Independent voxels, T ← T·(1 − ρ): the voxel-cone-tracing ablation.
     Exponential,
+    /// The beam's per-cell transmittance over the coverage masks (the default).
+    #[default]
     Correlated,
 }
 

@@ -15,6 +15,15 @@ pub fn srgb(c: f32) -> u8 {
     (s * 255.0 + 0.5).floor() as u8
 }
 
+/// An sRGB-encoded [0, 1] value to linear.
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
 pub enum Kind {
     Png,
     Exr,
@@ -82,13 +91,7 @@ pub fn load(path: &Path) -> Result<(Vec<[f32; 4]>, u32, u32)> {
             Kind::Exr => [r, g, b, a],
             // to_rgba32f keeps sRGB-encoded values: decode and premultiply.
             Kind::Png => {
-                let lin = |c: f32| {
-                    if c <= 0.04045 {
-                        c / 12.92
-                    } else {
-                        ((c + 0.055) / 1.055).powf(2.4)
-                    }
-                };
+                let lin = srgb_to_linear;
                 [lin(r) * a, lin(g) * a, lin(b) * a, a]
             }
         }

@@ -4,6 +4,7 @@
 //! its CPU mirror (`src/cpu/cone_march.rs`) both read this; neither owns it.
 
 use crate::model::composite::Model;
+use crate::model::march::{AUTO_LEVEL, MAX_LEVELS, MAX_TEXTURES};
 use crate::render::camera::Camera;
 use crate::render::light::Light;
 use crate::render::scene::Instance;
@@ -11,22 +12,6 @@ use crate::texture::grid::Grid;
 use crate::texture::pyramid::Pyramid;
 use anyhow::{bail, Result};
 use glam::DVec3;
-
-pub const MAX_LEVELS: usize = 16;
-/// Textures per scene: their level tables live in the uniform block, which the march reads at
-/// every step (a storage table cost 1.6× the render time on lavapipe).
-pub const MAX_TEXTURES: usize = 16;
-pub const AUTO_LEVEL: u32 = u32::MAX;
-/// Steps a pixel's march may take before it gives up (a bound, not a budget: rays end earlier).
-pub const MAX_STEPS: u32 = 4096;
-/// Transmittance below which the march stops (early exit).
-pub const T_MIN: f32 = 1.0e-3;
-/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
-pub const BEAM_HALF: f32 = 0.1;
-/// Instances a ray interleaves at once (overlapping boxes composite in depth order).
-pub const ACTIVE: u32 = 8;
-/// Steps a run takes before the march looks at the other active instances.
-pub const BURST: u32 = 16;
 
 /// What to render besides the camera: the shading model of DESIGN and the ablations.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,6 +23,21 @@ pub struct Settings {
     pub model: Model,
     pub isotropic: bool,
     pub light: Light,
+}
+
+impl Settings {
+    /// DESIGN's defaults for `camera`: auto level, no bias, correlated directional densities,
+    /// the default light.
+    pub fn new(camera: Camera) -> Self {
+        Self {
+            camera,
+            level: None,
+            lod_bias: 0.0,
+            model: Model::Correlated,
+            isotropic: false,
+            light: Light::default(),
+        }
+    }
 }
 
 #[repr(C)]

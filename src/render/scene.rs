@@ -146,7 +146,7 @@ impl SceneFile {
     pub fn parse(name: &str, text: &str, dir: &Path) -> Result<Self> {
         let file: FileToml = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start));
-            let msg = crate::gpu::context::one_line(e.message());
+            let msg = crate::error::one_line(e.message());
             match line {
                 Some(l) => anyhow::anyhow!("{name}:{l}: {msg}"),
                 None => anyhow::anyhow!("{name}: {msg}"),

@@ -6,6 +6,10 @@ pub const PAYLOAD_WORDS: u32 = 6;
 pub const SAMPLES: usize = 16;
 /// Fixed-point scale of the payload pass's integer sums (area, albedo·area, normal moments).
 pub const FIX: f64 = 65536.0;
+/// The payload pass's scratch words per voxel: 3 axes × SAMPLES² coverage bits, then the fixed-point sums.
+pub const COVERAGE_WORDS: u64 = (3 * SAMPLES * SAMPLES / 32) as u64;
+/// Area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz).
+pub const SUM_WORDS: u64 = 10;
 
 /// Payload words per voxel: the albedo word only when the scene's albedo varies.
 pub fn stride(has_albedo: bool) -> u32 {

@@ -9,6 +9,7 @@ mod beams;
 mod cull;
 mod hard;
 mod instances;
+mod library;
 mod pyramid;
 mod raster;
 mod render;

@@ -65,7 +65,7 @@ fn message(e: &anyhow::Error) -> String {
         }
         None => format!("{e:#}"),
     };
-    hitex::gpu::context::one_line(&text)
+    hitex::error::one_line(&text)
 }
 
 fn run(cli: Cli) -> Result<()> {

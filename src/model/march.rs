@@ -1,0 +1,18 @@
+//! The cone march's fixed parameters, shared by the shader (through the generated prelude), the
+//! GPU renderer and its CPU mirror.
+
+pub const MAX_LEVELS: usize = 16;
+/// Textures per scene: their level tables live in the uniform block, which the march reads at
+/// every step (a storage table cost 1.6× the render time on lavapipe).
+pub const MAX_TEXTURES: usize = 16;
+pub const AUTO_LEVEL: u32 = u32::MAX;
+/// Steps a pixel's march may take before it gives up (a bound, not a budget: rays end earlier).
+pub const MAX_STEPS: u32 = 4096;
+/// Transmittance below which the march stops (early exit).
+pub const T_MIN: f32 = 1.0e-3;
+/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
+pub const BEAM_HALF: f32 = 0.1;
+/// Instances a ray interleaves at once (overlapping boxes composite in depth order).
+pub const ACTIVE: u32 = 8;
+/// Steps a run takes before the march looks at the other active instances.
+pub const BURST: u32 = 16;
