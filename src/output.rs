@@ -4,6 +4,7 @@
 use anyhow::{Context as _, Result};
 use std::path::Path;
 
+/// Writes `bytes` to a temporary file beside `path`, then renames it: a failure leaves no half-written file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path
         .parent()

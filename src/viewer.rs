@@ -50,17 +50,22 @@ const BACKGROUND: wgpu::Color = wgpu::Color {
 /// What the window shows: the scene (built on the window's own device when the viewer opens,
 /// and kept there) and the initial settings.
 pub struct Options {
+    /// The scene's name, for the title.
     pub name: String,
     /// The textures and their instances, loaded; mesh textures are built when the window opens
     /// (a single mesh can then be rebuilt at another resolution).
     pub textures: Textures,
     /// The build resolution (`Auto`: from the view the window opens with).
     pub resolution: AutoOr<u32>,
+    /// The cap of a resolution chosen from the view.
     pub max_resolution: u32,
     /// Initial shading and LOD (its camera is replaced by the orbit camera).
     pub settings: Settings,
+    /// Window size.
     pub size: (u32, u32),
+    /// Render `frames` frames, save the last here (PNG) and exit.
     pub screenshot: Option<PathBuf>,
+    /// Frames before the screenshot.
     pub frames: u32,
 }
 
@@ -149,6 +154,7 @@ pub fn check_display() -> Result<()> {
     Ok(())
 }
 
+/// Opens the window and runs until it is closed (or the screenshot is saved).
 pub fn run(opts: Options) -> Result<()> {
     check_display()?;
     let event_loop =

@@ -357,6 +357,11 @@ fn quick_bench_writes_a_report() {
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.len() >= 5, "{csv}");
+    // The bunny comes from ../shared/meshes: the bench skips it when absent, CI must not.
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/stanford_bunny.obj");
+    if shared.exists() || std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false") {
+        assert!(rows.iter().any(|r| r[0] == "bunny"), "no bunny rows: {csv}");
+    }
     for r in &rows {
         assert_eq!(r.len(), 9, "{r:?}");
         for v in &r[6..] {

@@ -148,3 +148,47 @@ fn the_gpu_path_takes_nothing_from_the_mirrors() {
         }
     }
 }
+
+/// The library without its default features pulls in neither the viewer's crates nor the
+/// report's (`cargo tree` resolves without building).
+#[test]
+fn the_library_alone_pulls_no_viewer_or_report_crates() {
+    let tree = |features: &[&str]| -> String {
+        let out = std::process::Command::new(env!("CARGO"))
+            .args(["tree", "-e", "normal", "--prefix", "none", "--offline"])
+            .args(features)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let names = |t: &str| -> BTreeSet<String> {
+        t.lines()
+            .filter_map(|l| l.split_whitespace().next())
+            .map(str::to_string)
+            .collect()
+    };
+    let heavy = [
+        "winit",
+        "egui",
+        "egui-wgpu",
+        "egui-winit",
+        "plotters",
+        "nv-flip",
+    ];
+    let lib = names(&tree(&["--no-default-features"]));
+    assert!(lib.contains("wgpu"), "{lib:?}");
+    for c in heavy {
+        assert!(!lib.contains(c), "the library without features pulls {c}");
+    }
+    // The defaults (the binary's) do pull them: the check above is not vacuous.
+    let full = names(&tree(&[]));
+    for c in heavy {
+        assert!(full.contains(c), "the default features lack {c}");
+    }
+}

@@ -4,6 +4,9 @@
 //! validation and grid fit, and to the `.htex` reader. Every case must give a valid result or an
 //! error, never a panic; valid results must be usable (finite grid, indices in range).
 
+#[path = "common/mod.rs"]
+mod common;
+
 use hitex::gen::rng::SplitMix64;
 use hitex::texture::grid::{Grid, GridMesh};
 use hitex::texture::mesh::Mesh;
@@ -17,7 +20,7 @@ fn shared(name: &str) -> Option<Vec<u8>> {
     match std::fs::read(&p) {
         Ok(b) => Some(b),
         Err(_) => {
-            eprintln!("skipping {}: not found", p.display());
+            common::cannot_run(&format!("{} not found", p.display()));
             None
         }
     }

@@ -2,6 +2,9 @@
 //! the screenshot shows the scene, two LOD biases give different pictures, and with no display
 //! `hitex view` says so in one line and exits 2.
 
+#[path = "common/mod.rs"]
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -58,8 +61,8 @@ fn shot_of(dir: &std::path::Path, scene: &std::path::Path, bias: &str) -> (Vec<u
 #[test]
 fn the_viewer_shows_the_scene_and_its_lod_slider_works() {
     if !have_xvfb() {
-        eprintln!(
-            "skipping: xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)"
+        common::cannot_run(
+            "xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)",
         );
         return;
     }
@@ -105,8 +108,8 @@ fn the_viewer_shows_the_scene_and_its_lod_slider_works() {
 #[test]
 fn the_viewer_takes_a_scene_file() {
     if !have_xvfb() {
-        eprintln!(
-            "skipping: xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)"
+        common::cannot_run(
+            "xvfb-run or libxkbcommon-x11 not found (scripts/test.sh installs them)",
         );
         return;
     }
@@ -167,7 +170,7 @@ fn no_display_is_one_clear_line() {
 #[test]
 fn an_idle_viewer_uses_no_cpu() {
     if !have_xvfb() || Command::new("Xvfb").arg("-help").output().is_err() {
-        eprintln!("skipping: Xvfb or libxkbcommon-x11 not found (scripts/test.sh installs them)");
+        common::cannot_run("Xvfb or libxkbcommon-x11 not found (scripts/test.sh installs them)");
         return;
     }
     // Far from the numbers xvfb-run -a picks (99 and up, one per run).

@@ -13,13 +13,21 @@ use anyhow::Result;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct PayloadParams {
+    /// First slot of this dispatch's batch.
     pub slot_lo: u32,
+    /// One past the batch's last slot.
     pub slot_hi: u32,
+    /// First voxel of the batch.
     pub voxel_lo: u32,
+    /// Voxels in the batch.
     pub voxel_count: u32,
+    /// Payload words per voxel.
     pub stride: u32,
+    /// 1 when the payload carries albedo.
     pub has_albedo: u32,
+    /// Capacity of the triangle×voxel hit list.
     pub hit_capacity: u32,
+    /// Padding to 16-byte rows.
     pub _pad: u32,
 }
 

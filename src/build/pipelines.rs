@@ -53,14 +53,20 @@ pub const LAYOUTS: [Layout; 4] = [
 
 /// All compiled pipelines, built once per device (lavapipe compiles slowly).
 pub struct Pipelines {
+    /// The prefix sum.
     pub scan: ScanPipelines,
+    /// Brick-pool bookkeeping (slots, voxel offsets).
     pub pool: Stage,
+    /// Pair counting and the conservative voxelization.
     pub voxelize: Stage,
+    /// The level-0 payload.
     pub payload: Stage,
+    /// One level from the one below.
     pub reduce: Stage,
 }
 
 impl Pipelines {
+    /// Compiles every stage; a device with too few storage bindings is an error.
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         let have = ctx.limits.max_storage_buffers_per_shader_stage;
         if have < STORAGE_BUFFERS_NEEDED {

@@ -17,8 +17,11 @@ pub struct PoolParams {
 
 /// One level of the pyramid, resident on the GPU.
 pub struct GpuLevel {
+    /// The level's grid.
     pub grid: Grid,
+    /// Allocated bricks (slots).
     pub bricks: u32,
+    /// Stored voxels.
     pub voxels: u32,
     /// Payload words per voxel.
     pub stride: u32,
@@ -26,19 +29,24 @@ pub struct GpuLevel {
     pub index: wgpu::Buffer,
     /// BRICK_WORDS occupancy words per slot.
     pub masks: wgpu::Buffer,
+    /// Brick per slot.
     pub slot_brick: wgpu::Buffer,
     /// First compact-list entry of each slot.
     pub offsets: wgpu::Buffer,
+    /// `stride` words per stored voxel, in slot then bit order.
     pub payload: wgpu::Buffer,
 }
 
 impl GpuLevel {
+    /// Bytes of the brick index.
     pub fn index_bytes(&self) -> u64 {
         self.grid.brick_count() * 4
     }
+    /// Bytes of the occupancy masks.
     pub fn mask_bytes(&self) -> u64 {
         self.bricks as u64 * BRICK_WORDS as u64 * 4
     }
+    /// Bytes of the payload.
     pub fn payload_bytes(&self) -> u64 {
         self.voxels as u64 * self.stride as u64 * 4
     }
@@ -50,8 +58,11 @@ impl GpuLevel {
 
 /// Brick flags scanned into `index`; what `allocate` needs to finish the pool.
 pub struct Flagged {
+    /// One flag per brick: does it hold surface.
     pub flags: wgpu::Buffer,
+    /// Slot per brick after the scan (EMPTY where unflagged).
     pub index: wgpu::Buffer,
+    /// The slot count, where the scan leaves it.
     pub total: wgpu::Buffer,
 }
 

@@ -10,9 +10,13 @@ use anyhow::Result;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ReduceParams {
+    /// xyz: the child level's brick dims; w: its slots.
     pub child_bricks: [u32; 4],
+    /// xyz: the parent level's brick dims.
     pub parent_bricks: [u32; 4],
+    /// xyz: the child level's voxel dims; w: payload stride.
     pub child_dims: [u32; 4],
+    /// x: 1 when albedo is carried.
     pub flags: [u32; 4],
 }
 

@@ -4,11 +4,13 @@ use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 
 use crate::gpu::shaders::BLOCK;
 
+/// The exclusive prefix sum's pipelines (`shaders/scan.wgsl`).
 pub struct ScanPipelines {
     stage: Stage,
 }
 
 impl ScanPipelines {
+    /// Compiles the scan's entry points.
     pub fn new(ctx: &GpuContext) -> Self {
         use Bind::*;
         let stage = Stage::new(

@@ -29,17 +29,25 @@ const MAX_PAIRS: u64 = 1 << 31;
 
 /// The triangles on the GPU, as the pair walk reads them (bindings 0–3 of pairs.wgsl).
 pub struct PairInputs {
+    /// The pair walk's uniform block.
     pub params: wgpu::Buffer,
+    /// Grid-space vertices.
     pub vertices: wgpu::Buffer,
+    /// Triangle indices.
     pub indices: wgpu::Buffer,
+    /// Exclusive prefix sum of the pairs per triangle.
     pub offsets: wgpu::Buffer,
+    /// Triangle×brick pairs in all.
     pub pairs: u64,
 }
 
 /// The level-0 pool (payload not yet computed) and what the payload pass needs again.
 pub struct Voxelized {
+    /// The level-0 pool, its payload still to compute.
     pub level: GpuLevel,
+    /// The triangles as the payload pass reads them again.
     pub inputs: PairInputs,
+    /// Triangle×brick pairs in all.
     pub pairs: u64,
     /// Triangle×voxel overlaps per slot.
     pub slot_hits: wgpu::Buffer,

@@ -87,6 +87,7 @@ pub fn voxel_map(level: &Level) -> HashMap<[i64; 3], format::Voxel> {
         .collect()
 }
 
+/// Mirror of `shaders/reduce.wgsl`: level k+1 from level k (occupancy OR, union densities, merged masks and shading).
 pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
     let cg = child.grid();
     let kids = voxel_map(child);

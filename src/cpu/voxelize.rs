@@ -77,8 +77,11 @@ pub const TIE_EPS: f64 = 1e-5;
 /// A voxel on which GPU and mirror disagree, with the f64 margins that excuse it.
 #[derive(Clone, Debug)]
 pub struct TieVoxel {
+    /// The voxel.
     pub voxel: [i64; 3],
+    /// Whether the GPU marked it.
     pub gpu_occupied: bool,
+    /// Triangles whose f64 separating margin is within the tie tolerance, with the margin.
     pub ties: Vec<(usize, f64)>,
 }
 

@@ -1,9 +1,11 @@
 //! SplitMix64: tiny, portable, and its output is fixed forever (unlike `rand`'s std generators),
 //! so generated scenes and seeded samples are the same bytes on every machine.
 
+/// SplitMix64: a tiny seeded generator, so generated assets are the same on every machine.
 pub struct SplitMix64(pub u64);
 
 impl SplitMix64 {
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;

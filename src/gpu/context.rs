@@ -11,13 +11,17 @@ use wgpu::util::DeviceExt;
 pub const NO_ADAPTER: &str =
     "no Vulkan adapter: install mesa-vulkan-drivers (lavapipe) or a GPU driver";
 
+/// A wgpu device and queue with what the stages need to know of them (limits, timestamps) and the error plumbing that turns wgpu failures into `Error`s.
 pub struct GpuContext {
     /// The adapter, when this context made the device (None over a caller's device).
     pub adapter: Option<wgpu::Adapter>,
+    /// The device every stage runs on.
     pub device: wgpu::Device,
+    /// Its queue.
     pub queue: wgpu::Queue,
     /// The adapter's description, when known.
     pub info: Option<wgpu::AdapterInfo>,
+    /// The device's limits (the adapter's own, when hitex made the device).
     pub limits: wgpu::Limits,
     /// Timestamp queries are optional: without them stage timings are simply absent.
     pub timestamps: bool,
@@ -270,6 +274,7 @@ impl GpuContext {
         Ok(())
     }
 
+    /// A storage buffer holding `data` (4 bytes where it is empty: zero-length bindings are invalid).
     pub fn storage_init(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
         // Zero-length bindings are invalid; a 4-byte dummy stands in for empty inputs.
         let padded;
@@ -289,6 +294,7 @@ impl GpuContext {
             })
     }
 
+    /// An uninitialised storage buffer of `bytes` (rounded up to 4).
     pub fn storage(&self, label: &str, bytes: u64) -> wgpu::Buffer {
         self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
@@ -300,6 +306,7 @@ impl GpuContext {
         })
     }
 
+    /// A uniform buffer holding `value`.
     pub fn uniform<T: bytemuck::Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
         self.device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -372,6 +379,7 @@ impl GpuContext {
             .collect())
     }
 
+    /// `words` u32s of `src` from word `offset_words`, read back.
     pub fn read_u32s(&self, src: &wgpu::Buffer, offset_words: u64, words: u64) -> Result<Vec<u32>> {
         let b = self.read_bytes(src, offset_words * 4, words * 4)?;
         Ok(bytemuck::pod_collect_to_vec(&b))
@@ -399,6 +407,7 @@ pub struct Profiler {
 }
 
 impl Profiler {
+    /// A profiler for up to `capacity` passes (none recorded without timestamp queries).
     pub fn new(ctx: &GpuContext, capacity: u32) -> Self {
         let set = (ctx.timestamps && capacity > 0).then(|| {
             ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
@@ -477,13 +486,17 @@ impl Profiler {
 /// Kinds of binding a compute stage declares, in binding order.
 #[derive(Clone, Copy)]
 pub enum Bind {
+    /// A uniform block.
     Uniform,
+    /// A read-only storage buffer.
     Read,
+    /// A read-write storage buffer.
     ReadWrite,
 }
 
 /// A stage's bind-group layout and its compiled entry points.
 pub struct Stage {
+    /// The stage's bind-group layout.
     pub layout: wgpu::BindGroupLayout,
     pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
 }
@@ -547,6 +560,7 @@ impl Stage {
         Self { layout, pipelines }
     }
 
+    /// A bind group of `buffers`, binding 0 first.
     pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
         let entries: Vec<_> = buffers
             .iter()

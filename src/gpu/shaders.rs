@@ -2,6 +2,7 @@
 //! Rust and WGSL share (generated from their one Rust definition) and the shared files it uses;
 //! the naga test validates exactly these composed sources.
 
+/// The include every stage starts with after the prelude (grid vertex, dispatch index).
 pub const COMMON: &str = include_str!("../../shaders/shared/common.wgsl");
 const PAIRS: &str = include_str!("../../shaders/shared/pairs.wgsl");
 const FORMAT: &str = include_str!("../../shaders/shared/format.wgsl");

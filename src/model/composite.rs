@@ -42,6 +42,7 @@ pub enum Model {
 /// The transmittance state of one beam.
 #[derive(Clone, Debug)]
 pub struct BeamState {
+    /// The compositing model.
     pub model: Model,
     exp: f64,
     /// Per cell: closed by a full cell.
@@ -55,6 +56,7 @@ pub struct BeamState {
 }
 
 impl BeamState {
+    /// A beam not yet attenuated.
     pub fn new(model: Model) -> Self {
         Self {
             model,
@@ -92,10 +94,12 @@ impl BeamState {
         }
     }
 
+    /// Composites voxel `v` crossed along `axis`.
     pub fn add_voxel(&mut self, v: &Voxel, axis: usize) {
         self.add(v.rho[axis], v.mask[axis]);
     }
 
+    /// The beam's mean transmittance.
     pub fn transmittance(&self) -> f64 {
         match self.model {
             Model::Exponential => self.exp,

@@ -1,10 +1,12 @@
 //! The cone march's fixed parameters, shared by the shader (through the generated prelude), the
 //! GPU renderer and its CPU mirror.
 
+/// Levels a texture may have.
 pub const MAX_LEVELS: usize = 16;
 /// Textures per scene: their level tables live in the uniform block, which the march reads at
 /// every step (a storage table cost 1.6× the render time on lavapipe).
 pub const MAX_TEXTURES: usize = 16;
+/// The level value meaning "by the cone width".
 pub const AUTO_LEVEL: u32 = u32::MAX;
 /// Steps a pixel's march may take before it gives up (a bound, not a budget: rays end earlier).
 pub const MAX_STEPS: u32 = 4096;

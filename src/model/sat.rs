@@ -5,11 +5,14 @@ use crate::texture::grid::{cross, dot, sub};
 
 /// A triangle's 13 candidate axes: 3 box normals, the triangle normal, 9 edge × box-normal crosses.
 pub struct TriangleAxes {
+    /// The triangle's vertices.
     pub v: [[f64; 3]; 3],
+    /// The 13 separating axes (3 box normals, the triangle normal, 9 edge cross products).
     pub axes: [[f64; 3]; 13],
 }
 
 impl TriangleAxes {
+    /// The triangle's separating axes.
     pub fn new(v: [[f64; 3]; 3]) -> Self {
         let e = [sub(v[1], v[0]), sub(v[2], v[1]), sub(v[0], v[2])];
         let mut axes = [[0.0; 3]; 13];
@@ -50,15 +53,18 @@ impl TriangleAxes {
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
+    /// Whether the closed triangle overlaps the closed voxel box `x`.
     pub fn overlaps_voxel(&self, x: [i64; 3]) -> bool {
         self.overlaps_box(voxel_centre(x), 0.5)
     }
 
+    /// The largest separation over the axes (≤ 0: overlap), for tie analysis.
     pub fn voxel_margin(&self, x: [i64; 3]) -> f64 {
         self.margin(voxel_centre(x), 0.5)
     }
 }
 
+/// The centre of voxel `x`.
 pub fn voxel_centre(x: [i64; 3]) -> [f64; 3] {
     x.map(|c| c as f64 + 0.5)
 }

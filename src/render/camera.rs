@@ -6,20 +6,29 @@ use anyhow::{bail, Result};
 use glam::DVec3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// A pinhole camera (DESIGN "Three renderers, one camera").
 pub struct Camera {
+    /// Position.
     pub eye: DVec3,
+    /// The point looked at.
     pub target: DVec3,
+    /// Up direction (need not be orthogonal to the view).
     pub up: DVec3,
     /// Vertical field of view, degrees.
     pub fov_y: f64,
+    /// Image width in pixels.
     pub width: u32,
+    /// Image height in pixels.
     pub height: u32,
 }
 
 /// Orthonormal camera frame: right, up, forward.
 pub struct Frame {
+    /// Unit vector to the right on screen.
     pub right: DVec3,
+    /// Unit vector up on screen.
     pub up: DVec3,
+    /// Unit view direction.
     pub fwd: DVec3,
     /// tan(fov_y / 2)
     pub tan_half: f64,
@@ -55,6 +64,7 @@ impl Camera {
         }
     }
 
+    /// Checks size, field of view and the vectors; each failure is its own `Error` variant.
     pub fn validate(&self) -> Result<()> {
         if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
             return Err(Error::ImageSize {
@@ -81,6 +91,7 @@ impl Camera {
         Ok(())
     }
 
+    /// The orthonormal camera frame.
     pub fn frame(&self) -> Frame {
         let fwd = (self.target - self.eye).normalize();
         let right = fwd.cross(self.up).normalize();

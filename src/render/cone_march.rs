@@ -25,10 +25,13 @@ use wgpu::util::DeviceExt;
 pub struct GpuScene {
     buffers: [wgpu::Buffer; 6],
     textures: Vec<TextureInfo>,
+    /// Bytes resident on the GPU for the scene.
     pub bytes: u64,
+    /// The top-level grid over the instances.
     pub top: TopGrid,
     grids: Vec<Grid>,
     levels: Vec<u32>,
+    /// The placements.
     pub instances: Vec<Instance>,
 }
 
@@ -208,6 +211,7 @@ impl Renderer {
         (vec![uni, inst], bg)
     }
 
+    /// Compiles the cone march and the ranks pass.
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         ctx.scoped("compiling the cone march", || {
             let module = ctx
@@ -269,6 +273,7 @@ impl Renderer {
         self.upload_instanced(ctx, &Instanced::single(p))
     }
 
+    /// Pyramids on the CPU placed into one scene (their arrays concatenated and uploaded).
     pub fn upload_instanced(&self, ctx: &GpuContext, s: &Instanced) -> Result<GpuScene> {
         let a = scene_arrays(s)?;
         let top = top_grid(s);

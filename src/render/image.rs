@@ -24,11 +24,15 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// Image file kinds, by extension.
 pub enum Kind {
+    /// 8-bit sRGB, straight alpha.
     Png,
+    /// 32-bit float linear, premultiplied.
     Exr,
 }
 
+/// The kind of `path` by its extension; anything else is an error.
 pub fn kind(path: &Path) -> Result<Kind> {
     match path
         .extension()
@@ -74,6 +78,7 @@ pub fn encode(img: &[[f32; 4]], w: u32, h: u32, kind: Kind) -> Result<Vec<u8>> {
     Ok(out.into_inner())
 }
 
+/// Writes a linear premultiplied image (row 0 at the top) as PNG or EXR, atomically.
 pub fn save(path: &Path, img: &[[f32; 4]], w: u32, h: u32) -> Result<()> {
     let bytes = encode(img, w, h, kind(path)?)?;
     crate::output::write_atomic(path, &bytes)

@@ -6,6 +6,7 @@
 use glam::DVec3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// The one lighting model of every renderer (DESIGN "Shading model").
 pub struct Light {
     /// Unit vector toward the sun.
     pub sun: DVec3,
@@ -13,6 +14,7 @@ pub struct Light {
     pub irradiance: f64,
     /// A: constant, not occluded.
     pub ambient: f64,
+    /// Sun visibility by shadow cones / maps / rays (else 1).
     pub shadows: bool,
 }
 

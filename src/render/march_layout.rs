@@ -16,12 +16,17 @@ use glam::DVec3;
 /// What to render besides the camera: the shading model of DESIGN and the ablations.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
+    /// The camera.
     pub camera: Camera,
     /// None: the level matching the cone width.
     pub level: Option<u32>,
+    /// Added to the level the cone width picks.
     pub lod_bias: f64,
+    /// Correlated or exponential compositing.
     pub model: Model,
+    /// Average the directional densities (the ablation).
     pub isotropic: bool,
+    /// The light.
     pub light: Light,
 }
 
@@ -42,8 +47,11 @@ impl Settings {
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+/// Per level (`LevelInfo` in the shader).
 pub struct LevelInfo {
+    /// xyz: voxel dims; w: first index word in the scene's index array.
     pub dims: [u32; 4],
+    /// xyz: brick dims; w: first slot in the scene's mask arrays.
     pub bricks: [u32; 4],
 }
 
@@ -52,8 +60,11 @@ pub struct LevelInfo {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TextureInfo {
+    /// x: levels; y: payload stride; z: first payload word.
     pub info: [u32; 4],
+    /// rgb: the albedo where the payload carries none.
     pub albedo: [f32; 4],
+    /// The level table.
     pub levels: [LevelInfo; MAX_LEVELS],
 }
 
@@ -63,10 +74,15 @@ pub struct TextureInfo {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct InstanceGpu {
+    /// First row of the world → grid rotation; w: world units per grid unit.
     pub rot0: [f32; 4],
+    /// Second row.
     pub rot1: [f32; 4],
+    /// Third row.
     pub rot2: [f32; 4],
+    /// The eye in grid space; w: the texture index (bitcast).
     pub eye: [f32; 4],
+    /// rgb: the albedo tint.
     pub tint: [f32; 4],
 }
 
@@ -74,28 +90,43 @@ pub struct InstanceGpu {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RenderParams {
+    /// xyz: 0 (the frame is eye-relative); w: the pixel angle.
     pub eye: [f32; 4],
+    /// xyz: screen right; w: tan(fov/2)·aspect.
     pub right: [f32; 4],
+    /// xyz: screen up; w: tan(fov/2).
     pub up: [f32; 4],
+    /// xyz: view direction; w: LOD bias.
     pub fwd: [f32; 4],
+    /// xyz: toward the sun; w: irradiance / π.
     pub sun: [f32; 4],
+    /// w: ambient.
     pub albedo: [f32; 4],
+    /// Width, height, instances, forced level (AUTO_LEVEL: by cone width).
     pub size: [u32; 4],
+    /// 1 for exponential, 1 for isotropic, 1 with shadows.
     pub flags: [u32; 4],
+    /// The top grid's low corner, eye-relative.
     pub top_lo: [f32; 4],
+    /// The top grid's cell size.
     pub top_cell: [f32; 4],
+    /// The top grid's dims.
     pub top_dims: [u32; 4],
+    /// The texture table.
     pub textures: [TextureInfo; MAX_TEXTURES],
 }
 
 /// Pyramids and the instances placing them: what the cone march renders. A plain mesh or
 /// `.htex` is one instance of one texture with the identity transform.
 pub struct Instanced<'a> {
+    /// The textures.
     pub pyramids: Vec<&'a Pyramid>,
+    /// The placements.
     pub instances: Vec<Instance>,
 }
 
 impl<'a> Instanced<'a> {
+    /// One pyramid as it is (one identity instance).
     pub fn single(p: &'a Pyramid) -> Self {
         Self {
             pyramids: vec![p],
@@ -113,6 +144,7 @@ impl<'a> Instanced<'a> {
         crate::render::scene::world_box(&self.instances, |t| self.local_box(t))
     }
 
+    /// Each texture's level-0 grid.
     pub fn grids(&self) -> Vec<Grid> {
         self.pyramids.iter().map(|p| p.levels[0].grid()).collect()
     }
@@ -156,13 +188,17 @@ pub fn records(grids: &[Grid], instances: &[Instance], eye: DVec3) -> Vec<Instan
 /// box (padded by 10⁻⁴ of its diagonal, so rounding never loses an entry) overlaps. About four
 /// cells per instance, near-cubical; one cell for one instance.
 pub struct TopGrid {
+    /// Low corner (world).
     pub lo: DVec3,
+    /// Cell size (world).
     pub cell: DVec3,
+    /// Cells per axis.
     pub dims: [u32; 3],
-    /// cell c lists cells[cells[c]..cells[c + 1]].
+    /// Cell c lists `cells[cells[c]..cells[c + 1]]`.
     pub cells: Vec<u32>,
 }
 
+/// The top-level grid over a scene's instances.
 pub fn top_grid(s: &Instanced) -> TopGrid {
     top_grid_over(&s.grids(), &s.instances)
 }
@@ -235,12 +271,17 @@ pub fn top_grid_over(grids: &[Grid], instances: &[Instance]) -> TopGrid {
 
 /// The pyramids' levels concatenated, as the shader reads them.
 pub struct SceneArrays {
+    /// Brick indices of every level of every texture.
     pub index: Vec<u32>,
+    /// Occupancy masks (what empty-space skipping sees).
     pub masks: Vec<u32>,
+    /// Payload masks (the voxels that kept payload after culling).
     pub kept: Vec<u32>,
     /// Per slot and mask word: texture-local voxel number of the word's first kept voxel.
     pub ranks: Vec<u32>,
+    /// Payloads.
     pub payload: Vec<u32>,
+    /// The texture table into these arrays.
     pub textures: Vec<TextureInfo>,
 }
 
@@ -325,6 +366,7 @@ pub fn texture_table(shapes: &[TextureShape]) -> Result<Vec<TextureInfo>> {
     Ok(table)
 }
 
+/// The CPU side of a scene: every level's arrays concatenated as the shader reads them (the spec of `Renderer::upload_built`).
 pub fn scene_arrays(s: &Instanced) -> Result<SceneArrays> {
     let mut a = SceneArrays {
         index: Vec::new(),

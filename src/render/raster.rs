@@ -25,9 +25,13 @@ const SHADOW_SIZE: u32 = 2048;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RasterParams {
+    /// World (eye-relative) to clip.
     pub view_proj: [[f32; 4]; 4],
+    /// World to the shadow map.
     pub light_proj: [[f32; 4]; 4],
+    /// xyz: toward the sun; w: irradiance / π.
     pub sun: [f32; 4],
+    /// x: ambient; y: 1 with shadows; z: depth bias; w: slope bias (1.5 shadow texels).
     pub shade: [f32; 4],
 }
 
@@ -52,6 +56,7 @@ pub fn supersampling(samples: u32) -> Result<(u32, u32)> {
     Ok((4, n))
 }
 
+/// The mesh rasterizer (the baseline a user would otherwise pick): compiled pipelines on one device.
 pub struct Raster {
     layout: wgpu::BindGroupLayout,
     shadow_layout: wgpu::BindGroupLayout,
@@ -68,6 +73,7 @@ pub struct GpuMesh {
     draws: Vec<(wgpu::Buffer, u32, wgpu::Buffer, u32)>,
     /// The scene's world box (for the depth range and the shadow map).
     bbox: (DVec3, DVec3),
+    /// Triangles drawn over all instances.
     pub triangles: u64,
 }
 
@@ -144,6 +150,7 @@ fn main_pipeline(
 }
 
 impl Raster {
+    /// Compiles the raster's pipelines.
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         ctx.scoped("compiling the raster", || {
             let module = ctx

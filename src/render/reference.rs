@@ -28,6 +28,7 @@ struct Node {
     right: u32,
 }
 
+/// A bounding-volume hierarchy over one mesh's triangles.
 pub struct Bvh<'a> {
     mesh: &'a Mesh,
     tris: Vec<[DVec3; 3]>,
@@ -82,6 +83,7 @@ fn build_nodes(
 }
 
 impl<'a> Bvh<'a> {
+    /// Builds the hierarchy by median splits.
     pub fn new(mesh: &'a Mesh) -> Self {
         let tris: Vec<[DVec3; 3]> = mesh
             .triangles
@@ -213,6 +215,7 @@ pub struct SceneBvh<'a> {
 }
 
 impl<'a> SceneBvh<'a> {
+    /// The hierarchy over instance boxes, each entering its mesh's hierarchy.
     pub fn new(meshes: &[&'a Mesh], instances: &'a [Instance]) -> Self {
         let meshes: Vec<Bvh<'a>> = meshes.iter().map(|m| Bvh::new(m)).collect();
         let boxes: Vec<(DVec3, DVec3)> = instances

@@ -25,10 +25,15 @@ use std::path::{Path, PathBuf};
 /// One placement of a texture: world = scale · rotation · local + translation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Instance {
+    /// Which texture (index into the scene's textures).
     pub texture: u32,
+    /// Rotation, local to world.
     pub rotation: DMat3,
+    /// Uniform scale.
     pub scale: f64,
+    /// Translation.
     pub translation: DVec3,
+    /// Multiplies the texture's albedo.
     pub tint: [f32; 3],
 }
 
@@ -44,6 +49,7 @@ impl Instance {
         }
     }
 
+    /// A point in the texture's own coordinates, in the world.
     pub fn to_world(&self, p: DVec3) -> DVec3 {
         self.rotation * p * self.scale + self.translation
     }
@@ -72,14 +78,20 @@ impl Instance {
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// Where a scene file's texture comes from.
 pub enum Source {
+    /// An OBJ mesh, built when the scene is rendered.
     Mesh(PathBuf),
+    /// A saved pyramid.
     Htex(PathBuf),
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// One `[[texture]]` of a scene file.
 pub struct TextureSpec {
+    /// The name instances use.
     pub name: String,
+    /// The file it comes from (resolved against the scene file's folder).
     pub source: Source,
     /// None: chosen from the camera (`--resolution auto`), 256 where there is none.
     pub resolution: Option<u32>,
@@ -88,7 +100,9 @@ pub struct TextureSpec {
 /// A parsed scene file: paths resolved against its folder, instances checked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneFile {
+    /// The textures, in file order.
     pub textures: Vec<TextureSpec>,
+    /// The instances, in file order.
     pub instances: Vec<Instance>,
 }
 
@@ -131,6 +145,7 @@ pub fn rotation_from_degrees(r: [f64; 3]) -> DMat3 {
 }
 
 impl SceneFile {
+    /// Reads and parses a scene file; errors name the file and line.
     pub fn load(path: &Path) -> Result<Self> {
         let name = path.display().to_string();
         let bytes =

@@ -11,13 +11,17 @@ use anyhow::{bail, Result};
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// An axis-aligned beam one level-k voxel wide.
 pub struct Beam {
+    /// The level whose voxel width the beam has.
     pub level: u32,
+    /// The axis it runs along.
     pub axis: usize,
     /// +1 or −1: the direction of the march along the axis.
     pub dir: i64,
     /// First level-k voxel of the beam.
     pub start: [i64; 3],
+    /// Its length in voxels of its level.
     pub length: u32,
 }
 
@@ -128,12 +132,17 @@ pub fn triangles_in_box(m: &GridMesh, lo: [f64; 3], hi: [f64; 3]) -> Vec<u32> {
 /// One measured beam.
 #[derive(Clone, Copy, Debug)]
 pub struct Measured {
+    /// The beam.
     pub beam: Beam,
+    /// The fraction of rays that miss the triangles.
     pub truth: f64,
+    /// The exponential model's prediction.
     pub exponential: f64,
+    /// The correlated model's prediction.
     pub correlated: f64,
 }
 
+/// Both models' transmittance of each beam against R×R rays at the triangles.
 pub fn measure(p: &Pyramid, m: &GridMesh, beams: &[Beam], r: usize) -> Result<Vec<Measured>> {
     for b in beams {
         check_beam(p, b)?;

@@ -23,8 +23,11 @@ const REF_MAGIC: &[u8; 8] = b"HTXREF\0\0";
 const REF_VERSION: u32 = 1;
 const RUNS: u32 = 6;
 
+/// What `hitex bench` runs.
 pub struct Options {
+    /// The smoke-test subset.
     pub quick: bool,
+    /// The report's folder.
     pub out: PathBuf,
     /// Scene names to run (all when None).
     pub scenes: Option<Vec<String>>,

@@ -6,10 +6,15 @@ use anyhow::{bail, Result};
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, Serialize)]
+/// Image error against a reference.
 pub struct ImageError {
+    /// RMSE of linear premultiplied RGB.
     pub rmse: f64,
+    /// Mean |Δalpha|.
     pub alpha_mae: f64,
+    /// Largest |Δalpha|.
     pub alpha_max: f64,
+    /// Mean FLIP.
     pub flip: f64,
 }
 

@@ -18,6 +18,7 @@ fn font() {
     });
 }
 
+/// The time-vs-error plot of the report, one curve per method.
 pub fn speed_error(path: &Path, rows: &[Row]) -> Result<()> {
     font();
     let mut keys: Vec<(String, String)> = Vec::new();

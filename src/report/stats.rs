@@ -31,6 +31,7 @@ pub fn build_report(
     Ok((pyr, json))
 }
 
+/// The per-level report of a pyramid on the GPU.
 pub fn report(
     ctx: &GpuContext,
     pyr: &GpuPyramid,

@@ -3,10 +3,13 @@
 
 use crate::texture::grid::{Grid, BRICK, BRICK_WORDS};
 
+/// The index value of a brick that holds no surface.
 pub const EMPTY: u32 = u32::MAX;
 
 #[derive(Clone, Debug, PartialEq)]
+/// A level's sparse brick pool on the CPU.
 pub struct BrickPool {
+    /// The level's grid.
     pub grid: Grid,
     /// Slot per brick (x fastest), EMPTY where the brick holds no surface.
     pub index: Vec<u32>,
@@ -44,10 +47,12 @@ impl BrickPool {
         Self { grid, index, masks }
     }
 
+    /// Allocated bricks.
     pub fn bricks(&self) -> usize {
         self.masks.len() / BRICK_WORDS as usize
     }
 
+    /// Occupied voxels.
     pub fn voxel_count(&self) -> u64 {
         self.masks.iter().map(|w| w.count_ones() as u64).sum()
     }

@@ -1,5 +1,6 @@
 //! The voxel payload format (mirror of `shaders/format.wgsl`; see there for the word layout).
 
+/// Payload words per voxel without albedo (one more with it).
 pub const PAYLOAD_WORDS: u32 = 6;
 /// Coverage samples per voxel edge: the level-0 densities and masks come from SAMPLES² points of
 /// each cross-section (two rows of 16 bits per word in the payload pass's scratch).
@@ -16,10 +17,12 @@ pub fn stride(has_albedo: bool) -> u32 {
     PAYLOAD_WORDS + has_albedo as u32
 }
 
+/// [0, 1] to u8, rounded.
 pub fn quantize_unit(x: f64) -> u32 {
     (x.clamp(0.0, 1.0) * 255.0).round() as u32
 }
 
+/// u8 to [0, 1].
 pub fn dequantize_unit(q: u32) -> f64 {
     (q & 255) as f64 / 255.0
 }
@@ -32,6 +35,7 @@ fn sign_not_zero(x: f64) -> f64 {
     }
 }
 
+/// A unit vector to octahedral u8×2.
 pub fn oct_encode(n: [f64; 3]) -> u32 {
     let l1 = n[0].abs() + n[1].abs() + n[2].abs();
     let (mut px, mut py) = (n[0] / l1, n[1] / l1);
@@ -44,6 +48,7 @@ pub fn oct_encode(n: [f64; 3]) -> u32 {
     q(px) | (q(py) << 8)
 }
 
+/// Octahedral u8×2 to a unit vector.
 pub fn oct_decode(e: u32) -> [f64; 3] {
     let fx = (e & 255) as f64 / 255.0 * 2.0 - 1.0;
     let fy = ((e >> 8) & 255) as f64 / 255.0 * 2.0 - 1.0;
@@ -54,6 +59,7 @@ pub fn oct_decode(e: u32) -> [f64; 3] {
     normalize(n)
 }
 
+/// `n` scaled to unit length (zero stays zero).
 pub fn normalize(n: [f64; 3]) -> [f64; 3] {
     let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     n.map(|c| c / l)
@@ -62,6 +68,7 @@ pub fn normalize(n: [f64; 3]) -> [f64; 3] {
 /// A decoded voxel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
+    /// Directional densities ρx, ρy, ρz.
     pub rho: [f64; 3],
     /// Isotropic averaged density (the voxel-cone-tracing ablation).
     pub iso: f64,
@@ -72,6 +79,7 @@ pub struct Voxel {
     /// The surface slab: every point p of the voxel's surface has d = n·(p − ½) (voxel-local
     /// units) in [lo, hi], n the visible normal of the densest axis (`slab_axis`).
     pub slab: [f64; 2],
+    /// The albedo, when the payload carries it.
     pub albedo: Option<[f64; 3]>,
 }
 
@@ -82,6 +90,7 @@ impl Voxel {
     }
 }
 
+/// The axis whose visible normal the slab is measured along: the densest.
 pub fn slab_axis(rho: [f64; 3]) -> usize {
     let mut b = 0;
     for a in 1..3 {
@@ -97,10 +106,12 @@ pub fn slab_lo_q(d: f64) -> u32 {
     (((d + 1.0) * 0.5 * 255.0).floor()).clamp(0.0, 255.0) as u32
 }
 
+/// A slab's upper bound to u8, rounded outward.
 pub fn slab_hi_q(d: f64) -> u32 {
     (((d + 1.0) * 0.5 * 255.0).ceil()).clamp(0.0, 255.0) as u32
 }
 
+/// A slab bound from u8.
 pub fn slab_dequantize(q: u32) -> f64 {
     (q & 255) as f64 / 255.0 * 2.0 - 1.0
 }
@@ -112,6 +123,7 @@ pub fn set_slab(w: &mut [u32], bounds: Option<[f64; 2]>) {
     w[5] = (w[5] & 0xffff) | (lo << 16) | (hi << 24);
 }
 
+/// One voxel's payload words decoded.
 pub fn decode(w: &[u32]) -> Voxel {
     Voxel {
         rho: [
@@ -156,10 +168,12 @@ pub fn encode(
     w
 }
 
+/// An RGB albedo to RGBA8.
 pub fn pack_rgba8(c: [f64; 3]) -> u32 {
     quantize_unit(c[0]) | (quantize_unit(c[1]) << 8) | (quantize_unit(c[2]) << 16) | (255 << 24)
 }
 
+/// RGBA8 to RGB.
 pub fn unpack_rgb8(w: u32) -> [f64; 3] {
     [
         dequantize_unit(w),

@@ -12,6 +12,7 @@ use anyhow::{bail, Result};
 /// Voxels per brick edge. 8 keeps the dense brick index small (one u32 per 512 voxels: 8 MiB at
 /// 1024³ instead of 64 MiB for B = 4) while one brick's occupancy is still only 64 bytes.
 pub const BRICK: u32 = 8;
+/// Voxels per brick.
 pub const BRICK_VOXELS: u32 = BRICK * BRICK * BRICK;
 /// u32 words of one brick's occupancy mask.
 pub const BRICK_WORDS: u32 = BRICK_VOXELS / 32;
@@ -21,6 +22,7 @@ pub const MAX_RESOLUTION: u32 = 4096;
 const MAX_GRID_COORD: f64 = (1u32 << 24) as f64;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+/// A regular grid: origin, voxel size h, dims (DESIGN step 2).
 pub struct Grid {
     /// World position of the corner of voxel (0,0,0).
     pub origin: [f64; 3],
@@ -72,14 +74,17 @@ impl Grid {
         Ok(Self { origin, h, dims })
     }
 
+    /// Bricks per axis.
     pub fn brick_dims(&self) -> [u32; 3] {
         self.dims.map(|d| d.div_ceil(BRICK))
     }
 
+    /// Bricks in all.
     pub fn brick_count(&self) -> u64 {
         self.brick_dims().iter().map(|&d| d as u64).product()
     }
 
+    /// Voxels in all.
     pub fn voxel_count(&self) -> u64 {
         self.dims.iter().map(|&d| d as u64).product()
     }
@@ -95,6 +100,7 @@ impl Grid {
     }
 }
 
+/// A resolution in 1..=MAX_RESOLUTION, else `Error::Resolution`.
 pub fn check_resolution(n: u32) -> Result<()> {
     if n == 0 || n > MAX_RESOLUTION {
         return Err(crate::error::Error::Resolution {
@@ -111,7 +117,9 @@ pub fn check_resolution(n: u32) -> Result<()> {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GridVertex {
+    /// xyz: the integer cell.
     pub cell: [i32; 4],
+    /// xyz: the f32 fraction in [0, 1).
     pub frac: [f32; 4],
 }
 
@@ -141,9 +149,13 @@ impl GridVertex {
 /// A mesh in grid space, degenerate triangles dropped.
 #[derive(Clone, Debug)]
 pub struct GridMesh {
+    /// The grid.
     pub grid: Grid,
+    /// Grid-space vertices.
     pub vertices: Vec<GridVertex>,
+    /// Triangles (degenerate ones dropped).
     pub triangles: Vec<[u32; 3]>,
+    /// Albedo per triangle.
     pub face_albedo: Vec<[f32; 3]>,
     /// Triangles the mesh had before degenerate ones were dropped.
     pub input_triangles: usize,
@@ -201,6 +213,7 @@ impl GridMesh {
         })
     }
 
+    /// Triangle `t`'s vertices in grid space, f64.
     pub fn triangle(&self, t: usize) -> [[f64; 3]; 3] {
         self.triangles[t].map(|i| self.vertices[i as usize].position())
     }
@@ -213,10 +226,12 @@ pub fn is_degenerate(p: [[f64; 3]; 3]) -> bool {
     cross(e0, e1) == [0.0; 3]
 }
 
+/// a − b.
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
+/// a × b.
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -225,6 +240,7 @@ pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// a · b.
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }

@@ -12,6 +12,7 @@ use crate::texture::grid::{Grid, BRICK_WORDS};
 use crate::texture::pyramid::{level_count, Level, Pyramid};
 use anyhow::{bail, Result};
 
+/// The first bytes of every `.htex` file.
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
 /// 2: payload word 5 carries the surface slab (version-1 files lack it: rebuild them).
 pub const VERSION: u32 = 2;
@@ -30,6 +31,7 @@ pub fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     h
 }
 
+/// The file bytes of a pyramid (header, sizes, levels, checksum).
 pub fn encode(p: &Pyramid) -> Vec<u8> {
     let mut out = Vec::new();
     let g = p.levels[0].grid();
@@ -207,12 +209,14 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
     parsed.map_err(|e| bad(&e.to_string()))
 }
 
+/// Reads a `.htex`; truncated, corrupted or foreign files are refused.
 pub fn load(path: &std::path::Path) -> Result<Pyramid> {
     let name = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {name}: {e}"))?;
     decode(&name, &bytes)
 }
 
+/// Writes a `.htex` atomically.
 pub fn save(path: &std::path::Path, p: &Pyramid) -> Result<()> {
     crate::output::write_atomic(path, &encode(p))
 }

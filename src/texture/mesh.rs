@@ -9,16 +9,20 @@ use std::path::Path;
 pub const DEFAULT_ALBEDO: [f32; 3] = [0.8, 0.8, 0.8];
 
 #[derive(Clone, Debug, Default)]
+/// A triangle mesh in f64 (DESIGN step 1).
 pub struct Mesh {
     /// Where it came from, for error messages.
     pub name: String,
+    /// Vertex positions.
     pub positions: Vec<[f64; 3]>,
+    /// Triangles as vertex indices.
     pub triangles: Vec<[u32; 3]>,
     /// One albedo per triangle, from the MTL `Kd`.
     pub face_albedo: Vec<[f32; 3]>,
 }
 
 impl Mesh {
+    /// A mesh from positions and triangles, default albedo.
     pub fn from_triangles(name: &str, positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Self {
         let face_albedo = vec![DEFAULT_ALBEDO; triangles.len()];
         Self {
@@ -111,6 +115,7 @@ impl Mesh {
         Ok(mesh)
     }
 
+    /// Finite coordinates and indices in range; errors name the vertex or face.
     pub fn validate(&self) -> Result<()> {
         for (i, p) in self.positions.iter().enumerate() {
             if p.iter().any(|c| !c.is_finite()) {

@@ -27,6 +27,7 @@ pub fn pair_count(v: [&GridVertex; 3], dims: [u32; 3]) -> u64 {
         .unwrap_or(0)
 }
 
+/// Triangle `t`'s grid vertices.
 pub fn verts(m: &GridMesh, t: usize) -> [&GridVertex; 3] {
     m.triangles[t].map(|i| &m.vertices[i as usize])
 }

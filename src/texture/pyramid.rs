@@ -15,7 +15,9 @@ use std::time::Instant;
 pub struct Level {
     /// Occupancy: what empty-space skipping sees (culling leaves it as built).
     pub pool: BrickPool,
+    /// Payload words per voxel.
     pub stride: u32,
+    /// The stored voxels' payload, slot then bit order.
     pub payload: Vec<u32>,
     /// After culling: per slot, the voxels that kept their payload (a subset of the occupancy);
     /// None when nothing was culled (the occupancy then says which voxels have payload).
@@ -23,6 +25,7 @@ pub struct Level {
 }
 
 impl Level {
+    /// A level with every occupied voxel's payload.
     pub fn new(pool: BrickPool, stride: u32, payload: Vec<u32>) -> Self {
         Self {
             pool,
@@ -31,9 +34,11 @@ impl Level {
             kept: None,
         }
     }
+    /// The level's grid.
     pub fn grid(&self) -> Grid {
         self.pool.grid
     }
+    /// Stored voxels.
     pub fn voxels(&self) -> usize {
         self.payload.len() / self.stride.max(1) as usize
     }
@@ -77,7 +82,9 @@ impl Level {
 }
 
 #[derive(Clone, Debug, PartialEq)]
+/// The hierarchical 3D texture on the CPU: levels 0..K.
 pub struct Pyramid {
+    /// Finest first.
     pub levels: Vec<Level>,
     /// The scene's albedo where the payload carries none (it was uniform).
     pub albedo: [f32; 3],
@@ -86,6 +93,7 @@ pub struct Pyramid {
 }
 
 impl Pyramid {
+    /// Whether the payload carries albedo.
     pub fn has_albedo(&self) -> bool {
         self.levels
             .first()
@@ -95,9 +103,11 @@ impl Pyramid {
 
 /// The pyramid resident on the GPU, with what building it cost.
 pub struct GpuPyramid {
+    /// Finest first.
     pub levels: Vec<GpuLevel>,
     /// The scene's albedo where the payload carries none.
     pub albedo: [f32; 3],
+    /// Triangle×brick pairs the voxelizer walked.
     pub pairs: u64,
     /// GPU ms per pass, summed over levels.
     pub gpu_ms: Vec<(String, f64)>,
@@ -125,6 +135,7 @@ pub fn triangle_albedo(mesh: &GridMesh) -> Option<Vec<u32>> {
     })
 }
 
+/// Builds the pyramid of `mesh` on the GPU: voxelize, payload, every level; it stays there.
 pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<GpuPyramid> {
     let mut prof = Profiler::new(ctx, 512);
     let mut wall = Vec::new();
@@ -171,6 +182,7 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
 }
 
 impl GpuLevel {
+    /// The level read back to the CPU.
     pub fn download(&self, ctx: &GpuContext) -> Result<Level> {
         let index = ctx.read_u32s(&self.index, 0, self.grid.brick_count())?;
         let masks = ctx.read_u32s(
@@ -192,6 +204,7 @@ impl GpuLevel {
 }
 
 impl GpuPyramid {
+    /// The pyramid read back to the CPU.
     pub fn download(&self, ctx: &GpuContext) -> Result<Pyramid> {
         let levels = self
             .levels
@@ -229,6 +242,7 @@ impl Level {
         (slot_brick, offsets)
     }
 
+    /// The level on the GPU.
     pub fn upload(&self, ctx: &GpuContext) -> Result<GpuLevel> {
         let (slot_brick, offsets) = self.tables();
         for (what, words) in [
@@ -252,6 +266,7 @@ impl Level {
 }
 
 impl Pyramid {
+    /// The pyramid on the GPU.
     pub fn upload(&self, ctx: &GpuContext) -> Result<GpuPyramid> {
         let levels = self
             .levels
@@ -270,11 +285,13 @@ impl Pyramid {
 
 /// Random access to a level's payload: the per-slot offsets computed once.
 pub struct LevelIndex<'a> {
+    /// The level.
     pub level: &'a Level,
     offsets: Vec<u32>,
 }
 
 impl<'a> LevelIndex<'a> {
+    /// The offsets of `level`'s slots.
     pub fn new(level: &'a Level) -> Self {
         Self {
             level,

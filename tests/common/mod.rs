@@ -80,3 +80,14 @@ pub fn wall_slab() -> (GridMesh, [f64; 3], [f64; 3]) {
     .unwrap();
     (m, lo, hi)
 }
+
+/// A test that cannot run here (a missing tool or test data): under CI (`CI` set, as on the CI
+/// machine) that is a failure, since a test that skips in CI proves nothing; locally it skips,
+/// saying why. Returns so the caller can `return`.
+pub fn cannot_run(why: &str) {
+    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
+    if ci {
+        panic!("CI: {why}");
+    }
+    eprintln!("skipping: {why}");
+}

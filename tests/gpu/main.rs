@@ -43,10 +43,10 @@ pub fn gpu() -> std::sync::MutexGuard<'static, Gpu> {
 pub fn shared_mesh(name: &str) -> Option<hitex::texture::mesh::Mesh> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
     if !dir.is_dir() {
-        eprintln!(
-            "skipping: {} not found (the shared test meshes live there)",
+        common::cannot_run(&format!(
+            "{} not found (the shared test meshes live there)",
             dir.display()
-        );
+        ));
         return None;
     }
     Some(hitex::texture::mesh::Mesh::load_obj(&dir.join(name)).expect("loading a shared mesh"))
