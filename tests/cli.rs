@@ -750,3 +750,48 @@ fn outputs_match_the_recorded_hashes() {
     let want = include_str!("golden_hashes.txt");
     assert_eq!(text, want, "outputs differ from tests/golden_hashes.txt");
 }
+
+/// Every flag of every command has a help line, and `render --help` names every scene kind.
+#[test]
+fn every_flag_has_a_help_line() {
+    let commands: &[&[&str]] = &[
+        &["render"],
+        &["view"],
+        &["stats"],
+        &["build"],
+        &["compare"],
+        &["bench"],
+        &["gen", "bamboo"],
+        &["gen", "grove"],
+    ];
+    for cmd in commands {
+        let mut args = cmd.to_vec();
+        args.push("--help");
+        let (code, text, err) = hitex(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        let lines: Vec<&str> = text.lines().collect();
+        let mut options = 0;
+        for (i, l) in lines.iter().enumerate() {
+            let t = l.trim_start();
+            if !(t.starts_with("--") || (t.starts_with('-') && t.len() > 1 && l.starts_with("  -")))
+            {
+                continue;
+            }
+            options += 1;
+            // Help on the same line (after two spaces) or on the next, indented further.
+            // (a line of only "[default: …]" is no help).
+            let same = t.find("  ").map_or("", |j| t[j..].trim());
+            let spec_end = if same.starts_with('[') { 0 } else { same.len() };
+            let next = lines.get(i + 1).map_or("", |n| n.trim());
+            let next_is_help = lines
+                .get(i + 1)
+                .is_some_and(|n| n.starts_with("          ") && !next.starts_with(['-', '[']));
+            assert!(spec_end > 0 || next_is_help, "{args:?}: no help for `{t}`");
+        }
+        assert!(options >= 2, "{args:?}: parsed no options from\n{text}");
+    }
+    let (_, text, _) = hitex(&["render", "--help"]);
+    for kind in [".obj", ".htex", ".toml"] {
+        assert!(text.contains(kind), "render --help lacks {kind}");
+    }
+}

@@ -270,3 +270,61 @@ fn raster_params_match_the_shader() {
         ]
     );
 }
+
+/// Every bind-group layout the Rust side declares is the one naga reflects from the shader:
+/// group 0, bindings 0..n in order, uniform / read-only / read-write storage as declared, and
+/// every entry point the pipelines compile exists.
+#[test]
+fn bind_group_layouts_match_naga_reflection() {
+    use hitex::gpu::context::Bind;
+    let check = |stage: &str, binds: &[Bind], entries: &[&str]| {
+        let module = validate(stage).unwrap();
+        let mut got: Vec<(u32, Bind)> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, g)| {
+                let b = g.binding.as_ref()?;
+                assert_eq!(b.group, 0, "{stage}: {:?} not in group 0", g.name);
+                let kind = match g.space {
+                    naga::AddressSpace::Uniform => Bind::Uniform,
+                    naga::AddressSpace::Storage { access } => {
+                        if access.contains(naga::StorageAccess::STORE) {
+                            Bind::ReadWrite
+                        } else {
+                            Bind::Read
+                        }
+                    }
+                    ref s => panic!("{stage}: {:?} in {s:?}", g.name),
+                };
+                Some((b.binding, kind))
+            })
+            .collect();
+        got.sort_by_key(|(b, _)| *b);
+        let want: Vec<(u32, Bind)> = binds
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (i as u32, *b))
+            .collect();
+        assert_eq!(got, want, "{stage}: bindings differ from the Rust layout");
+        for e in entries {
+            assert!(
+                module.entry_points.iter().any(|p| p.name == *e),
+                "{stage}: no entry point {e}"
+            );
+        }
+    };
+    for (stage, binds, entries) in hitex::build::pipelines::LAYOUTS {
+        check(stage, binds, entries);
+    }
+    for (stage, binds, entries) in [
+        hitex::render::cone_march::RANKS_LAYOUT,
+        hitex::build::scan::SCAN_LAYOUT,
+    ] {
+        check(stage, binds, entries);
+    }
+    check(
+        "cone_march",
+        hitex::render::cone_march::MARCH_BINDS,
+        &["vs_main", "fs_main"],
+    );
+}

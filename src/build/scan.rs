@@ -1,8 +1,14 @@
 //! GPU exclusive prefix sum over u32 (`shaders/scan.wgsl`), recursive over block sums.
 
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
-
 use crate::gpu::shaders::BLOCK;
+
+/// The scan's bindings and entry points.
+pub const SCAN_LAYOUT: (&str, &[Bind], &[&str]) = (
+    "scan",
+    &[Bind::Uniform, Bind::ReadWrite, Bind::ReadWrite],
+    &["scan_blocks", "add_block_offsets"],
+);
 
 /// The exclusive prefix sum's pipelines (`shaders/scan.wgsl`).
 pub struct ScanPipelines {
@@ -12,14 +18,10 @@ pub struct ScanPipelines {
 impl ScanPipelines {
     /// Compiles the scan's entry points.
     pub fn new(ctx: &GpuContext) -> Self {
-        use Bind::*;
-        let stage = Stage::new(
-            ctx,
-            "scan",
-            &[Uniform, ReadWrite, ReadWrite],
-            &["scan_blocks", "add_block_offsets"],
-        );
-        Self { stage }
+        let (name, binds, entries) = SCAN_LAYOUT;
+        Self {
+            stage: Stage::new(ctx, name, binds, entries),
+        }
     }
 
     /// Scans the first `n` words of `data` in place (exclusive) and returns a one-word buffer

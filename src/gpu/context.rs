@@ -484,7 +484,7 @@ impl Profiler {
 }
 
 /// Kinds of binding a compute stage declares, in binding order.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Bind {
     /// A uniform block.
     Uniform,
@@ -492,6 +492,17 @@ pub enum Bind {
     Read,
     /// A read-write storage buffer.
     ReadWrite,
+}
+
+impl Bind {
+    /// The wgpu binding type.
+    pub fn buffer_type(self) -> wgpu::BufferBindingType {
+        match self {
+            Bind::Uniform => wgpu::BufferBindingType::Uniform,
+            Bind::Read => wgpu::BufferBindingType::Storage { read_only: true },
+            Bind::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+        }
+    }
 }
 
 /// A stage's bind-group layout and its compiled entry points.
@@ -517,11 +528,7 @@ impl Stage {
                 binding: i as u32,
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
-                    ty: match b {
-                        Bind::Uniform => wgpu::BufferBindingType::Uniform,
-                        Bind::Read => wgpu::BufferBindingType::Storage { read_only: true },
-                        Bind::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
-                    },
+                    ty: b.buffer_type(),
                     has_dynamic_offset: false,
                     min_binding_size: None,
                 },

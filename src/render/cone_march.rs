@@ -57,6 +57,19 @@ pub const TARGET_FORMATS: [wgpu::TextureFormat; 3] = [
     wgpu::TextureFormat::Rgba32Float,
 ];
 
+/// Bindings of `shaders/cone_march.wgsl` (fragment stage): the uniform block, then the scene's
+/// brick index, occupancy masks, payload masks, ranks, payload, instance records, top grid.
+pub const MARCH_BINDS: &[Bind] = &[
+    Bind::Uniform,
+    Bind::Read,
+    Bind::Read,
+    Bind::Read,
+    Bind::Read,
+    Bind::Read,
+    Bind::Read,
+    Bind::Read,
+];
+
 /// Bindings of `shaders/ranks.wgsl`.
 pub const RANKS_LAYOUT: Layout = (
     "ranks",
@@ -222,31 +235,25 @@ impl Renderer {
                         crate::gpu::shaders::source("cone_march").into(),
                     ),
                 });
-            let entry = |b: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-                binding: b,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            };
-            let ro = wgpu::BufferBindingType::Storage { read_only: true };
+            let entries: Vec<wgpu::BindGroupLayoutEntry> = MARCH_BINDS
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+                    binding: i as u32,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: b.buffer_type(),
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                })
+                .collect();
             let layout = ctx
                 .device
                 .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                     label: Some("cone_march"),
-                    entries: &[
-                        entry(0, wgpu::BufferBindingType::Uniform),
-                        entry(1, ro),
-                        entry(2, ro),
-                        entry(3, ro),
-                        entry(4, ro),
-                        entry(5, ro),
-                        entry(6, ro),
-                        entry(7, ro),
-                    ],
+                    entries: &entries,
                 });
             let pl = ctx
                 .device

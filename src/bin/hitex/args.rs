@@ -207,7 +207,8 @@ pub struct RenderArgs {
     /// Constant ambient light A, not occluded.
     #[arg(long, default_value_t = 0.1)]
     pub ambient: f64,
-    /// Face normals (every renderer) or the OBJ's smooth vertex normals (not the cone).
+    /// Face normals; smooth (the OBJ's vertex normals) is refused: every renderer here shades
+    /// with face normals.
     #[arg(long, value_enum, default_value_t = Normals::Face)]
     pub normals: Normals,
     /// Samples per pixel (raster, reference); the cone march takes one cone per pixel.
