@@ -2,6 +2,15 @@
 //! device limit), never a command-line flag: the binary maps the variants that a flag controls to
 //! its own wording.
 
+/// Returns `Error::Input` with a formatted message (the library's `bail!`).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! bail_input {
+    ($($t:tt)*) => {
+        return Err($crate::error::Error::Input(format!($($t)*)).into())
+    };
+}
+
 /// What the library's fallible calls return.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

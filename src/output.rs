@@ -1,7 +1,8 @@
 //! Output files appear whole or not at all: written to a temporary file beside the target, then
 //! renamed over it.
 
-use anyhow::{Context as _, Result};
+use crate::error::Result;
+use anyhow::Context as _;
 use std::path::Path;
 
 /// Writes `bytes` to a temporary file beside `path`, then renames it: a failure leaves no half-written file.
@@ -19,5 +20,5 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if res.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    res.with_context(|| format!("cannot write {}", path.display()))
+    Ok(res.with_context(|| format!("cannot write {}", path.display()))?)
 }

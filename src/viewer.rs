@@ -137,7 +137,7 @@ struct App {
     sun_azimuth: f32,
     sun_elevation: f32,
     resolution: u32,
-    building: Option<(Receiver<Result<GpuPyramid>>, Instant, u32)>,
+    building: Option<(Receiver<crate::error::Result<GpuPyramid>>, Instant, u32)>,
     frame_ms: Option<f64>,
     frames: u32,
     buttons: [bool; 3],
@@ -703,7 +703,7 @@ impl ApplicationHandler for App {
                                 .and_then(|img| {
                                     let mut png = std::io::Cursor::new(Vec::new());
                                     img.write_to(&mut png, image::ImageFormat::Png)?;
-                                    crate::output::write_atomic(path, &png.into_inner())
+                                    Ok(crate::output::write_atomic(path, &png.into_inner())?)
                                 });
                             if let Err(e) = r {
                                 self.error = Some(e);

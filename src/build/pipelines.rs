@@ -2,8 +2,8 @@
 //! the bind-group layout of each stage in one table that a test checks against naga's reflection.
 
 use crate::build::scan::ScanPipelines;
+use crate::error::Result;
 use crate::gpu::context::{Bind, GpuContext, Stage, STORAGE_BUFFERS_NEEDED};
-use anyhow::{bail, Result};
 
 /// (stage, its bindings in order, its entry points).
 pub type Layout = (&'static str, &'static [Bind], &'static [&'static str]);
@@ -70,7 +70,7 @@ impl Pipelines {
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         let have = ctx.limits.max_storage_buffers_per_shader_stage;
         if have < STORAGE_BUFFERS_NEEDED {
-            bail!("the GPU allows {have} storage buffers per shader stage; hitex needs {STORAGE_BUFFERS_NEEDED}");
+            crate::bail_input!("the GPU allows {have} storage buffers per shader stage; hitex needs {STORAGE_BUFFERS_NEEDED}");
         }
         let stage = |i: usize| {
             let (name, binds, entries) = LAYOUTS[i];

@@ -117,5 +117,5 @@ pub fn write(count: u32, seed: u64, out: &Path) -> Result<()> {
         ground_mtl.as_bytes(),
     )?;
     w(&dir.join(format!("{stem}.ground.obj")), ground.as_bytes())?;
-    w(out, scene.as_bytes())
+    Ok(w(out, scene.as_bytes())?)
 }

@@ -236,7 +236,11 @@ impl GpuContext {
 
     /// Runs `f` inside validation and out-of-memory error scopes and turns what they catch
     /// into an error naming `what`.
-    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    pub fn scoped<T, E: From<Error>>(
+        &self,
+        what: &str,
+        f: impl FnOnce() -> std::result::Result<T, E>,
+    ) -> std::result::Result<T, E> {
         self.check_lost(what)?;
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -262,14 +266,13 @@ impl GpuContext {
     }
 
     /// An error once the device is lost (driver reset, or destroyed): no work can follow.
-    pub fn check_lost(&self, what: &str) -> Result<()> {
+    pub fn check_lost(&self, what: &str) -> crate::error::Result<()> {
         if let Some(why) = self.lost.lock().ok().and_then(|l| l.clone()) {
             return Err(Error::Gpu {
                 kind: "device lost",
                 what: what.to_string(),
                 message: one_line(&why),
-            }
-            .into());
+            });
         }
         Ok(())
     }
@@ -393,7 +396,7 @@ impl GpuContext {
                 timeout: None,
             })
             .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        self.check_lost("waiting for the GPU")
+        Ok(self.check_lost("waiting for the GPU")?)
     }
 }
 

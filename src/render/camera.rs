@@ -2,7 +2,7 @@
 //! at +0.5, row 0 at the top, +x right and +y up on screen.
 
 use crate::error::Error;
-use anyhow::{bail, Result};
+use crate::error::Result;
 use glam::DVec3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,22 +71,21 @@ impl Camera {
                 width: self.width,
                 height: self.height,
                 max: 16384,
-            }
-            .into());
+            });
         }
         if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
-            return Err(Error::FieldOfView(self.fov_y).into());
+            return Err(Error::FieldOfView(self.fov_y));
         }
         let v = [self.eye, self.target, self.up];
         if v.iter().any(|x| !x.is_finite()) {
-            bail!("camera vectors must be finite");
+            crate::bail_input!("camera vectors must be finite");
         }
         let fwd = self.target - self.eye;
         if fwd.length() == 0.0 {
-            return Err(Error::EyeAtTarget.into());
+            return Err(Error::EyeAtTarget);
         }
         if fwd.normalize().cross(self.up.normalize_or_zero()).length() < 1e-9 {
-            return Err(Error::UpParallel.into());
+            return Err(Error::UpParallel);
         }
         Ok(())
     }

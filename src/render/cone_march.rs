@@ -5,6 +5,7 @@
 //! CPU mirror: `src/cpu/cone_march.rs`.
 
 use crate::build::pipelines::Layout;
+use crate::error::Result;
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 use crate::render::march_layout::{
     params, records, scene_arrays, texture_table, top_grid, top_grid_over, InstanceGpu, Instanced,
@@ -14,7 +15,6 @@ use crate::render::scene::Instance;
 use crate::texture::grid::Grid;
 use crate::texture::pyramid::GpuPyramid;
 use crate::texture::pyramid::Pyramid;
-use anyhow::Result;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::sync::Mutex;
@@ -479,8 +479,7 @@ impl Renderer {
                 width: w,
                 height: h,
                 max: max_dim,
-            }
-            .into());
+            });
         }
         ctx.scoped("rendering", || {
             let tex = ctx.device.create_texture(&wgpu::TextureDescriptor {

@@ -1,7 +1,8 @@
 //! Image files (DESIGN "Output"): PNG is sRGB colour with straight alpha, EXR is linear RGBA,
 //! premultiplied. Alpha = coverage = 1 − T. Written whole or not at all.
 
-use anyhow::{bail, Context as _, Result};
+use crate::error::Result;
+use anyhow::Context as _;
 use std::path::Path;
 
 /// Linear [0, 1] to an 8-bit sRGB code.
@@ -42,14 +43,14 @@ pub fn kind(path: &Path) -> Result<Kind> {
     {
         Some("png") => Ok(Kind::Png),
         Some("exr") => Ok(Kind::Exr),
-        _ => bail!("{}: the output must end in .png or .exr", path.display()),
+        _ => crate::bail_input!("{}: the output must end in .png or .exr", path.display()),
     }
 }
 
 /// Encodes a linear premultiplied image (row 0 at the top).
 pub fn encode(img: &[[f32; 4]], w: u32, h: u32, kind: Kind) -> Result<Vec<u8>> {
     if img.iter().any(|p| p.iter().any(|c| !c.is_finite())) {
-        bail!("the image has non-finite pixels (a renderer bug); nothing written");
+        crate::bail_input!("the image has non-finite pixels (a renderer bug); nothing written");
     }
     let mut out = std::io::Cursor::new(Vec::new());
     match kind {

@@ -9,11 +9,11 @@
 //! Vertices are expanded per triangle (flat face normal and albedo) and made relative to the eye
 //! in f64, so a scene far from the origin keeps its precision.
 
+use crate::error::Result;
 use crate::gpu::context::GpuContext;
 use crate::render::camera::Camera;
 use crate::render::scene::Instance;
 use crate::texture::mesh::Mesh;
-use anyhow::{bail, Result};
 use glam::{DMat4, DVec3};
 use wgpu::util::DeviceExt;
 
@@ -51,7 +51,7 @@ pub fn supersampling(samples: u32) -> Result<(u32, u32)> {
     }
     let n = ((samples / 4) as f64).sqrt().round() as u32;
     if n == 0 || 4 * n * n != samples || n > 8 {
-        return Err(crate::error::Error::Samples(samples).into());
+        return Err(crate::error::Error::Samples(samples));
     }
     Ok((4, n))
 }
@@ -297,7 +297,7 @@ impl Raster {
             }
             let bytes = data.len() as u64 * 4;
             if bytes > max {
-                bail!(
+                crate::bail_input!(
                     "{}: {} triangles need {} MiB of vertices, over the device's {} MiB buffer limit",
                     mesh.name,
                     mesh.triangles.len(),
@@ -367,8 +367,7 @@ impl Raster {
                 width: w,
                 height: h,
                 max: max_dim / ss,
-            }
-            .into());
+            });
         }
         let params = params(gm.bbox, cam, sh);
         ctx.scoped("rasterizing", || {

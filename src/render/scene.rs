@@ -17,7 +17,7 @@
 //! tint = [1.0, 0.9, 0.8]     # multiplies the albedo, each in [0, 1]
 //! ```
 
-use anyhow::{bail, Result};
+use crate::error::{Error, Result};
 use glam::{DMat3, DVec3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -171,9 +171,10 @@ impl SceneFile {
         for t in &file.texture {
             let line = line_of(text, t.span().start);
             let t = t.get_ref();
-            let at = |msg: String| anyhow::anyhow!("{name}:{line}: texture \"{}\": {msg}", t.name);
+            let at =
+                |msg: String| Error::Input(format!("{name}:{line}: texture \"{}\": {msg}", t.name));
             if t.name.is_empty() {
-                bail!("{name}:{line}: a texture needs a non-empty name");
+                crate::bail_input!("{name}:{line}: a texture needs a non-empty name");
             }
             if textures.iter().any(|x| x.name == t.name) {
                 return Err(at("named twice".into()));
@@ -197,7 +198,7 @@ impl SceneFile {
         for (i, s) in file.instance.iter().enumerate() {
             let line = line_of(text, s.span().start);
             let s = s.get_ref();
-            let at = |msg: String| anyhow::anyhow!("{name}:{line}: instance {i}: {msg}");
+            let at = |msg: String| Error::Input(format!("{name}:{line}: instance {i}: {msg}"));
             let texture = textures
                 .iter()
                 .position(|t| t.name == s.texture)
@@ -224,7 +225,7 @@ impl SceneFile {
             });
         }
         if instances.is_empty() {
-            bail!("{name}: no [[instance]]: the scene would be empty");
+            crate::bail_input!("{name}: no [[instance]]: the scene would be empty");
         }
         Ok(Self {
             textures,

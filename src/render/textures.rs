@@ -461,7 +461,7 @@ impl Textures {
                     (None, Some(g)) => g.download(ctx).map(Some),
                     _ => Ok(None),
                 })
-                .collect::<anyhow::Result<_>>()?;
+                .collect::<Result<_>>()?;
             let pyramids = self
                 .textures
                 .iter()
@@ -472,7 +472,7 @@ impl Textures {
                 pyramids,
                 instances: self.instances.clone(),
             };
-            return Ok(renderer.upload_instanced(ctx, &s)?);
+            return renderer.upload_instanced(ctx, &s);
         }
         let uploaded: Vec<Option<GpuPyramid>> = self
             .textures
@@ -481,14 +481,14 @@ impl Textures {
                 (None, Some(p)) => p.upload(ctx).map(Some),
                 _ => Ok(None),
             })
-            .collect::<anyhow::Result<_>>()?;
+            .collect::<Result<_>>()?;
         let pyramids: Vec<&GpuPyramid> = self
             .textures
             .iter()
             .zip(&uploaded)
             .map(|(t, u)| t.gpu.as_ref().or(u.as_ref()).expect("a built texture"))
             .collect();
-        Ok(renderer.upload_built(ctx, &pyramids, self.instances.clone())?)
+        renderer.upload_built(ctx, &pyramids, self.instances.clone())
     }
 }
 

@@ -289,7 +289,7 @@ fn save_reference(path: &Path, key: u64, w: u32, h: u32, img: &[[f32; 4]]) -> Re
     b.extend_from_slice(bytemuck::cast_slice(img));
     let sum = crate::texture::htex::fnv1a(&b);
     b.extend_from_slice(&sum.to_le_bytes());
-    crate::output::write_atomic(path, &b)
+    Ok(crate::output::write_atomic(path, &b)?)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -717,7 +717,8 @@ fn scene_file(
     }
     let cams = cameras(lo, hi, size, b.quick);
     // Pyramids by (texture, resolution): each camera gets what `--resolution auto` picks for it.
-    let mut built: Vec<((usize, u32), crate::texture::pyramid::Pyramid, f64)> = Vec::new();
+    // Built on the GPU and kept there: the scene arrays are assembled from them on the GPU.
+    let mut built: Vec<((usize, u32), crate::texture::pyramid::GpuPyramid, f64)> = Vec::new();
     for (cam_name, cam) in cams {
         let cam_name = cam_name.as_str();
         let max = if b.quick { 256 } else { 1024 };
@@ -734,21 +735,19 @@ fn scene_file(
             if !built.iter().any(|(k, _, _)| *k == (ti, n)) {
                 let t = Instant::now();
                 let gm = GridMesh::fit(mesh, n)?;
-                let p = crate::texture::pyramid::build(b.ctx, pipes, &gm)?.download(b.ctx)?;
+                let p = crate::texture::pyramid::build(b.ctx, pipes, &gm)?;
                 built.push(((ti, n), p, t.elapsed().as_secs_f64() * 1e3));
             }
             chosen.push(n);
         }
-        let pyramids: Vec<&crate::texture::pyramid::Pyramid> = chosen
+        let pyramids: Vec<&crate::texture::pyramid::GpuPyramid> = chosen
             .iter()
             .enumerate()
             .map(|(ti, n)| &built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().1)
             .collect();
-        let inst = crate::render::march_layout::Instanced {
-            pyramids,
-            instances: sf.instances.clone(),
-        };
-        let scene = b.cone.upload_instanced(b.ctx, &inst)?;
+        let scene = b
+            .cone
+            .upload_built(b.ctx, &pyramids, sf.instances.clone())?;
         let build_ms: Vec<String> = chosen
             .iter()
             .enumerate()
@@ -845,7 +844,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         )
         .unwrap();
     }
-    crate::output::write_atomic(path, s.as_bytes())
+    Ok(crate::output::write_atomic(path, s.as_bytes())?)
 }
 
 /// Per scene and camera: the cone at bias 0 (voxel ≈ pixel), the cheapest raster at equal or

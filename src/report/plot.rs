@@ -129,5 +129,5 @@ pub fn speed_error(path: &Path, rows: &[Row]) -> Result<()> {
     let mut png = std::io::Cursor::new(Vec::new());
     img.write_to(&mut png, image::ImageFormat::Png)
         .map_err(|x| e(&x))?;
-    crate::output::write_atomic(path, &png.into_inner())
+    Ok(crate::output::write_atomic(path, &png.into_inner())?)
 }

@@ -6,8 +6,8 @@
 //! depend on where the mesh sits in the world. The CPU mirror uses the very same `cell + frac`
 //! values in f64, so both sides test the same triangles.
 
+use crate::error::Result;
 use crate::texture::mesh::Mesh;
-use anyhow::{bail, Result};
 
 /// Voxels per brick edge. 8 keeps the dense brick index small (one u32 per 512 voxels: 8 MiB at
 /// 1024³ instead of 64 MiB for B = 4) while one brick's occupancy is still only 64 bytes.
@@ -40,7 +40,7 @@ impl Grid {
         let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
         let longest = size[0].max(size[1]).max(size[2]);
         if longest.is_nan() || longest < 0.0 || !longest.is_finite() {
-            bail!("the mesh's bounding box is not finite, so no grid can be fitted");
+            crate::bail_input!("the mesh's bounding box is not finite, so no grid can be fitted");
         }
         // All vertices in one point (only degenerate faces): any voxel size gives an empty pyramid.
         let h = if longest > 0.0 {
@@ -49,7 +49,9 @@ impl Grid {
             1.0 / n as f64
         };
         if h.is_nan() || h <= 0.0 || !h.is_finite() {
-            bail!("the mesh extent {longest} gives no usable voxel size at resolution {n}");
+            crate::bail_input!(
+                "the mesh extent {longest} gives no usable voxel size at resolution {n}"
+            );
         }
         let origin = [lo[0] - h / 2.0, lo[1] - h / 2.0, lo[2] - h / 2.0];
         let mut dims = [0u32; 3];
@@ -63,10 +65,10 @@ impl Grid {
     /// An explicit grid, as tests use.
     pub fn explicit(origin: [f64; 3], h: f64, dims: [u32; 3]) -> Result<Self> {
         if h.is_nan() || h <= 0.0 || !h.is_finite() || origin.iter().any(|o| !o.is_finite()) {
-            bail!("an explicit grid needs a finite origin and a positive voxel size");
+            crate::bail_input!("an explicit grid needs a finite origin and a positive voxel size");
         }
         if dims.iter().any(|&d| d == 0 || d > MAX_RESOLUTION * 2) {
-            bail!(
+            crate::bail_input!(
                 "grid dims {dims:?} must each lie in 1..={}",
                 MAX_RESOLUTION * 2
             );
@@ -106,8 +108,7 @@ pub fn check_resolution(n: u32) -> Result<()> {
         return Err(crate::error::Error::Resolution {
             n,
             max: MAX_RESOLUTION,
-        }
-        .into());
+        });
     }
     Ok(())
 }
@@ -168,7 +169,7 @@ impl GridMesh {
     pub fn fit(mesh: &Mesh, n: u32) -> Result<Self> {
         mesh.validate()?;
         let Some((lo, hi)) = mesh.bbox() else {
-            bail!("{}: the mesh has no triangles", mesh.name)
+            crate::bail_input!("{}: the mesh has no triangles", mesh.name)
         };
         let grid = Grid::fit(lo, hi, n).map_err(|e| anyhow::anyhow!("{}: {e}", mesh.name))?;
         Self::new(mesh, grid)
@@ -182,7 +183,7 @@ impl GridMesh {
         for (i, p) in mesh.positions.iter().enumerate() {
             let g = [0, 1, 2].map(|a| (p[a] - grid.origin[a]) * inv);
             if g.iter().any(|c| !c.is_finite() || c.abs() > MAX_GRID_COORD) {
-                bail!(
+                crate::bail_input!(
                     "{}: vertex {} lies {:.3e} voxels from the grid, too far to voxelize",
                     mesh.name,
                     i + 1,

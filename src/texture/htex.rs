@@ -7,10 +7,10 @@
 //! the lengths (u64) of its index, mask, payload and kept-mask arrays (the last 0 unless culled);
 //! then those arrays (u32), level by level; then an FNV-1a 64 checksum of everything before it.
 
+use crate::error::{Error, Result};
 use crate::texture::brick_pool::{BrickPool, EMPTY};
 use crate::texture::grid::{Grid, BRICK_WORDS};
 use crate::texture::pyramid::{level_count, Level, Pyramid};
-use anyhow::{bail, Result};
 
 /// The first bytes of every `.htex` file.
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
@@ -83,7 +83,7 @@ struct Reader<'a> {
 impl Reader<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8]> {
         if self.b.len() - self.at < n {
-            bail!("truncated");
+            crate::bail_input!("truncated");
         }
         let s = &self.b[self.at..self.at + n];
         self.at += n;
@@ -103,7 +103,7 @@ impl Reader<'_> {
             .checked_mul(4)
             .filter(|&b| b <= (self.b.len() - self.at) as u64);
         let Some(bytes) = bytes else {
-            bail!("truncated")
+            crate::bail_input!("truncated")
         };
         Ok(bytemuck::pod_collect_to_vec(self.take(bytes as usize)?))
     }
@@ -111,7 +111,7 @@ impl Reader<'_> {
 
 /// Parses and checks a saved pyramid; `name` is for error messages.
 pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
-    let bad = |why: &str| anyhow::anyhow!("{name}: not a usable hitex pyramid ({why})");
+    let bad = |why: &str| Error::Input(format!("{name}: not a usable hitex pyramid ({why})"));
     if bytes.len() < MAGIC.len() + 4 || &bytes[..8] != MAGIC {
         return Err(bad("no hitex header: not a .htex file"));
     }
@@ -133,7 +133,7 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
         let flags = r.u32()?;
         let albedo = [r.u32()?, r.u32()?, r.u32()?].map(f32::from_bits);
         if albedo.iter().any(|c| !(0.0..=1.0).contains(c)) {
-            bail!("scene albedo {albedo:?} out of range");
+            crate::bail_input!("scene albedo {albedo:?} out of range");
         }
         let origin = [r.f64()?, r.f64()?, r.f64()?];
         let h = r.f64()?;
@@ -142,10 +142,10 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
         let n = r.u32()?;
         let stride = r.u32()?;
         if n != level_count(grid) {
-            bail!("{n} levels, a {dims:?} grid has {}", level_count(grid));
+            crate::bail_input!("{n} levels, a {dims:?} grid has {}", level_count(grid));
         }
         if stride != crate::texture::format::stride(flags & 2 != 0) {
-            bail!("payload stride {stride} does not match its flags");
+            crate::bail_input!("payload stride {stride} does not match its flags");
         }
         let lens: Vec<[u64; 4]> = (0..n)
             .map(|_| Ok([r.u64()?, r.u64()?, r.u64()?, r.u64()?]))
@@ -159,22 +159,22 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
             let payload = r.u32s(len[2])?;
             let kept = if culled { Some(r.u32s(len[3])?) } else { None };
             if !culled && len[3] != 0 {
-                bail!("level {k} has culling masks but the file is not culled");
+                crate::bail_input!("level {k} has culling masks but the file is not culled");
             }
             if index.len() as u64 != g.brick_count() || masks.len() % BRICK_WORDS as usize != 0 {
-                bail!("level {k} sizes do not match its grid");
+                crate::bail_input!("level {k} sizes do not match its grid");
             }
             let slots = masks.len() / BRICK_WORDS as usize;
             let mut next = 0;
             for &s in index.iter().filter(|&&s| s != EMPTY) {
                 if s != next {
-                    bail!("level {k} brick index out of order");
+                    crate::bail_input!("level {k} brick index out of order");
                 }
                 next += 1;
             }
             if let Some(km) = &kept {
                 if km.len() != masks.len() || km.iter().zip(&masks).any(|(a, m)| a & !m != 0) {
-                    bail!("level {k} culling masks do not match its occupancy");
+                    crate::bail_input!("level {k} culling masks do not match its occupancy");
                 }
             }
             let voxels: u64 = kept
@@ -184,7 +184,7 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
                 .map(|w| w.count_ones() as u64)
                 .sum();
             if next as usize != slots || voxels * stride as u64 != payload.len() as u64 {
-                bail!("level {k} payload does not match its occupancy");
+                crate::bail_input!("level {k} payload does not match its occupancy");
             }
             levels.push(Level {
                 pool: BrickPool {
@@ -198,7 +198,7 @@ pub fn decode(name: &str, bytes: &[u8]) -> Result<Pyramid> {
             });
         }
         if r.at != body.len() {
-            bail!("trailing bytes");
+            crate::bail_input!("trailing bytes");
         }
         Ok(Pyramid {
             levels,

@@ -2,7 +2,8 @@
 //! (`grid.rs`): a mesh 500 m wide at 447 km from the origin must voxelize as precisely as one at
 //! the origin, and f32 parsing alone already moves vertices by a quarter metre there.
 
-use anyhow::{bail, Context as _, Result};
+use crate::error::Result;
+use anyhow::Context as _;
 use std::path::Path;
 
 /// Albedo used where the OBJ names no material (DESIGN "Load and validate").
@@ -45,7 +46,7 @@ impl Mesh {
         let text = std::str::from_utf8(bytes)
             .map_err(|e| anyhow::anyhow!("{name}: not an OBJ text file ({e})"))?;
         if text.bytes().any(|b| b == 0) {
-            bail!("{name}: not an OBJ text file (contains NUL bytes)");
+            crate::bail_input!("{name}: not an OBJ text file (contains NUL bytes)");
         }
         let opts = tobj::LoadOptions {
             triangulate: true,
@@ -61,7 +62,7 @@ impl Mesh {
         });
         let (models, materials) = match loaded {
             Ok(x) => x,
-            Err(e) => bail!("{name}: {}", describe_obj_error(text, e)),
+            Err(e) => crate::bail_input!("{name}: {}", describe_obj_error(text, e)),
         };
         let materials = materials.unwrap_or_default();
         let mut mesh = Mesh {
@@ -83,7 +84,7 @@ impl Mesh {
                 .unwrap_or(DEFAULT_ALBEDO);
             for (f, t) in m.indices.chunks_exact(3).enumerate() {
                 if let Some(&bad) = t.iter().find(|&&i| i as usize >= nverts) {
-                    bail!(
+                    crate::bail_input!(
                         "{name}: face {} of object '{}' uses vertex index {} but only {} exist",
                         f + 1,
                         model.name,
@@ -93,7 +94,7 @@ impl Mesh {
                 }
                 let tri = [t[0] as u64 + base, t[1] as u64 + base, t[2] as u64 + base];
                 if tri.iter().any(|&i| i > u32::MAX as u64) {
-                    bail!("{name}: more than 2^32 vertices");
+                    crate::bail_input!("{name}: more than 2^32 vertices");
                 }
                 mesh.triangles.push(tri.map(|i| i as u32));
                 mesh.face_albedo.push(albedo);
@@ -107,10 +108,10 @@ impl Mesh {
             let line = nonfinite_vertex_line(text)
                 .map(|(v, l)| format!("vertex {v} (line {l})"))
                 .unwrap_or_else(|| format!("vertex {}", i + 1));
-            bail!("{name}: {line} has a non-finite coordinate");
+            crate::bail_input!("{name}: {line} has a non-finite coordinate");
         }
         if mesh.triangles.is_empty() {
-            bail!("{name}: the mesh has no triangles");
+            crate::bail_input!("{name}: the mesh has no triangles");
         }
         Ok(mesh)
     }
@@ -119,7 +120,7 @@ impl Mesh {
     pub fn validate(&self) -> Result<()> {
         for (i, p) in self.positions.iter().enumerate() {
             if p.iter().any(|c| !c.is_finite()) {
-                bail!(
+                crate::bail_input!(
                     "{}: vertex {} has a non-finite coordinate",
                     self.name,
                     i + 1
@@ -128,7 +129,7 @@ impl Mesh {
         }
         for (f, t) in self.triangles.iter().enumerate() {
             if let Some(&bad) = t.iter().find(|&&i| i as usize >= self.positions.len()) {
-                bail!(
+                crate::bail_input!(
                     "{}: face {} uses vertex {} but only {} exist",
                     self.name,
                     f + 1,
@@ -138,7 +139,7 @@ impl Mesh {
             }
         }
         if self.face_albedo.len() != self.triangles.len() {
-            bail!(
+            crate::bail_input!(
                 "{}: {} albedos for {} faces",
                 self.name,
                 self.face_albedo.len(),

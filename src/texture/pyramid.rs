@@ -3,10 +3,10 @@
 
 use crate::build::pipelines::Pipelines;
 use crate::build::pool::GpuLevel;
+use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::brick_pool::BrickPool;
 use crate::texture::grid::{Grid, GridMesh, BRICK};
-use anyhow::Result;
 use std::time::Instant;
 
 /// One level on the CPU: the brick pool plus its compact voxel payload (stride words per voxel,

@@ -2,6 +2,7 @@
 //! failure is one line on stderr and exit code 2.
 
 mod args;
+mod errors;
 
 use anyhow::{bail, Result};
 use args::*;
@@ -29,43 +30,9 @@ fn main() {
         }
     };
     if let Err(e) = run(cli) {
-        eprintln!("hitex: error: {}", message(&e));
+        eprintln!("hitex: error: {}", errors::message(&e));
         std::process::exit(2);
     }
-}
-
-/// The error line: the library's typed errors that a flag controls say which flag.
-fn message(e: &anyhow::Error) -> String {
-    use hitex::error::Error as E;
-    let flagged = e.chain().find_map(|c| c.downcast_ref::<E>()).and_then(|t| {
-        Some(match t {
-            E::NoAdapter => hitex::gpu::context::NO_ADAPTER.to_string(),
-            E::Resolution { n, max } => format!("--resolution {n} is out of range: use 1..={max}"),
-            E::ImageSize { width, height, max } => {
-                format!("--size {width}x{height}: width and height must be 1..={max} on this device")
-            }
-            E::FieldOfView(f) => format!(
-                "--fov-y {f}: the vertical field of view must lie strictly between 0 and 180 degrees"
-            ),
-            E::EyeAtTarget => "--eye and --target coincide".to_string(),
-            E::UpParallel => "--up is parallel to the view direction".to_string(),
-            E::Samples(n) => format!("--samples {n} for raster: use 1, or 4·n² up to 256 (4, 16, 64, …): 4× MSAA on an n×n supersampled image"),
-            E::Level { level, top } => format!("--level {level}: the pyramid has levels 0..={top}"),
-            E::GridTooLarge(m) => format!("{m}; lower --resolution"),
-            _ => return None,
-        })
-    });
-    // Context the CLI added (file names) stays in front of the flagged message.
-    let text = match flagged {
-        Some(m) => {
-            let outer = e.chain().take_while(|c| c.downcast_ref::<E>().is_none());
-            let mut parts: Vec<String> = outer.map(|c| c.to_string()).collect();
-            parts.push(m);
-            parts.join(": ")
-        }
-        None => format!("{e:#}"),
-    };
-    hitex::error::one_line(&text)
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -225,7 +192,7 @@ fn compare(reference: &Path, test: &Path, json: bool) -> Result<()> {
         if !p.exists() {
             bail!("{}: no such file", p.display());
         }
-        hitex::render::image::load(p)
+        Ok(hitex::render::image::load(p)?)
     };
     let (a, aw, ah) = load(reference)?;
     let (b, bw, bh) = load(test)?;
