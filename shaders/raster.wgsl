@@ -1,8 +1,9 @@
 // The mesh raster baseline (DESIGN "Three renderers"): the triangles themselves, MSAA (and
 // supersampled by the host), shaded with the one model every renderer uses:
 //     L = albedo · (E/π · max(0, n·l) · V + A)
-// with the face normal flipped toward the viewer. V comes from a shadow map: a depth pass from
-// the sun (orthographic over the scene's bounding sphere), compared with a 2×2 filtered lookup.
+// with the face normal flipped toward the viewer. V comes from cascaded shadow maps: the view's
+// depth range cut into CASCADES slices, each with its own orthographic depth map from the sun
+// fitted to the slice (and the scene), compared with a 2×2 filtered lookup.
 // Meshes are drawn instanced: vertices relative to the mesh's centre, each instance's transform
 // (scale · rotation, and the translation relative to the eye, computed in f64 on the host), so
 // far-off scenes keep their precision.
@@ -10,16 +11,22 @@
 struct RasterParams {
     // eye-relative world → clip
     view_proj: mat4x4<f32>,
-    // eye-relative world → shadow map clip (orthographic from the sun)
-    light_proj: mat4x4<f32>,
+    // per cascade: eye-relative world → shadow map clip (orthographic from the sun)
+    light_proj: array<mat4x4<f32>, CASCADES>,
+    // view depth where each cascade ends
+    splits: vec4<f32>,
+    // normal offset per cascade (1.5 of its texels, world units)
+    offsets: vec4<f32>,
+    // xyz: view direction (depth = dot(p, fwd)); w: the cascade the shadow pass draws
+    fwd: vec4<f32>,
     // xyz: unit vector toward the sun; w: E/π
     sun: vec4<f32>,
-    // x: ambient A; y: 1 = shadows; z: shadow-map depth bias; w: normal offset (world units)
+    // x: ambient A; y: 1 = shadows; z: shadow-map depth bias
     shade: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> rp: RasterParams;
-@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(1) var shadow_map: texture_depth_2d_array;
 @group(0) @binding(2) var shadow_sampler: sampler_comparison;
 
 struct VertexIn {
@@ -57,22 +64,30 @@ fn vs_main(v: VertexIn) -> VertexOut {
     return o;
 }
 
-// The depth pass from the sun.
+// The depth pass from the sun, into cascade fwd.w.
 @vertex
 fn vs_shadow(v: VertexIn) -> @builtin(position) vec4<f32> {
-    return rp.light_proj * vec4<f32>(world(v), 1.0);
+    return rp.light_proj[u32(rp.fwd.w)] * vec4<f32>(world(v), 1.0);
 }
 
 fn visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
     if (rp.shade.y != 1.0) {
         return 1.0;
     }
-    let c = rp.light_proj * vec4<f32>(p + n * rp.shade.w, 1.0);
+    // The first cascade whose slice holds the point's view depth.
+    let d = dot(p, rp.fwd.xyz);
+    var k = 0u;
+    for (var i = 0u; i + 1u < CASCADES; i++) {
+        if (d > rp.splits[i]) {
+            k = i + 1u;
+        }
+    }
+    let c = rp.light_proj[k] * vec4<f32>(p + n * rp.offsets[k], 1.0);
     let uv = vec2<f32>(c.x * 0.5 + 0.5, 0.5 - c.y * 0.5);
     if (any(uv < vec2<f32>(0.0)) || any(uv > vec2<f32>(1.0))) {
         return 1.0;
     }
-    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, c.z - rp.shade.z);
+    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, k, c.z - rp.shade.z);
 }
 
 @fragment

@@ -265,6 +265,9 @@ fn raster_params_match_the_shader() {
         [
             ("view_proj", offset_of!(P, view_proj)),
             ("light_proj", offset_of!(P, light_proj)),
+            ("splits", offset_of!(P, splits)),
+            ("offsets", offset_of!(P, offsets)),
+            ("fwd", offset_of!(P, fwd)),
             ("sun", offset_of!(P, sun)),
             ("shade", offset_of!(P, shade)),
         ]

@@ -41,6 +41,8 @@ pub const STAGES: &[(&str, &[&str], &str)] = &[
 
 /// Invocations per compute workgroup of every stage but the scan.
 pub const WORKGROUP: u32 = 64;
+/// Shadow-map cascades of the raster baseline (`src/render/raster.rs`).
+pub const CASCADES: usize = 4;
 /// Workgroups per dispatch row: wider dispatches wrap into y.
 pub const ROW_GROUPS: u32 = 32768;
 /// Threads per scan workgroup.
@@ -89,6 +91,7 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("BURST", u(m::BURST as u64)),
         ("MAX_LEVELS", u(m::MAX_LEVELS as u64)),
         ("MAX_TEXTURES", u(m::MAX_TEXTURES as u64)),
+        ("CASCADES", u(CASCADES as u64)),
     ]
 }
 

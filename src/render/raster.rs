@@ -19,7 +19,11 @@ use wgpu::util::DeviceExt;
 
 const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Texels per side of each cascade's shadow map.
 const SHADOW_SIZE: u32 = 2048;
+pub use crate::gpu::shaders::CASCADES;
+/// How the cascade splits mix logarithmic (1) and uniform (0) spacing of the view depth range.
+const SPLIT_LAMBDA: f64 = 0.8;
 
 /// Uniform block of `raster.wgsl` (`RasterParams`).
 #[repr(C)]
@@ -27,11 +31,17 @@ const SHADOW_SIZE: u32 = 2048;
 pub struct RasterParams {
     /// World (eye-relative) to clip.
     pub view_proj: [[f32; 4]; 4],
-    /// World to the shadow map.
-    pub light_proj: [[f32; 4]; 4],
+    /// Per cascade: world (eye-relative) to its shadow map.
+    pub light_proj: [[[f32; 4]; 4]; CASCADES],
+    /// View depth where each cascade ends.
+    pub splits: [f32; 4],
+    /// Normal offset per cascade (1.5 of its texels, world units).
+    pub offsets: [f32; 4],
+    /// xyz: view direction; w: the cascade the shadow pass draws.
+    pub fwd: [f32; 4],
     /// xyz: toward the sun; w: irradiance / π.
     pub sun: [f32; 4],
-    /// x: ambient; y: 1 with shadows; z: depth bias; w: slope bias (1.5 shadow texels).
+    /// x: ambient; y: 1 with shadows; z: depth bias.
     pub shade: [f32; 4],
 }
 
@@ -180,7 +190,7 @@ impl Raster {
                             visibility: wgpu::ShaderStages::FRAGMENT,
                             ty: wgpu::BindingType::Texture {
                                 sample_type: wgpu::TextureSampleType::Depth,
-                                view_dimension: wgpu::TextureViewDimension::D2,
+                                view_dimension: wgpu::TextureViewDimension::D2Array,
                                 multisampled: false,
                             },
                             count: None,
@@ -389,15 +399,47 @@ impl Raster {
                 })
             };
             use wgpu::TextureUsages as U;
-            let shadow = tex(
-                "shadow map",
-                SHADOW_SIZE,
-                SHADOW_SIZE,
-                1,
-                DEPTH,
-                U::RENDER_ATTACHMENT | U::TEXTURE_BINDING,
-            );
-            let shadow_view = shadow.create_view(&Default::default());
+            let shadow = ctx.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("shadow cascades"),
+                size: wgpu::Extent3d {
+                    width: SHADOW_SIZE,
+                    height: SHADOW_SIZE,
+                    depth_or_array_layers: CASCADES as u32,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH,
+                usage: U::RENDER_ATTACHMENT | U::TEXTURE_BINDING,
+                view_formats: &[],
+            });
+            let shadow_view = shadow.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(wgpu::TextureViewDimension::D2Array),
+                ..Default::default()
+            });
+            // Each cascade's pass: its layer, and the uniform block naming it.
+            let cascades: Vec<(wgpu::TextureView, wgpu::BindGroup)> = (0..CASCADES)
+                .map(|k| {
+                    let view = shadow.create_view(&wgpu::TextureViewDescriptor {
+                        dimension: Some(wgpu::TextureViewDimension::D2),
+                        base_array_layer: k as u32,
+                        array_layer_count: Some(1),
+                        ..Default::default()
+                    });
+                    let mut p = params;
+                    p.fwd[3] = k as f32;
+                    let u = ctx.uniform("raster cascade params", &p);
+                    let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("raster shadow"),
+                        layout: &self.shadow_layout,
+                        entries: &[wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: u.as_entire_binding(),
+                        }],
+                    });
+                    (view, bg)
+                })
+                .collect();
             let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("shadow compare"),
                 mag_filter: wgpu::FilterMode::Linear,
@@ -439,24 +481,16 @@ impl Raster {
                     },
                 ],
             });
-            let sbg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("raster shadow"),
-                layout: &self.shadow_layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uni.as_entire_binding(),
-                }],
-            });
             let pipeline = if msaa > 1 { &self.msaa4 } else { &self.plain };
-            let mut prof = crate::gpu::context::Profiler::new(ctx, 2 * runs);
+            let mut prof = crate::gpu::context::Profiler::new(ctx, (CASCADES as u32 + 1) * runs);
             for run in 0..runs {
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
-                if sh.light.shadows {
+                for (layer, sbg) in cascades.iter().filter(|_| sh.light.shadows) {
                     let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                         label: Some("shadow map"),
                         color_attachments: &[],
                         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                            view: &shadow_view,
+                            view: layer,
                             depth_ops: Some(wgpu::Operations {
                                 load: wgpu::LoadOp::Clear(1.0),
                                 store: wgpu::StoreOp::Store,
@@ -468,7 +502,7 @@ impl Raster {
                         multiview_mask: None,
                     });
                     pass.set_pipeline(&self.shadow_pipeline);
-                    pass.set_bind_group(0, &sbg, &[]);
+                    pass.set_bind_group(0, sbg, &[]);
                     gm.draw(&mut pass);
                 }
                 {
@@ -553,7 +587,10 @@ fn half_to_f32(h: u16) -> f32 {
 }
 
 /// The uniform block: eye-relative view-projection (depth range from the scene's bounding sphere)
-/// and the sun's orthographic projection over that sphere.
+/// and the sun's cascades. The view's depth range over the scene is cut into `CASCADES` slices
+/// (logarithmic and uniform spacing mixed by `SPLIT_LAMBDA`); each slice's shadow map is the
+/// sun's orthographic view of the slice's frustum corners, clipped to the scene's sphere, with
+/// depth over the whole sphere so every caster is in it.
 pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams {
     let (lo, hi) = bbox;
     let c = (lo + hi) * 0.5 - cam.eye;
@@ -569,12 +606,51 @@ pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams 
     let l = sh.light.sun.normalize();
     let up = if l.y.abs() > 0.9 { DVec3::X } else { DVec3::Y };
     let lview = DMat4::look_to_rh(c + l * (2.0 * r), -l, up);
-    let lproj = DMat4::orthographic_rh(-r, r, -r, r, 0.0, 4.0 * r);
-    let texel = 2.0 * r / SHADOW_SIZE as f64;
+    let split = |i: usize| {
+        let t = i as f64 / CASCADES as f64;
+        SPLIT_LAMBDA * near * (far / near).powf(t)
+            + (1.0 - SPLIT_LAMBDA) * (near + (far - near) * t)
+    };
+    let centre = lview.transform_point3(c);
+    let tan_h = (cam.fov_y.to_radians() * 0.5).tan();
+    let mut light_proj = [[[0.0f32; 4]; 4]; CASCADES];
+    let (mut splits, mut offsets) = ([0.0f32; 4], [0.0f32; 4]);
+    for k in 0..CASCADES {
+        let (d0, d1) = (split(k), split(k + 1));
+        let (mut a, mut b) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for (d, sx, sy) in [d0, d1].into_iter().flat_map(|d| {
+            [
+                (d, -1.0, -1.0),
+                (d, 1.0, -1.0),
+                (d, -1.0, 1.0),
+                (d, 1.0, 1.0),
+            ]
+        }) {
+            let p = f.fwd * d + f.right * (sx * d * tan_h * aspect) + f.up * (sy * d * tan_h);
+            let q = lview.transform_point3(p);
+            a = a.min(q);
+            b = b.max(q);
+        }
+        // Clipped to the scene's sphere, as seen from the sun.
+        let (x0, x1) = (a.x.max(centre.x - r), b.x.min(centre.x + r));
+        let (y0, y1) = (a.y.max(centre.y - r), b.y.min(centre.y + r));
+        let (x0, x1, y0, y1) = if x0 < x1 && y0 < y1 {
+            (x0, x1, y0, y1)
+        } else {
+            (centre.x - r, centre.x + r, centre.y - r, centre.y + r)
+        };
+        let lproj = DMat4::orthographic_rh(x0, x1, y0, y1, 0.0, 4.0 * r);
+        light_proj[k] = (lproj * lview).as_mat4().to_cols_array_2d();
+        splits[k] = d1 as f32;
+        offsets[k] = (1.5 * (x1 - x0).max(y1 - y0) / SHADOW_SIZE as f64) as f32;
+    }
     let m = |m: DMat4| m.as_mat4().to_cols_array_2d();
     RasterParams {
         view_proj: m(proj * view),
-        light_proj: m(lproj * lview),
+        light_proj,
+        splits,
+        offsets,
+        fwd: [f.fwd.x as f32, f.fwd.y as f32, f.fwd.z as f32, 0.0],
         sun: [
             l.x as f32,
             l.y as f32,
@@ -585,7 +661,7 @@ pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams 
             sh.light.ambient as f32,
             if sh.light.shadows { 1.0 } else { 0.0 },
             1.0e-4,
-            (1.5 * texel) as f32,
+            0.0,
         ],
     }
 }

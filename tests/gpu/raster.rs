@@ -109,3 +109,46 @@ fn three_renderers_agree_on_the_silhouette() {
         );
     }
 }
+
+/// Shadows a user would accept in a scene much larger than the view: a thin post near the eye
+/// on a ground 200 units wide. One shadow map over the whole scene has texels of 0.1 unit here
+/// and loses the post's shadow; the cascades fit the near slice and keep it.
+#[test]
+fn cascaded_shadows_keep_a_thin_near_shadow_in_a_large_scene() {
+    let mesh = merge(&[
+        box_mesh([-100.0, -0.1, -100.0], [100.0, 0.0, 100.0]),
+        box_mesh([-0.04, 0.0, -0.04], [0.04, 1.0, 0.04]),
+    ]);
+    let cam = Camera {
+        eye: DVec3::new(0.0, 1.4, 2.4),
+        target: DVec3::new(0.0, 0.0, -0.6),
+        up: DVec3::Y,
+        fov_y: 40.0,
+        width: 96,
+        height: 96,
+    };
+    let r = raster_render(&mesh, &cam, true, 16);
+    let t = reference(&mesh, &cam, true, 4);
+    let lum = |p: &[f32; 4]| (p[0] + p[1] + p[2]) as f64 / 3.0;
+    // Shadowed pixels in the reference: the post's shadow on the ground (the post itself is lit
+    // on its sunny side or ambient-dark on the far side; both count alike in both images).
+    let dark_ref = t.iter().filter(|p| p[3] > 0.99 && lum(p) < 0.2).count();
+    let dark_raster = r.iter().filter(|p| p[3] > 0.99 && lum(p) < 0.2).count();
+    let rmse = (r
+        .iter()
+        .zip(&t)
+        .map(|(a, b)| (0..3).map(|c| ((a[c] - b[c]) as f64).powi(2)).sum::<f64>() / 3.0)
+        .sum::<f64>()
+        / r.len() as f64)
+        .sqrt();
+    eprintln!("dark pixels: reference {dark_ref}, raster {dark_raster}; RMSE {rmse:.4}");
+    assert!(
+        dark_ref > 60,
+        "the scene casts no visible shadow ({dark_ref})"
+    );
+    assert!(
+        (dark_raster as f64 - dark_ref as f64).abs() <= 0.25 * dark_ref as f64,
+        "raster shadow {dark_raster} pixels vs reference {dark_ref}"
+    );
+    assert!(rmse < 0.03, "RMSE {rmse}");
+}
