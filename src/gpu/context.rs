@@ -508,6 +508,34 @@ impl Bind {
     }
 }
 
+/// The bind-group layout of `binds` (buffers only, binding 0 first) seen by `visibility`.
+pub fn buffer_layout(
+    ctx: &GpuContext,
+    label: &str,
+    binds: &[Bind],
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayout {
+    let entries: Vec<_> = binds
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+            binding: i as u32,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: b.buffer_type(),
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    ctx.device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &entries,
+        })
+}
+
 /// A stage's bind-group layout and its compiled entry points.
 pub struct Stage {
     /// The stage's bind-group layout.
@@ -524,26 +552,7 @@ impl Stage {
                 label: Some(stage),
                 source: wgpu::ShaderSource::Wgsl(crate::gpu::shaders::source(stage).into()),
             });
-        let layout_entries: Vec<_> = binds
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupLayoutEntry {
-                binding: i as u32,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: b.buffer_type(),
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some(stage),
-                entries: &layout_entries,
-            });
+        let layout = buffer_layout(ctx, stage, binds, wgpu::ShaderStages::COMPUTE);
         let pl = ctx
             .device
             .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

@@ -235,26 +235,12 @@ impl Renderer {
                         crate::gpu::shaders::source("cone_march").into(),
                     ),
                 });
-            let entries: Vec<wgpu::BindGroupLayoutEntry> = MARCH_BINDS
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupLayoutEntry {
-                    binding: i as u32,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: b.buffer_type(),
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                })
-                .collect();
-            let layout = ctx
-                .device
-                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("cone_march"),
-                    entries: &entries,
-                });
+            let layout = crate::gpu::context::buffer_layout(
+                ctx,
+                "cone_march",
+                MARCH_BINDS,
+                wgpu::ShaderStages::FRAGMENT,
+            );
             let pl = ctx
                 .device
                 .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
