@@ -71,6 +71,15 @@ impl Texture {
         }
     }
 
+    /// The level-0 grid of the built pyramid.
+    pub fn grid(&self) -> Option<crate::texture::grid::Grid> {
+        match (&self.pyramid, &self.gpu) {
+            (Some(p), _) => Some(p.levels[0].grid()),
+            (None, Some(g)) => Some(g.levels[0].grid),
+            _ => None,
+        }
+    }
+
     /// Levels of the built pyramid (0 before the build).
     pub fn levels(&self) -> usize {
         match (&self.pyramid, &self.gpu) {

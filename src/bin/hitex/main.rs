@@ -386,7 +386,13 @@ fn render(a: RenderArgs) -> Result<()> {
             "hitex: rendered {w}x{h} with levels {k0}..={k1}, GPU {t} ms, wrote {}",
             a.out.display()
         );
-        if let [one] = &textures.textures[..] {
+        if let ([one], [built]) = (&textures.textures[..], &built[..]) {
+            // One texture: its keys at the top level, as scripts read them.
+            if let Some(g) = one.grid() {
+                json["grid"] = json!({"origin": g.origin, "voxel_size": g.h, "dims": g.dims});
+            }
+            json["build_ms"] = built["build_ms"].clone();
+            json["culled"] = built["culled"].clone();
             json["resolution"] = json!(one.resolution);
             json["levels"] = json!(one
                 .level_sizes()
