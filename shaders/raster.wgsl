@@ -15,7 +15,7 @@ struct RasterParams {
     light_proj: array<mat4x4<f32>, CASCADES>,
     // view depth where each cascade ends
     splits: vec4<f32>,
-    // normal offset per cascade (1.5 of its texels, world units)
+    // normal offset per cascade (a fifth of its texels, world units)
     offsets: vec4<f32>,
     // xyz: view direction (depth = dot(p, fwd)); w: the cascade the shadow pass draws
     fwd: vec4<f32>,

@@ -19,8 +19,9 @@ use wgpu::util::DeviceExt;
 
 const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Texels per side of each cascade's shadow map.
-const SHADOW_SIZE: u32 = 2048;
+/// Texels per side of each cascade's shadow map (2048 left the grove's inside view at FLIP 0.060
+/// against the reference, 4096 at 0.044 with the old normal offset; see README "Shadows").
+const SHADOW_SIZE: u32 = 4096;
 pub use crate::gpu::shaders::CASCADES;
 /// How the cascade splits mix logarithmic (1) and uniform (0) spacing of the view depth range.
 const SPLIT_LAMBDA: f64 = 0.8;
@@ -35,7 +36,7 @@ pub struct RasterParams {
     pub light_proj: [[[f32; 4]; 4]; CASCADES],
     /// View depth where each cascade ends.
     pub splits: [f32; 4],
-    /// Normal offset per cascade (1.5 of its texels, world units).
+    /// Normal offset per cascade (a fifth of its texels, world units).
     pub offsets: [f32; 4],
     /// xyz: view direction; w: the cascade the shadow pass draws.
     pub fwd: [f32; 4],
@@ -642,7 +643,9 @@ pub fn params(bbox: (DVec3, DVec3), cam: &Camera, sh: &Shading) -> RasterParams 
         let lproj = DMat4::orthographic_rh(x0, x1, y0, y1, 0.0, 4.0 * r);
         light_proj[k] = (lproj * lview).as_mat4().to_cols_array_2d();
         splits[k] = d1 as f32;
-        offsets[k] = (1.5 * (x1 - x0).max(y1 - y0) / SHADOW_SIZE as f64) as f32;
+        // A fifth of a texel: the depth-bias state handles acne; a larger offset moves thin
+        // leaves' lookups off the leaf.
+        offsets[k] = (0.2 * (x1 - x0).max(y1 - y0) / SHADOW_SIZE as f64) as f32;
     }
     let m = |m: DMat4| m.as_mat4().to_cols_array_2d();
     RasterParams {

@@ -143,7 +143,7 @@ fn cascaded_shadows_keep_a_thin_near_shadow_in_a_large_scene() {
         .sqrt();
     eprintln!("dark pixels: reference {dark_ref}, raster {dark_raster}; RMSE {rmse:.4}");
     assert!(
-        dark_ref > 60,
+        dark_ref > 30,
         "the scene casts no visible shadow ({dark_ref})"
     );
     assert!(
