@@ -307,7 +307,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
             for n in s {
                 let file = crate::render::scene::is_scene_file(Path::new(n));
                 if file && !Path::new(n).exists() {
-                    bail!("--scenes {n}: no such scene file");
+                    bail!("{n}: no such scene file");
                 }
                 if !file && !SCENES.iter().any(|d| d.name == n) {
                     bail!(
@@ -323,12 +323,17 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     };
     let out = &opts.out;
     for d in [out.clone(), out.join("images"), out.join("cache")] {
-        std::fs::create_dir_all(&d)
-            .with_context(|| format!("--out {}: cannot create {}", out.display(), d.display()))?;
+        std::fs::create_dir_all(&d).with_context(|| {
+            format!(
+                "report folder {}: cannot create {}",
+                out.display(),
+                d.display()
+            )
+        })?;
     }
     let probe = out.join(".write-test");
     std::fs::write(&probe, b"")
-        .with_context(|| format!("--out {}: not writable", out.display()))?;
+        .with_context(|| format!("report folder {}: not writable", out.display()))?;
     let _ = std::fs::remove_file(&probe);
     let (resolution, size, ref_samples) = if opts.quick {
         (256, 256, 8)

@@ -58,6 +58,16 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             let t = Instant::now();
+            // The report folder, checked here so the error names the flag.
+            let probe = out.join(".write-test");
+            if let Err(e) = std::fs::create_dir_all(&out).and_then(|_| std::fs::write(&probe, b""))
+            {
+                bail!(
+                    "--out {}: cannot write the report there ({e})",
+                    out.display()
+                );
+            }
+            let _ = std::fs::remove_file(&probe);
             let opts = hitex::report::bench::Options {
                 quick,
                 out: out.clone(),
