@@ -232,7 +232,9 @@ fn light(shadows: bool) -> crate::render::light::Light {
     }
 }
 
-fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32) -> u64 {
+/// The cache key of a reference image: the scene, the camera, the samples and the light (a key
+/// without shadows differs; one with shadows is the key of earlier reports).
+fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32, shadows: bool) -> u64 {
     use crate::texture::htex::fnv1a_extend as fnv;
     let mut h = crate::texture::htex::fnv1a(&mesh_hash.to_le_bytes());
     for v in [cam.eye, cam.target, cam.up] {
@@ -251,6 +253,9 @@ fn reference_key(mesh_hash: u64, cam: &Camera, samples: u32) -> u64 {
     .chain(light)
     {
         h = fnv(h, &v.to_le_bytes());
+    }
+    if !shadows {
+        h = fnv(h, b"no shadows");
     }
     h
 }
@@ -371,7 +376,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                 )]
             };
             scene_file(
-                &bench, &pipes, &label, &path, &default, &mut rows, &mut notes,
+                &bench, &pipes, &label, &path, &default, false, &mut rows, &mut notes,
             )?;
             continue;
         }
@@ -435,11 +440,20 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         );
         let scene = cone.upload(&ctx, &p)?;
         for (cam_name, cam) in cameras(&mesh, gm.grid.h, size, opts.quick) {
-            let key = reference_key(mesh_hash, &cam, ref_samples);
-            let reference =
-                bench.reference(key, &format!("{name}/{cam_name}"), ref_samples, |sh| {
-                    crate::render::reference::render(&mesh, &cam, sh)
-                })?;
+            let render = |sh: &crate::render::reference::Shading| {
+                crate::render::reference::render(&mesh, &cam, sh)
+            };
+            let label = format!("{name}/{cam_name}");
+            let key = |s| reference_key(mesh_hash, &cam, s, true);
+            let reference = bench.reference(key(ref_samples), &label, ref_samples, true, render)?;
+            notes.push(bench.noise(
+                &reference,
+                key(2 * ref_samples),
+                &label,
+                ref_samples,
+                true,
+                render,
+            )?);
             crate::render::image::save(
                 &out.join("images")
                     .join(format!("{name}_{cam_name}_reference.png")),
@@ -456,6 +470,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                 &cam,
                 &reference,
                 &methods(opts.quick),
+                true,
                 RUNS,
                 &mut rows,
             )?;
@@ -506,6 +521,7 @@ impl Bench<'_> {
         cam: &Camera,
         reference: &[[f32; 4]],
         methods: &[Method],
+        shadows: bool,
         runs: u32,
         rows: &mut Vec<Row>,
     ) -> Result<()> {
@@ -518,18 +534,20 @@ impl Bench<'_> {
             let (img, times, levels) = match *m {
                 Method::Raster(s) => {
                     let sh = crate::render::raster::Shading {
-                        light: light(true),
+                        light: light(shadows),
                         samples: s,
                     };
                     let (img, t) = self.raster.render(ctx, &gmesh, cam, &sh, runs)?;
                     (img, t, String::new())
                 }
+                // Without shadows everywhere, the cone's no-shadow ablation is its plain row.
+                Method::Cone { shadows: false, .. } if !shadows => continue,
                 Method::Cone {
                     bias,
                     level,
                     isotropic,
                     exponential,
-                    shadows,
+                    shadows: cone_shadows,
                 } => {
                     let s = Settings {
                         camera: *cam,
@@ -541,7 +559,7 @@ impl Bench<'_> {
                             Model::Correlated
                         },
                         isotropic,
-                        light: light(shadows),
+                        light: light(shadows && cone_shadows),
                     };
                     let (img, t) = self.cone.render(ctx, scene, &s, runs)?;
                     let (k0, k1) = crate::render::cone_march::levels_used(scene, &s);
@@ -578,6 +596,7 @@ impl Bench<'_> {
         key: u64,
         label: &str,
         samples: u32,
+        shadows: bool,
         render: impl FnOnce(&crate::render::reference::Shading) -> Vec<[f32; 4]>,
     ) -> Result<Vec<[f32; 4]>> {
         let size = self.size;
@@ -593,7 +612,7 @@ impl Bench<'_> {
         }
         let t = Instant::now();
         let sh = crate::render::reference::Shading {
-            light: light(true),
+            light: light(shadows),
             samples,
         };
         let r = render(&sh);
@@ -603,6 +622,28 @@ impl Bench<'_> {
         );
         save_reference(&rpath, key, size, size, &r)?;
         Ok(r)
+    }
+}
+
+impl Bench<'_> {
+    /// The reference's own noise, as a line of the report: its error against itself at twice
+    /// the samples per axis (`key2`, cached like it).
+    fn noise(
+        &self,
+        reference: &[[f32; 4]],
+        key2: u64,
+        label: &str,
+        samples: u32,
+        shadows: bool,
+        render: impl FnOnce(&crate::render::reference::Shading) -> Vec<[f32; 4]>,
+    ) -> Result<String> {
+        let finer = self.reference(key2, label, 2 * samples, shadows, render)?;
+        let e = crate::report::metrics::compare(&finer, reference, self.size, self.size)?;
+        let s2 = 2 * samples;
+        Ok(format!(
+            "{label}: reference at {samples}×{samples} samples; its own noise (against {s2}×{s2}): FLIP {:.4}, RMSE {:.4}",
+            e.flip, e.rmse
+        ))
     }
 }
 
@@ -664,6 +705,7 @@ fn grove(
         name,
         &dir.join(format!("{stem}.toml")),
         &cameras,
+        true,
         rows,
         notes,
     )
@@ -673,12 +715,14 @@ type Cameras<'a> = &'a dyn Fn(DVec3, DVec3, u32, bool) -> Vec<(String, Camera)>;
 
 /// A scene file of instances (every texture a mesh), each camera's pyramids built at what
 /// `--resolution auto` picks for it, every method measured.
+#[allow(clippy::too_many_arguments)]
 fn scene_file(
     b: &Bench,
     pipes: &crate::build::pipelines::Pipelines,
     name: &str,
     path: &Path,
     cameras: Cameras,
+    both: bool,
     rows: &mut Vec<Row>,
     notes: &mut Vec<String>,
 ) -> Result<()> {
@@ -768,31 +812,52 @@ fn scene_file(
             scene.bytes >> 20,
             scene.top.dims
         ));
-        let key = reference_key(hash, &cam, samples);
-        let reference = b.reference(key, &format!("{name}/{cam_name}"), samples, |sh| {
-            crate::render::reference::render_instanced(&mesh_refs, &sf.instances, &cam, sh)
-        })?;
-        crate::render::image::save(
-            &b.out
-                .join("images")
-                .join(format!("{name}_{cam_name}_reference.png")),
-            &reference,
-            size,
-            size,
-        )?;
-        // Fewer runs: a raster of 10⁷ triangles takes seconds here.
-        b.measure(
-            &scene,
-            &mesh_refs,
-            &sf.instances,
-            name,
-            cam_name,
-            &cam,
-            &reference,
-            &methods,
-            3,
-            rows,
-        )?;
+        // Every grove view with and without shadows: shadow maps and shadow cones are measured
+        // apart from the level of detail.
+        for shadows in [true, false].into_iter().take(if both { 2 } else { 1 }) {
+            let cam_label = if shadows {
+                cam_name.to_string()
+            } else {
+                format!("{cam_name} no shadows")
+            };
+            let cam_name = cam_label.as_str();
+            let render = |sh: &crate::render::reference::Shading| {
+                crate::render::reference::render_instanced(&mesh_refs, &sf.instances, &cam, sh)
+            };
+            let label = format!("{name}/{cam_name}");
+            let key = |s| reference_key(hash, &cam, s, shadows);
+            let reference = b.reference(key(samples), &label, samples, shadows, render)?;
+            notes.push(b.noise(
+                &reference,
+                key(2 * samples),
+                &label,
+                samples,
+                shadows,
+                render,
+            )?);
+            crate::render::image::save(
+                &b.out
+                    .join("images")
+                    .join(format!("{name}_{cam_name}_reference.png")),
+                &reference,
+                size,
+                size,
+            )?;
+            // Fewer runs: a raster of 10⁷ triangles takes seconds here.
+            b.measure(
+                &scene,
+                &mesh_refs,
+                &sf.instances,
+                name,
+                cam_name,
+                &cam,
+                &reference,
+                &methods,
+                shadows,
+                3,
+                rows,
+            )?;
+        }
     }
     Ok(())
 }
