@@ -6,6 +6,7 @@
 //! saves the last (scene and panel) for tests and docs.
 
 use crate::auto::AutoOr;
+use crate::error::Result;
 use crate::gpu::context::GpuContext;
 use crate::model::composite::Model;
 use crate::render::camera::Camera;
@@ -14,7 +15,7 @@ use crate::render::march_layout::Settings;
 use crate::render::textures::{BuildOptions, CullPolicy, Textures};
 use crate::texture::grid::GridMesh;
 use crate::texture::pyramid::GpuPyramid;
-use anyhow::{anyhow, bail, Result};
+use anyhow::anyhow;
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::mpsc::{channel, Receiver};
@@ -126,7 +127,7 @@ struct Gfx {
 struct App {
     opts: Options,
     gfx: Option<Gfx>,
-    error: Option<anyhow::Error>,
+    error: Option<crate::error::Error>,
     orbit: Orbit,
     home: Orbit,
     lod_bias: f32,
@@ -149,7 +150,7 @@ pub fn check_display() -> Result<()> {
     let x = std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty());
     let wl = std::env::var_os("WAYLAND_DISPLAY").is_some_and(|d| !d.is_empty());
     if !x && !wl {
-        bail!("no display: hitex view needs an X11 display (DISPLAY is not set; run it under xvfb-run for a virtual one)");
+        crate::bail_input!("no display: hitex view needs an X11 display (DISPLAY is not set; run it under xvfb-run for a virtual one)");
     }
     Ok(())
 }
@@ -484,7 +485,9 @@ impl App {
         // The screenshot: the frame as drawn, read back before it is presented.
         let shot = if capture {
             if !g.config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
-                bail!("this window's surface cannot be read back (no COPY_SRC), so no screenshot");
+                crate::bail_input!(
+                    "this window's surface cannot be read back (no COPY_SRC), so no screenshot"
+                );
             }
             Some(g.ctx.read_texture(&frame.texture, w, h, 4)?)
         } else {
@@ -706,7 +709,7 @@ impl ApplicationHandler for App {
                                     Ok(crate::output::write_atomic(path, &png.into_inner())?)
                                 });
                             if let Err(e) = r {
-                                self.error = Some(e);
+                                self.error = Some(e.into());
                             } else {
                                 eprintln!(
                                     "hitex: wrote {} after {} frames",

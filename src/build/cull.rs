@@ -14,8 +14,8 @@
 //! neighbours' masks where it overlaps them). Culled voxels keep their occupancy (empty-space
 //! skipping still sees them) and drop their payload, so images from outside the grid do not change.
 
+use crate::error::Result;
 use crate::texture::pyramid::Pyramid;
-use anyhow::{bail, Result};
 use std::collections::VecDeque;
 
 /// Largest level-0 grid (voxels) the dense flood accepts: one byte of state per voxel.
@@ -26,7 +26,7 @@ const FREE: u8 = 8;
 /// Culls `p` in place; returns the voxels culled per level.
 pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
     if p.culled {
-        bail!("the pyramid is already culled");
+        crate::bail_input!("the pyramid is already culled");
     }
     let g0 = p.levels[0].grid();
     if g0.voxel_count() > MAX_CULL_VOXELS {
@@ -35,8 +35,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             g0.dims,
             g0.voxel_count() >> 20,
             MAX_CULL_VOXELS >> 20
-        ))
-        .into());
+        )));
     }
     let mut culled = Vec::new();
     let mut prev_reached: Option<(Vec<u8>, [u32; 3])> = None;

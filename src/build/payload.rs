@@ -4,10 +4,10 @@
 
 use crate::build::pipelines::Pipelines;
 use crate::build::voxelize::Voxelized;
+use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
 use crate::texture::grid::GridMesh;
-use anyhow::Result;
 
 /// Uniform block of `payload.wgsl` (`PayloadParams`).
 #[repr(C)]
@@ -48,7 +48,7 @@ pub fn compute(
     let voxels = level.voxels as u64;
     let bytes = voxels * stride as u64 * 4;
     if bytes > ctx.max_binding() {
-        anyhow::bail!(
+        crate::bail_input!(
             "the level-0 payload needs {} MiB, over the device's {} MiB storage binding limit; \
              the largest resolution that fits is about {}",
             bytes >> 20,
@@ -56,7 +56,7 @@ pub fn compute(
             crate::build::pool::largest_fitting(mesh.grid, bytes, ctx.max_binding(), 2.0)
         );
     }
-    ctx.scoped("voxel payload", || {
+    Ok(ctx.scoped("voxel payload", || -> anyhow::Result<()> {
         let payload = ctx.storage("payload", voxels * stride as u64 * 4);
         let tri_albedo = ctx.storage_init(
             "triangle albedo",
@@ -126,7 +126,7 @@ pub fn compute(
         }
         level.payload = payload;
         Ok(())
-    })
+    })?)
 }
 
 const BRICK_VOXELS: u64 = crate::texture::grid::BRICK_VOXELS as u64;

@@ -3,9 +3,9 @@
 //! the compact voxel lists.
 
 use crate::build::scan::ScanPipelines;
+use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler, Stage};
 use crate::texture::grid::{Grid, BRICK_WORDS};
-use anyhow::{bail, Result};
 
 /// Uniform block of `pool.wgsl` (`PoolParams`).
 #[repr(C)]
@@ -102,7 +102,7 @@ pub fn allocate(
     let limit = ctx.max_binding();
     let mask_bytes = bricks as u64 * BRICK_WORDS as u64 * 4;
     if mask_bytes > limit {
-        bail!(
+        crate::bail_input!(
             "the brick pool needs {} MiB, over the device's {} MiB storage binding limit; \
              the largest resolution that fits is about {}",
             mask_bytes >> 20,

@@ -3,8 +3,8 @@
 
 use crate::build::pipelines::Pipelines;
 use crate::build::pool::{allocate, scan_flags, GpuLevel};
+use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
-use anyhow::Result;
 
 /// Uniform block of `reduce.wgsl` (`ReduceParams`).
 #[repr(C)]

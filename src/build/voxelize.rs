@@ -9,10 +9,10 @@
 
 use crate::build::pipelines::Pipelines;
 use crate::build::pool::{allocate, largest_fitting, scan_flags, GpuLevel};
+use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::grid::GridMesh;
 use crate::texture::pairs::pair_counts;
-use anyhow::{bail, Result};
 
 /// Uniform block of `pairs.wgsl` (`VoxelizeParams`); a test checks the layout against naga.
 #[repr(C)]
@@ -64,7 +64,7 @@ pub fn voxelize(
     let nb = grid.brick_count();
     let limit = ctx.max_binding();
     if nb * 4 > limit {
-        bail!(
+        crate::bail_input!(
             "the brick index of a {:?} grid needs {} MiB, over the device's {} MiB storage binding \
              limit; the largest resolution that fits is about {}",
             grid.dims,
@@ -77,8 +77,7 @@ pub fn voxelize(
     if pairs >= MAX_PAIRS {
         return Err(crate::error::Error::GridTooLarge(format!(
             "the mesh needs {pairs} triangle×brick pairs on this grid, over the {MAX_PAIRS} supported"
-        ))
-        .into());
+        )));
     }
     let tris = mesh.triangles.len() as u64;
     ctx.check_binding("the vertex buffer", mesh.vertices.len() as u64 * 32)?;

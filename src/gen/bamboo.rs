@@ -170,7 +170,7 @@ pub fn generate(seed: u64, mtl_name: &str) -> (String, String) {
 }
 
 /// Writes the bamboo to `out` (OBJ) with its MTL beside it (same stem), the MTL first.
-pub fn write(seed: u64, out: &std::path::Path) -> anyhow::Result<std::path::PathBuf> {
+pub fn write(seed: u64, out: &std::path::Path) -> crate::error::Result<std::path::PathBuf> {
     let mtl_path = out.with_extension("mtl");
     let mtl_name = mtl_path
         .file_name()

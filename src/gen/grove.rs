@@ -1,7 +1,7 @@
 //! `hitex gen grove`: a scene file of bamboo clumps on a hillside, with the meshes it names.
 
+use crate::error::Result;
 use crate::gen::rng::SplitMix64;
-use anyhow::{bail, Result};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -92,10 +92,10 @@ pub fn grove(count: u32, seed: u64, stem: &str) -> (String, String, String) {
 /// file last, so it appears whole only when everything it names exists.
 pub fn write(count: u32, seed: u64, out: &Path) -> Result<()> {
     if count == 0 || count > 1 << 20 {
-        bail!("count {count}: use 1..=1048576 instances");
+        crate::bail_input!("count {count}: use 1..=1048576 instances");
     }
     if !crate::render::scene::is_scene_file(out) {
-        bail!("{}: a scene file ends in .toml", out.display());
+        crate::bail_input!("{}: a scene file ends in .toml", out.display());
     }
     let stem = out
         .file_stem()
@@ -117,5 +117,5 @@ pub fn write(count: u32, seed: u64, out: &Path) -> Result<()> {
         ground_mtl.as_bytes(),
     )?;
     w(&dir.join(format!("{stem}.ground.obj")), ground.as_bytes())?;
-    Ok(w(out, scene.as_bytes())?)
+    w(out, scene.as_bytes())
 }

@@ -1,9 +1,10 @@
 //! The GPU context: one headless device shared by every stage, plus the small amount of plumbing
 //! (error scopes, read-back, timestamp queries) that keeps wgpu's failure modes out of the stages.
 
+use crate::error::Result;
 use crate::error::{one_line, Error};
 use crate::gpu::shaders::{ROW_GROUPS, SCAN_THREADS, WORKGROUP};
-use anyhow::{anyhow, Result};
+use anyhow::anyhow;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
@@ -228,8 +229,7 @@ impl GpuContext {
                 what: what.to_string(),
                 bytes,
                 limit: self.max_binding(),
-            }
-            .into());
+            });
         }
         Ok(())
     }
@@ -396,7 +396,7 @@ impl GpuContext {
                 timeout: None,
             })
             .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        Ok(self.check_lost("waiting for the GPU")?)
+        self.check_lost("waiting for the GPU")
     }
 }
 

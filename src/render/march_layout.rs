@@ -3,6 +3,7 @@
 //! arrays, per-instance records and the top-level grid over the instances. The GPU renderer and
 //! its CPU mirror (`src/cpu/cone_march.rs`) both read this; neither owns it.
 
+use crate::error::Result;
 use crate::model::composite::Model;
 use crate::model::march::{AUTO_LEVEL, MAX_LEVELS, MAX_TEXTURES};
 use crate::render::camera::Camera;
@@ -10,7 +11,6 @@ use crate::render::light::Light;
 use crate::render::scene::Instance;
 use crate::texture::grid::Grid;
 use crate::texture::pyramid::Pyramid;
-use anyhow::{bail, Result};
 use glam::DVec3;
 
 /// What to render besides the camera: the shading model of DESIGN and the ablations.
@@ -331,7 +331,7 @@ impl TextureShape {
 /// this order), from the sizes alone — the CPU mirror needs the table, not the copies.
 pub fn texture_table(shapes: &[TextureShape]) -> Result<Vec<TextureInfo>> {
     if shapes.len() > MAX_TEXTURES {
-        bail!(
+        crate::bail_input!(
             "the scene has {} textures; the renderer takes at most {MAX_TEXTURES}",
             shapes.len()
         );
@@ -340,7 +340,7 @@ pub fn texture_table(shapes: &[TextureShape]) -> Result<Vec<TextureInfo>> {
     let mut table = Vec::new();
     for p in shapes {
         if p.levels.len() > MAX_LEVELS {
-            bail!(
+            crate::bail_input!(
                 "the pyramid has {} levels; the renderer takes at most {MAX_LEVELS}",
                 p.levels.len()
             );

@@ -3,11 +3,11 @@
 //! against the fraction of R×R rays in the beam that miss the real triangles. It isolates the
 //! density and correlation model from shading.
 
+use crate::error::Result;
 use crate::gen::rng::SplitMix64;
 use crate::model::composite::{BeamState, Model};
 use crate::texture::grid::GridMesh;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
-use anyhow::{bail, Result};
 use rayon::prelude::*;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,7 +45,7 @@ impl Beam {
 /// Checks that `b` lies inside pyramid `p`.
 pub fn check_beam(p: &Pyramid, b: &Beam) -> Result<()> {
     let Some(l) = p.levels.get(b.level as usize) else {
-        bail!(
+        crate::bail_input!(
             "beam at level {} but the pyramid has levels 0..={}",
             b.level,
             p.levels.len() - 1
@@ -53,11 +53,11 @@ pub fn check_beam(p: &Pyramid, b: &Beam) -> Result<()> {
     };
     let d = l.grid().dims;
     if b.axis > 2 || b.dir.abs() != 1 || b.length == 0 {
-        bail!("a beam needs an axis 0..=2, a direction ±1 and a length ≥ 1");
+        crate::bail_input!("a beam needs an axis 0..=2, a direction ±1 and a length ≥ 1");
     }
     for x in [b.voxel(0), b.voxel(b.length - 1)] {
         if (0..3).any(|a| x[a] < 0 || x[a] >= d[a] as i64) {
-            bail!("beam {b:?} leaves the level-{} grid {d:?}", b.level);
+            crate::bail_input!("beam {b:?} leaves the level-{} grid {d:?}", b.level);
         }
     }
     Ok(())

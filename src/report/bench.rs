@@ -4,6 +4,7 @@
 //! with the reference ray tracer at 16×16 samples (cached on disk). Writes `report.md`,
 //! `results.csv`, `speed_error.png` and the images.
 
+use crate::error::Result;
 use crate::gpu::context::GpuContext;
 use crate::model::composite::Model;
 use crate::render::camera::Camera;
@@ -12,7 +13,7 @@ use crate::render::march_layout::Settings;
 use crate::report::row::Row;
 use crate::texture::grid::GridMesh;
 use crate::texture::mesh::Mesh;
-use anyhow::{bail, Context as _, Result};
+use anyhow::Context as _;
 use glam::DVec3;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -294,7 +295,7 @@ fn save_reference(path: &Path, key: u64, w: u32, h: u32, img: &[[f32; 4]]) -> Re
     b.extend_from_slice(bytemuck::cast_slice(img));
     let sum = crate::texture::htex::fnv1a(&b);
     b.extend_from_slice(&sum.to_le_bytes());
-    Ok(crate::output::write_atomic(path, &b)?)
+    crate::output::write_atomic(path, &b)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -312,10 +313,10 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
             for n in s {
                 let file = crate::render::scene::is_scene_file(Path::new(n));
                 if file && !Path::new(n).exists() {
-                    bail!("{n}: no such scene file");
+                    crate::bail_input!("{n}: no such scene file");
                 }
                 if !file && !SCENES.iter().any(|d| d.name == n) {
-                    bail!(
+                    crate::bail_input!(
                         "unknown scene '{n}' (the bench has {}, or give a .toml scene file)",
                         SCENES.iter().map(|d| d.name).collect::<Vec<_>>().join(", ")
                     );
@@ -420,7 +421,10 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
                 let gp = crate::texture::pyramid::build(&ctx, &pipes, &gm)?;
                 let p = gp.download(&ctx)?;
                 crate::texture::htex::save(&htex, &p)?;
-                crate::output::write_atomic(&times, &serde_json::to_vec(&gp.wall_ms)?)?;
+                crate::output::write_atomic(
+                    &times,
+                    &serde_json::to_vec(&gp.wall_ms).map_err(anyhow::Error::from)?,
+                )?;
                 (p, gp.wall_ms.clone())
             }
         };
@@ -478,7 +482,7 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     }
     notes.extend(growth(&rows, "grove256", "grove1024"));
     if rows.is_empty() {
-        bail!("no scene could be run ({})", notes.join("; "));
+        crate::bail_input!("no scene could be run ({})", notes.join("; "));
     }
     write_csv(&out.join("results.csv"), &rows)?;
     crate::output::write_atomic(
@@ -732,7 +736,7 @@ fn scene_file(
     let mut hash = crate::texture::htex::fnv1a(&text);
     for tex in &sf.textures {
         let crate::render::scene::Source::Mesh(path) = &tex.source else {
-            bail!(
+            crate::bail_input!(
                 "{name}: texture \"{}\" is a .htex; the bench needs every texture's mesh",
                 tex.name
             );
@@ -742,7 +746,7 @@ fn scene_file(
         let mesh = Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?;
         mesh.validate()?;
         if mesh.bbox().is_none() {
-            bail!("{name}: texture \"{}\" has no triangles", tex.name);
+            crate::bail_input!("{name}: texture \"{}\" has no triangles", tex.name);
         }
         meshes.push(mesh);
     }
@@ -914,7 +918,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         )
         .unwrap();
     }
-    Ok(crate::output::write_atomic(path, s.as_bytes())?)
+    crate::output::write_atomic(path, s.as_bytes())
 }
 
 /// Per scene and camera: the cone at bias 0 (voxel ≈ pixel), the cheapest raster at equal or

@@ -2,7 +2,7 @@
 //! (composited over black), mean and max |Δalpha|, and mean FLIP (Andersson et al. 2020, the
 //! `nv-flip` crate, on the sRGB images over black as a viewer sees them).
 
-use anyhow::{bail, Result};
+use crate::error::Result;
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -22,21 +22,21 @@ pub struct ImageError {
 pub fn compare(reference: &[[f32; 4]], test: &[[f32; 4]], w: u32, h: u32) -> Result<ImageError> {
     let n = w as usize * h as usize;
     if reference.len() != n || test.len() != n {
-        bail!(
+        crate::bail_input!(
             "image sizes differ: {} and {} pixels for {w}x{h}",
             reference.len(),
             test.len()
         );
     }
     if n == 0 {
-        bail!("empty images");
+        crate::bail_input!("empty images");
     }
     if let Some(p) = reference
         .iter()
         .chain(test)
         .find(|p| p.iter().any(|c| !c.is_finite()))
     {
-        bail!("non-finite pixel {p:?}");
+        crate::bail_input!("non-finite pixel {p:?}");
     }
     let (mut se, mut ae, mut amax) = (0.0f64, 0.0f64, 0.0f64);
     for (r, t) in reference.iter().zip(test) {

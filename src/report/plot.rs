@@ -2,8 +2,9 @@
 //! curve per method (cone over LOD bias, cone over forced levels, raster over samples) and the
 //! ablations as labelled points. Fonts come from egui's bundled set, so no system fonts are read.
 
+use crate::error::Result;
 use crate::report::row::Row;
-use anyhow::{anyhow, Result};
+use anyhow::anyhow;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -129,5 +130,5 @@ pub fn speed_error(path: &Path, rows: &[Row]) -> Result<()> {
     let mut png = std::io::Cursor::new(Vec::new());
     img.write_to(&mut png, image::ImageFormat::Png)
         .map_err(|x| e(&x))?;
-    Ok(crate::output::write_atomic(path, &png.into_inner())?)
+    crate::output::write_atomic(path, &png.into_inner())
 }

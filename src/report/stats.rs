@@ -1,10 +1,10 @@
 //! `hitex stats`: what the build made and what it cost, per level, as text or one JSON object.
 
 use crate::build::pipelines::Pipelines;
+use crate::error::Result;
 use crate::gpu::context::GpuContext;
 use crate::texture::grid::{GridMesh, BRICK};
 use crate::texture::pyramid::{build, GpuPyramid};
-use anyhow::Result;
 use serde_json::{json, Value};
 use std::time::Instant;
 
@@ -221,7 +221,7 @@ pub fn scene_stats(
         }
         let p = x.pyramid.as_ref().expect("a loaded pyramid");
         if beams {
-            anyhow::bail!("{name}: beam transmittance needs the mesh (the truth is measured on its triangles)");
+            crate::bail_input!("{name}: beam transmittance needs the mesh (the truth is measured on its triangles)");
         }
         let gp = p.upload(ctx)?;
         let mut report = self::report(ctx, &gp, None, name, load_ms, None);
@@ -237,7 +237,7 @@ pub fn scene_stats(
         return Ok(report);
     }
     if beams {
-        anyhow::bail!("{name}: beam transmittance measures one mesh; give it the mesh");
+        crate::bail_input!("{name}: beam transmittance measures one mesh; give it the mesh");
     }
     t.build(ctx, pipes, &Default::default())?;
     let mut textures = Vec::new();

@@ -184,7 +184,7 @@ fn view(a: ViewArgs) -> Result<()> {
     }
     let (lo, hi) = textures.world_box();
     let camera = Camera::default_for(lo, hi, false, 40.0, a.size.0, a.size.1);
-    hitex::viewer::run(hitex::viewer::Options {
+    Ok(hitex::viewer::run(hitex::viewer::Options {
         name,
         textures,
         resolution: a.look.resolution,
@@ -193,7 +193,7 @@ fn view(a: ViewArgs) -> Result<()> {
         size: a.size,
         screenshot: a.screenshot,
         frames: a.frames,
-    })
+    })?)
 }
 
 #[cfg(feature = "report")]
