@@ -3,7 +3,7 @@
 
 use crate::build::scan::ScanPipelines;
 use crate::error::Result;
-use crate::gpu::context::{Bind, GpuContext, Stage, STORAGE_BUFFERS_NEEDED};
+use crate::gpu::context::{Bind, GpuContext, Stage};
 
 /// (stage, its bindings in order, its entry points).
 pub type Layout = (&'static str, &'static [Bind], &'static [&'static str]);
@@ -66,12 +66,8 @@ pub struct Pipelines {
 }
 
 impl Pipelines {
-    /// Compiles every stage; a device with too few storage bindings is an error.
+    /// Compiles every stage (the context checked the device's limits when it was made).
     pub fn new(ctx: &GpuContext) -> Result<Self> {
-        let have = ctx.limits.max_storage_buffers_per_shader_stage;
-        if have < STORAGE_BUFFERS_NEEDED {
-            crate::bail_input!("the GPU allows {have} storage buffers per shader stage; hitex needs {STORAGE_BUFFERS_NEEDED}");
-        }
         let stage = |i: usize| {
             let (name, binds, entries) = LAYOUTS[i];
             Stage::new(ctx, name, binds, entries)

@@ -64,11 +64,8 @@ impl Texture {
         if let Some((lo, hi)) = self.mesh.as_ref().and_then(|m| m.bbox()) {
             return (lo.into(), hi.into());
         }
-        match (&self.pyramid, &self.gpu) {
-            (Some(p), _) => grid_box(&p.levels[0].grid()),
-            (None, Some(g)) => grid_box(&g.levels[0].grid),
-            _ => (DVec3::ZERO, DVec3::ZERO),
-        }
+        self.grid()
+            .map_or((DVec3::ZERO, DVec3::ZERO), |g| grid_box(&g))
     }
 
     /// The level-0 grid of the built pyramid.
@@ -365,11 +362,10 @@ impl Textures {
         opts: &BuildOptions,
     ) -> Result<Option<Vec<u64>>> {
         let t = &self.textures[ti];
-        let (lo, hi) = match (&t.pyramid, &t.gpu) {
-            (Some(p), _) => grid_box(&p.levels[0].grid()),
-            (None, Some(g)) => grid_box(&g.levels[0].grid),
-            _ => return Ok(None),
+        let Some(grid) = t.grid() else {
+            return Ok(None);
         };
+        let (lo, hi) = grid_box(&grid);
         let inside = opts.camera.is_some_and(|cam| {
             self.instances
                 .iter()
@@ -388,12 +384,7 @@ impl Textures {
             }
             return Ok(None);
         }
-        let voxels = t
-            .pyramid
-            .as_ref()
-            .map(|p| p.levels[0].grid().voxel_count())
-            .or(t.gpu.as_ref().map(|g| g.levels[0].grid.voxel_count()))
-            .unwrap_or(0);
+        let voxels = grid.voxel_count();
         let cull = match opts.cull {
             CullPolicy::Off => false,
             CullPolicy::Auto => {
