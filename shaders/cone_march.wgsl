@@ -130,11 +130,23 @@ fn reset_cells() {
     means = vec3<f32>(1.0);
 }
 
-// Composites one voxel along `axis`: the beam's `full` and `partial` cells, fill[q][lane] the
-// fill of partial cell 4q + lane (uniform for a voxel's own mask, per source for a gathered one).
-fn composite(rho: f32, full: u32, partial: u32, axis: u32, key: u32) {
+// The coverage a beam meets in a voxel whose coverage x is measured over a path of one voxel,
+// when its own path there is `depth` voxels long: 1 − (1 − x)^depth (optical depth grows with
+// the path). The rays that visit a voxel cover up to √3 of its face on a diagonal; each meeting
+// all of x would over-cover by that factor, while over the path lengths they meet x once in
+// sum (the volume integral of the optical depth). Full coverage stays full: a wall blocks every
+// beam that enters it. Mirror: thinned.
+fn thinned(x: vec4<f32>, depth: f32) -> vec4<f32> {
+    let t = vec4<f32>(1.0) - pow(max(vec4<f32>(1.0) - x, vec4<f32>(1.0e-30)), vec4<f32>(depth));
+    return select(t, x, x >= vec4<f32>(1.0) | vec4<bool>(depth == 1.0));
+}
+
+// Composites one voxel along `axis`, crossed over `depth` of its length: the beam's `full` and
+// `partial` cells, fill[q][lane] the fill of partial cell 4q + lane (uniform for a voxel's own
+// mask, per source for a gathered one).
+fn composite(rho: f32, full: u32, partial: u32, axis: u32, key: u32, depth: f32) {
     if (rp.flags.x == 1u) {
-        t_base *= 1.0 - rho;
+        t_base *= 1.0 - thinned(vec4<f32>(rho), depth).x;
         return;
     }
     // The cells are cross-sections of one grid at one level: a new level or another instance
@@ -154,8 +166,9 @@ fn composite(rho: f32, full: u32, partial: u32, axis: u32, key: u32) {
     for (var q = 0u; q < 4u; q++) {
         let l = lanes(partial, q);
         let i = 4u * axis + q;
-        cells_t[i] = select(cells_t[i], cells_t[i] * (vec4<f32>(1.0) - fill[q]), l);
-        sums[i] = select(sums[i], sums[i] + fill[q], l);
+        let f = thinned(fill[q], depth);
+        cells_t[i] = select(cells_t[i], cells_t[i] * (vec4<f32>(1.0) - f), l);
+        sums[i] = select(sums[i], sums[i] + f, l);
     }
     means[axis] = cells_mean(axis);
 }
@@ -502,13 +515,15 @@ fn run_step(shade: bool) -> u32 {
     let w0 = payload_all[o5];
     let rhos = decode_rho(w0);
     // Which axis's density to composite. The entry axis always (the beam crosses that face).
-    // A step that leaves by another face may have crossed the voxel's surface sideways (a wall
-    // slipped through, a curved surface the ray runs into): where the beam meets the voxel's
-    // surface slab, the densest of the entry, exit and slab axes; and once the beam has met a
-    // slab it is among surfaces, and every step takes the denser of entry and exit (the rule
-    // hidden-voxel culling assumes). A beam that has met none passes beside every surface so
-    // far — a grazing ray outside a rim — and takes the entry axis only, so a silhouette does
-    // not grow by the voxels it grazes.
+    // In a voxel holding one sheet of surface (slab at most SHEET_SLAB thick), a step that
+    // leaves by another face may have crossed the sheet sideways (a wall slipped through, a
+    // curved surface the ray runs into): where the beam meets the slab, the densest of the
+    // entry, exit and slab axes; and once the beam has met a slab it is among surfaces, and
+    // every sheet it passes takes the denser of entry and exit (the rule hidden-voxel culling
+    // assumes). A beam that has met none passes beside every surface so far — a grazing ray
+    // outside a rim — and takes the entry axis only, so a silhouette does not grow by the
+    // voxels it grazes; so does every step through a thicker slab (specks, folds, several
+    // sheets), whose entry-axis coverage is what a beam meets there.
     let sb = slab_axis(rhos);
     let w5 = payload_all[o5 + 5u];
     let n_s = normal_at(o5, sb);
@@ -525,17 +540,16 @@ fn run_step(shade: bool) -> u32 {
     let rb = BEAM_HALF * w * sqrt(max(0.0, 1.0 - nd * nd));
     let slo = slab_dequantize(w5 >> 16u);
     let shi = slab_dequantize(w5 >> 24u);
-    let meets = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
+    let band = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
+    let sheet = shi - slo <= SHEET_SLAB;
     var a = axis_in;
-    if ((meets || engaged) && rhos[r_axis] > rhos[a]) {
+    if (sheet && (band || engaged) && rhos[r_axis] > rhos[a]) {
         a = r_axis;
     }
-    if (meets) {
-        if (rhos[sb] > rhos[a]) {
-            a = sb;
-        }
-        engaged = true;
+    if (sheet && band && rhos[sb] > rhos[a]) {
+        a = sb;
     }
+    engaged = engaged || band;
     let dom = dominant_axis(r_d);
     let before = transmittance();
     let key = r_key0 + k;
@@ -577,7 +591,14 @@ fn run_step(shade: bool) -> u32 {
         fill[2] = fill[0];
         fill[3] = fill[0];
     }
-    composite(c_rho, c_full, c_partial, a, key);
+    // The path length through the voxel, in its own voxels (see `thinned`; at most the
+    // voxel's diagonal) — through a volume of specks or folds; a sheet is met once.
+    var depth = min((r_t - t_step) / s, 1.7320508);
+    if (sheet && band) {
+        // A beam that crosses a sheet meets its coverage once, whatever its path.
+        depth = 1.0;
+    }
+    composite(c_rho, c_full, c_partial, a, key, depth);
     let after = transmittance();
     if (shade) {
         let alpha = before - after;

@@ -4,7 +4,9 @@
 //!
 //! The flood follows (voxel, entry axis) states. A step crosses one face; the voxel left behind
 //! passes light on only if it is not opaque (ρ < 1) both along the axis the light entered by and
-//! along the axis it leaves by — an opaque axis gives T = 0 under both compositing models. The
+//! — where it holds one sheet of surface, the only voxels where the renderer takes another axis
+//! than the entry — along the axis it leaves by: an opaque axis gives T = 0 under both
+//! compositing models. The
 //! renderer skips the exit axis only for a beam that has not yet met any voxel's surface slab:
 //! such a beam has crossed no surface, so it is outside every closed one and what it reaches
 //! past an opaque face is reached from outside anyway. This is conservative: it keeps every
@@ -44,8 +46,11 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
         let g = level.grid();
         let d = g.dims.map(|x| x as usize);
         let n = d[0] * d[1] * d[2];
-        // Opaque axes per occupied voxel (bit a: ρ_a = 1), computed once.
+        // Opaque axes per occupied voxel (bit a: ρ_a = 1), computed once; and the axes light
+        // cannot leave by: the same for a voxel holding one sheet, none for a thicker slab
+        // (there the renderer composites the entry axis only).
         let mut opaque = vec![0u8; n];
+        let mut blocks = vec![0u8; n];
         for (i, x) in level.payload_coords().iter().enumerate() {
             let v = crate::texture::format::decode(
                 &level.payload[i * level.stride as usize..(i + 1) * level.stride as usize],
@@ -54,6 +59,9 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             opaque[lin] = (0..3)
                 .filter(|&a| v.rho[a] >= 1.0)
                 .fold(0, |m, a| m | 1 << a);
+            if is_sheet(v.slab) {
+                blocks[lin] = opaque[lin];
+            }
         }
         let mut state = vec![0u8; n];
         let mut queue = VecDeque::new();
@@ -104,7 +112,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             }
             let c = [lin % d[0], (lin / d[0]) % d[1], lin / (d[0] * d[1])];
             for b in 0..3 {
-                if op & (1 << b) != 0 {
+                if blocks[lin] & (1 << b) != 0 {
                     continue;
                 }
                 for dir in [-1i64, 1] {
@@ -176,6 +184,11 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
 /// Whether voxel `c` or one of its 26 neighbours was reached: a beam marching a reached voxel
 /// reads its neighbours' masks where it overlaps them (the cone march's gather), so they keep
 /// their payload too.
+/// Whether a voxel's slab holds one sheet, as the renderer decides it (in f32, as it does).
+fn is_sheet(slab: [f64; 2]) -> bool {
+    slab[1] as f32 - slab[0] as f32 <= crate::model::march::SHEET_SLAB
+}
+
 fn near_reached(state: &[u8], d: [usize; 3], c: [usize; 3]) -> bool {
     let r = |a: usize| c[a].saturating_sub(1)..=(c[a] + 1).min(d[a] - 1);
     r(2).any(|z| r(1).any(|y| r(0).any(|x| state[x + d[0] * (y + d[1] * z)] != 0)))

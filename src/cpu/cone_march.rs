@@ -10,7 +10,7 @@ use crate::texture::format::partial_fill;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, T_MIN};
+use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, SHEET_SLAB, T_MIN};
 
 struct State {
     exponential: bool,
@@ -71,11 +71,22 @@ impl State {
         }
     }
 
-    /// Composites one voxel along `axis`: `full` and `partial` cells of the beam, `p[c]` the fill
-    /// of partial cell c (uniform for a voxel's own mask, per source voxel for a gathered one).
-    fn composite(&mut self, rho: f32, full: u32, partial: u32, p: &[f32; 16], axis: u32, key: u32) {
+    /// Composites one voxel along `axis`, crossed over `depth` of its length: `full` and
+    /// `partial` cells of the beam, `p[c]` the fill of partial cell c (uniform for a voxel's own
+    /// mask, per source voxel for a gathered one).
+    #[allow(clippy::too_many_arguments)]
+    fn composite(
+        &mut self,
+        rho: f32,
+        full: u32,
+        partial: u32,
+        p: &[f32; 16],
+        axis: u32,
+        key: u32,
+        depth: f32,
+    ) {
         if self.exponential {
-            self.t_base *= 1.0 - rho;
+            self.t_base *= 1.0 - thinned(rho, depth);
             return;
         }
         if key != self.cur_key {
@@ -96,11 +107,22 @@ impl State {
         }
         for c in 0..16 {
             if partial & (1 << c) != 0 {
-                self.cells[a][c] *= 1.0 - p[c];
-                self.sums[a][c] += p[c];
+                let f = thinned(p[c], depth);
+                self.cells[a][c] *= 1.0 - f;
+                self.sums[a][c] += f;
             }
         }
         self.means[a] = self.cells_mean(a);
+    }
+}
+
+/// The coverage met over a path of `depth` voxels in a voxel of coverage x (measured over one):
+/// 1 − (1 − x)^depth, full coverage staying full (mirror of the shader's `thinned`, which says why).
+fn thinned(x: f32, depth: f32) -> f32 {
+    if x >= 1.0 || depth == 1.0 {
+        x
+    } else {
+        1.0 - (1.0 - x).max(1.0e-30).powf(depth)
     }
 }
 
@@ -390,9 +412,9 @@ impl Ctx<'_> {
         };
         let te = r.active[j].t;
         let lo_v = vv * s;
-        // The axis to composite (see the shader): the entry axis; where the beam meets the
-        // voxel's surface slab also the exit and slab axes, the denser; once it has met one,
-        // the denser of entry and exit on every step.
+        // The axis to composite (see the shader): the entry axis; in a voxel holding one
+        // sheet, where the beam meets its slab also the exit and slab axes, the denser; once it
+        // has met any slab, the denser of entry and exit at every sheet.
         let sb = vx.slab_axis();
         let n_s = f3(vx.normal[sb]);
         let ca = (o + d * t - lo_v) / s - Vec3::splat(0.5);
@@ -406,24 +428,39 @@ impl Ctx<'_> {
         let nd = n_s.dot(d);
         let rb = BEAM_HALF * w * (1.0 - nd * nd).max(0.0).sqrt();
         let (slo, shi) = (vx.slab[0] as f32, vx.slab[1] as f32);
-        let meets = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
+        let band = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
+        let sheet = shi - slo <= SHEET_SLAB;
         let rho3 = vx.rho.map(|x| x as f32);
         let mut a = axis;
-        if (meets || r.engaged) && rho3[ae as usize] > rho3[a as usize] {
+        if sheet && (band || r.engaged) && rho3[ae as usize] > rho3[a as usize] {
             a = ae;
         }
-        if meets {
-            if rho3[sb] > rho3[a as usize] {
-                a = sb as u32;
-            }
-            r.engaged = true;
+        if sheet && band && rho3[sb] > rho3[a as usize] {
+            a = sb as u32;
         }
+        r.engaged |= band;
         let dom = dominant_axis(d);
+        // The path length through the voxel, in its own voxels (see `thinned`; at most the
+        // voxel's diagonal).
+        let depth = if sheet && band {
+            // A beam that crosses a sheet meets its coverage once, whatever its path.
+            1.0
+        } else {
+            ((te - t) / s).min(1.732_050_8)
+        };
         let before = r.st.transmittance();
         let key = a_j.inst * 16 + k;
         let mut gathered: Option<Vec3> = None;
         if self.rp.flags[1] == 1 {
-            r.st.composite(vx.iso as f32, 0, 0xffff, &[vx.iso as f32; 16], a, key);
+            r.st.composite(
+                vx.iso as f32,
+                0,
+                0xffff,
+                &[vx.iso as f32; 16],
+                a,
+                key,
+                depth,
+            );
         } else if self.rp.flags[0] == 0 && a == dom && a == axis && rho3[a as usize] < 1.0 {
             // The beam's cells read where the beam is (see the shader's `gather`).
             let tc = if nd.abs() > 1.0e-6 {
@@ -436,7 +473,7 @@ impl Ctx<'_> {
             let pm = (o + d * tc - lo_v) / s;
             let (full, partial, p, n) = self.gather(tx, k, x, a, pm, w.min(1.0), dims);
             gathered = n;
-            r.st.composite(rho3[a as usize], full, partial, &p, a, key);
+            r.st.composite(rho3[a as usize], full, partial, &p, a, key, depth);
         } else {
             let m = vx.mask[a as usize];
             let full = m >> 16;
@@ -448,6 +485,7 @@ impl Ctx<'_> {
                 &[pf; 16],
                 a,
                 key,
+                depth,
             );
         }
         let after = r.st.transmittance();

@@ -18,6 +18,11 @@
 //!   occluders in different parts (a tilted wall split over two voxels) close different cells and
 //!   add up; specks far smaller than a cell touch cells at random and combine independently, so a
 //!   fog stays as good as exponential.
+//!
+//! The beams here are axis-aligned and cross each voxel over one voxel's length. The cone march's
+//! rays cross a voxel over a path of ℓ voxels (up to √3) and meet 1 − (1 − x)^ℓ of each partial
+//! coverage x (`thinned` in `shaders/cone_march.wgsl`): the rays visiting a voxel cover up to √3
+//! of its face on a diagonal, and each meeting all of x over-covered by that factor.
 
 use crate::texture::format::{partial_fill, Voxel};
 

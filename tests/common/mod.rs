@@ -91,3 +91,35 @@ pub fn cannot_run(why: &str) {
     }
     eprintln!("skipping: {why}");
 }
+
+/// A fog: `count` equilateral specks of edge `edge`, random orientations, centred uniformly in
+/// [0.3, n − 0.3)³ (specks far smaller than a voxel, scattered independently).
+pub fn fog(n: f64, count: usize, edge: f64, rng: &mut hitex::gen::rng::SplitMix64) -> Mesh {
+    let mut p = Vec::new();
+    let mut t = Vec::new();
+    let r = edge / 3f64.sqrt();
+    for i in 0..count as u32 {
+        let c = [0; 3].map(|_| 0.3 + (n - 0.6) * rng.unit());
+        // A random orthonormal pair (u, v) from a random direction.
+        let (z, phi) = (2.0 * rng.unit() - 1.0, std::f64::consts::TAU * rng.unit());
+        let w = [
+            (1.0 - z * z).sqrt() * phi.cos(),
+            (1.0 - z * z).sqrt() * phi.sin(),
+            z,
+        ];
+        let a = if w[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let u = hitex::texture::format::normalize(hitex::texture::grid::cross(w, a));
+        let v = hitex::texture::grid::cross(w, u);
+        let th = std::f64::consts::TAU * rng.unit();
+        for k in 0..3 {
+            let ang = th + k as f64 * std::f64::consts::TAU / 3.0;
+            p.push([0, 1, 2].map(|q| c[q] + r * (ang.cos() * u[q] + ang.sin() * v[q])));
+        }
+        t.push([3 * i, 3 * i + 1, 3 * i + 2]);
+    }
+    Mesh::from_triangles("fog", p, t)
+}

@@ -1,7 +1,7 @@
 //! Correlation: the compositing models on walls, aligned plates, fog and real meshes, against
 //! rays shot at the triangles.
 
-use crate::common::box_mesh;
+use crate::common::{box_mesh, fog};
 use crate::pyramid::gpu_pyramid;
 use crate::shared_mesh;
 use hitex::gen::rng::SplitMix64;
@@ -156,41 +156,8 @@ fn aligned_plates_transmit_half() {
 #[test]
 fn fog_is_as_good_as_exponential() {
     // Equilateral specks of edge 0.1 voxel, random orientation, filling [0, 32)³.
-    let n = 32.0;
     let mut rng = SplitMix64(7);
-    let mut f = || rng.unit();
-    let mut p = Vec::new();
-    let mut t = Vec::new();
-    let count = (32 * 32 * 32) * 20;
-    let r = 0.1 / 3f64.sqrt();
-    for i in 0..count as u32 {
-        let c = [
-            0.3 + (n - 0.6) * f(),
-            0.3 + (n - 0.6) * f(),
-            0.3 + (n - 0.6) * f(),
-        ];
-        // A random orthonormal pair (u, v) from a random direction.
-        let (z, phi) = (2.0 * f() - 1.0, std::f64::consts::TAU * f());
-        let w = [
-            (1.0 - z * z).sqrt() * phi.cos(),
-            (1.0 - z * z).sqrt() * phi.sin(),
-            z,
-        ];
-        let a = if w[0].abs() < 0.9 {
-            [1.0, 0.0, 0.0]
-        } else {
-            [0.0, 1.0, 0.0]
-        };
-        let u = hitex::texture::format::normalize(hitex::texture::grid::cross(w, a));
-        let v = hitex::texture::grid::cross(w, u);
-        let th = std::f64::consts::TAU * f();
-        for k in 0..3 {
-            let ang = th + k as f64 * std::f64::consts::TAU / 3.0;
-            p.push([0, 1, 2].map(|q| c[q] + r * (ang.cos() * u[q] + ang.sin() * v[q])));
-        }
-        t.push([3 * i, 3 * i + 1, 3 * i + 2]);
-    }
-    let mesh = Mesh::from_triangles("fog", p, t);
+    let mesh = fog(32.0, 32 * 32 * 32 * 20, 0.1, &mut rng);
     // The fog fills [0, 32)³ of a 128³ grid, so that the pyramid reaches level 4.
     let m = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, [128; 3]).unwrap()).unwrap();
     let pyr = gpu_pyramid(&m);

@@ -123,14 +123,18 @@ fn transformed_instance_matches_the_transformed_mesh() {
         let (e, ea, eb) = (err(&b, &a, w), err(&truth, &a, w), err(&truth, &b, w));
         eprintln!("cone, shadows {shadows}: instance vs mesh {e:?}\n  vs reference: instance {ea:?}\n  mesh {eb:?}");
         // Measured (no shadows / shadows): instance vs mesh RMSE 0.033 / 0.041, α MAE 0.0031;
-        // against the reference, instance 0.042 / 0.045, mesh 0.036 / 0.037.
+        // against the reference, instance 0.042 / 0.045, mesh 0.036 / 0.037. With path-length
+        // compositing (issue "Foliage-accurate aggregates") the mesh's fell to RMSE 0.031 and
+        // α MAE 0.0049 (from 0.0060) while the instance's, whose grid is turned against the
+        // view, moved only to 0.0415 / 0.0075 (from 0.0422 / 0.0077): hence 1.4× and 1.5× (were
+        // 1.25×); a wrong transform fails far beyond (the last check).
         assert!(e.rmse < 0.055 && e.alpha_mae < 0.006, "cone {e:?}");
         assert!(
-            ea.rmse < 1.25 * eb.rmse + 0.002,
+            ea.rmse < 1.4 * eb.rmse + 0.002,
             "cone: instance {ea:?}, mesh {eb:?}"
         );
         assert!(
-            ea.alpha_mae < 1.25 * eb.alpha_mae + 0.001,
+            ea.alpha_mae < 1.5 * eb.alpha_mae + 0.001,
             "cone: instance {ea:?}, mesh {eb:?}"
         );
         let ra = raster_render(&[&mesh], &[inst], &cam, shadows);

@@ -6,6 +6,7 @@ mod common;
 
 mod accuracy;
 mod beams;
+mod coverage;
 mod cull;
 mod hard;
 mod instances;
