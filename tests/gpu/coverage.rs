@@ -21,6 +21,11 @@ fn alpha_sum(img: &[[f32; 4]]) -> f64 {
     img.iter().map(|p| p[3] as f64).sum()
 }
 
+fn percents(e: &[f64]) -> String {
+    let p: Vec<String> = e.iter().map(|x| format!("{:+.1}%", 100.0 * x)).collect();
+    p.join(" / ")
+}
+
 fn camera(eye: DVec3, target: DVec3, fov_y: f64, size: u32) -> Camera {
     let base = Camera::default_for([0.0; 3], [1.0; 3], false, fov_y, size, size);
     Camera {
@@ -75,10 +80,7 @@ fn a_fog_keeps_its_coverage_on_every_view_and_level() {
         let e = excess(&mesh, &grid, cam, &levels, 4);
         eprintln!(
             "fog seen from {dir}: alpha sum vs reference {}",
-            e.iter()
-                .map(|x| format!("{:+.1}%", 100.0 * x))
-                .collect::<Vec<_>>()
-                .join(" / ")
+            percents(&e)
         );
         for (k, x) in e.iter().enumerate() {
             assert!(
@@ -107,10 +109,7 @@ fn the_bamboo_over_covers_no_more_than_measured() {
     let e = excess(&mesh, &grid, cam, &levels, 8);
     eprintln!(
         "bamboo alpha sum vs reference at levels 0-4, auto: {}",
-        e.iter()
-            .map(|x| format!("{:+.1}%", 100.0 * x))
-            .collect::<Vec<_>>()
-            .join(" / ")
+        percents(&e)
     );
     for (i, x) in e.iter().enumerate() {
         assert!(
