@@ -147,3 +147,56 @@ fn a_plane_half_in_a_wall_shadow() {
         }
     }
 }
+
+/// The gratings' truth (`hitex gen grating`) against the ray tracer: plates of strips seen
+/// along z from far (parallax under 1 % of a strip), the mean alpha over whole pixel columns
+/// inside the plates' common projection equals the exact union of the strips there.
+#[test]
+fn gratings_cover_their_exact_union() {
+    use hitex::gen::grating::Grating;
+    // 256 columns over 150 units of x, 24 rows over the middle of the plates (y ∈ 64 ± 7).
+    let (d, view, w, h) = (1.0e5, 150.0, 256u32, 24u32);
+    let cam = Camera {
+        eye: DVec3::new(64.0, 64.0, d),
+        target: DVec3::new(64.0, 64.0, 0.0),
+        up: DVec3::Y,
+        fov_y: 2.0 * (view * h as f64 / w as f64 / 2.0 / d).atan().to_degrees(),
+        width: w,
+        height: h,
+    };
+    let px = view / w as f64;
+    for g in [
+        Grating::new(2, 0.3),
+        Grating::new(16, 1.3),
+        Grating {
+            turn_deg: 40.0,
+            ..Grating::new(8, 0.7)
+        },
+        Grating {
+            shift: 0.05,
+            ..Grating::new(16, 0.7)
+        },
+    ] {
+        let img = render(&g.mesh(), &cam, &shading(DVec3::Y, false, 8));
+        let [lo, hi] = g.window(1.0);
+        // Columns whose footprint lies inside [lo, hi].
+        let x0 = 64.0 - view / 2.0;
+        let (c0, c1) = (
+            ((lo - x0) / px).ceil() as u32,
+            ((hi - x0) / px).floor() as u32,
+        );
+        let mut sum = 0.0;
+        for r in 0..h {
+            for c in c0..c1 {
+                sum += img[(r * w + c) as usize][3] as f64;
+            }
+        }
+        let got = sum / (h * (c1 - c0)) as f64;
+        let want = g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px);
+        eprintln!("{g:?}: reference {got:.4}, exact {want:.4}");
+        assert!(
+            (got - want).abs() < 0.01,
+            "{g:?}: reference {got}, exact {want}"
+        );
+    }
+}

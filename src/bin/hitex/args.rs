@@ -267,6 +267,24 @@ pub enum GenCmd {
         #[arg(short = 'o', long)]
         out: PathBuf,
     },
+    /// Plates of strips one unit apart (build at --resolution SIDE: a unit is a voxel); prints the exact head-on coverage.
+    Grating {
+        /// Number of plates.
+        #[arg(long, default_value_t = 8)]
+        plates: u32,
+        /// Strip width in units (the period is twice that).
+        #[arg(long, default_value_t = 0.7)]
+        width: f64,
+        /// Each plate turned in place about its strip axis, degrees (the strips stay over each other).
+        #[arg(long, default_value_t = 0.0)]
+        turn: f64,
+        /// Plate i's strips moved by i·SHIFT strip widths.
+        #[arg(long, default_value_t = 0.0)]
+        shift: f64,
+        /// The mesh to write (.obj).
+        #[arg(short = 'o', long)]
+        out: PathBuf,
+    },
     /// A scene file of N bamboo instances on a hillside, with the meshes it names beside it.
     Grove {
         /// Number of bamboo instances.

@@ -101,6 +101,29 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Gen {
+            what:
+                GenCmd::Grating {
+                    plates,
+                    width,
+                    turn,
+                    shift,
+                    out,
+                },
+        } => {
+            let g = hitex::gen::grating::Grating {
+                turn_deg: turn,
+                shift,
+                ..hitex::gen::grating::Grating::new(plates, width)
+            };
+            let cover = hitex::gen::grating::write(&g, &out)?;
+            eprintln!(
+                "hitex: wrote {} ({plates} plates, side {}; head-on coverage {cover:.4})",
+                out.display(),
+                g.side
+            );
+            Ok(())
+        }
+        Cmd::Gen {
             what: GenCmd::Grove { count, seed, out },
         } => {
             if count == 0 || count > 1 << 20 {
