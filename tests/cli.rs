@@ -570,6 +570,44 @@ fn one_identity_instance_is_the_plain_mesh() {
 
 /// `gen grove` writes a scene the renderers take, standing for ≥ 4·10⁷ triangles at 1024; bad
 /// scene files are one line naming the file and line.
+/// `gen grating` writes the strips and says their exact coverage; bad parameters are one line and
+/// exit code 2, and no file.
+#[test]
+fn gen_grating_and_its_errors() {
+    let d = tmpdir("grating");
+    let g = out_path(&d, "g.obj");
+    let (code, _, err) = hitex(&[
+        "gen", "grating", "--plates", "4", "--width", "0.7", "-o", &g,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let cover: f64 = err
+        .rsplit("head-on coverage ")
+        .next()
+        .and_then(|t| t.trim().trim_end_matches(')').parse().ok())
+        .unwrap_or_else(|| panic!("no coverage in {err}"));
+    assert!((cover - 0.5).abs() < 0.01, "{err}");
+    let obj = std::fs::read_to_string(&g).unwrap();
+    let strips = obj.lines().filter(|l| l.starts_with("f ")).count() / 2;
+    // 128 / (2 · 0.7) strips a plate, the first and last clipped.
+    assert!((4 * 91..=4 * 93).contains(&strips), "{strips} strips");
+    let bad = out_path(&d, "bad.obj");
+    for args in [
+        &["--plates", "0"][..],
+        &["--width", "nan"],
+        &["--width", "100"],
+        &["--turn", "90"],
+        &["--shift", "inf"],
+    ] {
+        let mut a = vec!["gen", "grating"];
+        a.extend_from_slice(args);
+        a.extend_from_slice(&["-o", &bad]);
+        let (code, _, err) = hitex(&a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(!Path::new(&bad).exists(), "{args:?}");
+    }
+}
+
 #[test]
 fn grove_and_scene_file_errors() {
     let d = tmpdir("grove");
@@ -816,6 +854,7 @@ fn every_flag_has_a_help_line() {
         &["compare"],
         &["bench"],
         &["gen", "bamboo"],
+        &["gen", "grating"],
         &["gen", "grove"],
     ];
     for cmd in commands {
