@@ -6,15 +6,15 @@
 //! passes light on only if it is not opaque (ρ < 1) both along the axis the light entered by and
 //! — where it holds one sheet of surface, the only voxels where the renderer takes another axis
 //! than the entry — along the axis it leaves by: an opaque axis gives T = 0 under both
-//! compositing models. The
-//! renderer skips the exit axis only for a beam that has not yet met any voxel's surface slab:
-//! such a beam has crossed no surface, so it is outside every closed one and what it reaches
-//! past an opaque face is reached from outside anyway. This is conservative: it keeps every
-//! voxel the renderer could reach, and possibly more. Since a ray may switch to a coarser level
-//! mid-flight, every level-k voxel above a voxel reached at level k − 1 is seeded as reached from
-//! anywhere. A reached voxel's 26 neighbours keep their payload too (the beam reads its
-//! neighbours' masks where it overlaps them). Culled voxels keep their occupancy (empty-space
-//! skipping still sees them) and drop their payload, so images from outside the grid do not change.
+//! compositing models. The renderer skips the exit axis only for a beam that has not yet met any
+//! voxel's surface slab: such a beam has crossed no surface, so it is outside every closed one
+//! and what it reaches past an opaque face is reached from outside anyway. This is
+//! conservative: it keeps every voxel the renderer could reach, and possibly more. Since a ray
+//! may switch to a coarser level mid-flight, every level-k voxel above a voxel reached at level
+//! k − 1 is seeded as reached from anywhere. A reached voxel's 26 neighbours keep their payload
+//! too (the beam reads its neighbours' masks where it overlaps them). Culled voxels keep their
+//! occupancy (empty-space skipping still sees them) and drop their payload, so images from
+//! outside the grid do not change.
 
 use crate::error::Result;
 use crate::texture::pyramid::Pyramid;
@@ -181,14 +181,14 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
     Ok(culled)
 }
 
-/// Whether voxel `c` or one of its 26 neighbours was reached: a beam marching a reached voxel
-/// reads its neighbours' masks where it overlaps them (the cone march's gather), so they keep
-/// their payload too.
 /// Whether a voxel's slab holds one sheet, as the renderer decides it (in f32, as it does).
 fn is_sheet(slab: [f64; 2]) -> bool {
     slab[1] as f32 - slab[0] as f32 <= crate::model::march::SHEET_SLAB
 }
 
+/// Whether voxel `c` or one of its 26 neighbours was reached: a beam marching a reached voxel
+/// reads its neighbours' masks where it overlaps them (the cone march's gather), so they keep
+/// their payload too.
 fn near_reached(state: &[u8], d: [usize; 3], c: [usize; 3]) -> bool {
     let r = |a: usize| c[a].saturating_sub(1)..=(c[a] + 1).min(d[a] - 1);
     r(2).any(|z| r(1).any(|y| r(0).any(|x| state[x + d[0] * (y + d[1] * z)] != 0)))
