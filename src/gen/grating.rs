@@ -44,9 +44,9 @@ impl Grating {
     fn strips(&self, i: u32) -> Vec<[f64; 2]> {
         let w = self.width;
         let off = self.phase + i as f64 * self.shift * w;
-        let first = ((0.0 - off) / (2.0 * w)).floor() as i64 - 1;
+        // From the last strip starting left of the plate.
+        let mut k = (-off / (2.0 * w)).floor() as i64 - 1;
         let mut out = Vec::new();
-        let mut k = first;
         loop {
             let a = off + k as f64 * 2.0 * w;
             if a >= self.side {
@@ -68,7 +68,7 @@ impl Grating {
 
     /// The triangles: two per strip.
     pub fn mesh(&self) -> Mesh {
-        let (c, t) = (self.side / 2.0, self.turn_deg.to_radians());
+        let (c, sin) = (self.side / 2.0, self.turn_deg.to_radians().sin());
         let mut p = Vec::new();
         let mut tris = Vec::new();
         for i in 0..self.plates {
@@ -76,7 +76,7 @@ impl Grating {
             for [a, b] in self.strips(i) {
                 let base = p.len() as u32;
                 for (x, y) in [(a, 0.0), (b, 0.0), (b, self.side), (a, self.side)] {
-                    p.push([c + (x - c) * t.cos(), y, z - (x - c) * t.sin()]);
+                    p.push([self.turned_x(x), y, z - (x - c) * sin]);
                 }
                 tris.push([base, base + 1, base + 2]);
                 tris.push([base, base + 2, base + 3]);
