@@ -77,57 +77,19 @@ struct RenderParams {
 // The top grid's cells: cell c lists cells[cells[c]] .. cells[cells[c + 1]] (instance numbers).
 @group(0) @binding(7) var<storage, read> cells: array<u32>;
 
-// Instances marched at once along a ray; more overlapping is finished oldest first.
-// Mirror: src/cpu/reduce.rs EDGE_CLOSE, EDGE_OVERLAP.
-// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
-// Mirror: src/cpu/cone_march.rs BEAM_HALF.
-
-// ---- transmittance state (src/cpu/composite.rs): one 4×4 cell state per axis (the cells are
-// that axis's cross-section), all restarted when the instance or the level changes ----
+// ---- transmittance state (src/model/composite.rs): per axis, the beam's 32 samples across that
+// axis's cross-section (4×4 cells, two samples each, as the masks hold them), closed by union;
+// restarted when the instance or the level changes ----
 var<private> t_base: f32;
-var<private> cells_t: array<vec4<f32>, 12>;
-var<private> sums: array<vec4<f32>, 12>;
 var<private> closed: vec3<u32>;
-var<private> edge: vec3<u32>;
 var<private> cur_key: u32;
-// cells_mean of each axis, kept current (only the axis composited changes).
-var<private> means: vec3<f32>;
-// The partial fills of the voxel being composited, per cell (see `composite`).
-var<private> fill: array<vec4<f32>, 4>;
-
-fn lanes(bits: u32, q: u32) -> vec4<bool> {
-    let b = bits >> (4u * q);
-    return vec4<bool>((b & 1u) != 0u, (b & 2u) != 0u, (b & 4u) != 0u, (b & 8u) != 0u);
-}
-
-fn cells_mean(a: u32) -> f32 {
-    var t = 0.0;
-    for (var q = 0u; q < 4u; q++) {
-        let s = sums[4u * a + q];
-        let edge_t = select(vec4<f32>(1.0) - s, vec4<f32>(0.0), s >= vec4<f32>(EDGE_CLOSE));
-        let use_edge = lanes(edge[a], q) & (s <= vec4<f32>(EDGE_OVERLAP));
-        var c = select(cells_t[4u * a + q], edge_t, use_edge);
-        c = select(c, vec4<f32>(0.0), lanes(closed[a], q));
-        t += c.x + c.y + c.z + c.w;
-    }
-    return t / 16.0;
-}
 
 fn transmittance() -> f32 {
     if (rp.flags.x == 1u) {
         return t_base;
     }
-    return t_base * means.x * means.y * means.z;
-}
-
-fn reset_cells() {
-    for (var q = 0u; q < 12u; q++) {
-        cells_t[q] = vec4<f32>(1.0);
-        sums[q] = vec4<f32>(0.0);
-    }
-    closed = vec3<u32>(0u);
-    edge = vec3<u32>(0u);
-    means = vec3<f32>(1.0);
+    let open = vec3<f32>(vec3<u32>(32u) - countOneBits(closed)) / 32.0;
+    return t_base * open.x * open.y * open.z;
 }
 
 // The coverage a beam meets in a voxel whose coverage x is measured over a path of one voxel,
@@ -141,36 +103,21 @@ fn thinned(x: vec4<f32>, depth: f32) -> vec4<f32> {
     return select(t, x, x >= vec4<f32>(1.0) | vec4<bool>(depth == 1.0));
 }
 
-// Composites one voxel along `axis`, crossed over `depth` of its length: the beam's `full` and
-// `partial` cells, fill[q][lane] the fill of partial cell 4q + lane (uniform for a voxel's own
-// mask, per source for a gathered one).
-fn composite(rho: f32, full: u32, partial: u32, axis: u32, key: u32, depth: f32) {
-    if (rp.flags.x == 1u) {
+// Composites one voxel along `axis`: the beam's samples it covers (`bits`), or, in the
+// exponential and isotropic ablations, its density `rho` over a path of `depth` voxels.
+fn composite(rho: f32, bits: u32, axis: u32, key: u32, depth: f32) {
+    if (rp.flags.x == 1u || rp.flags.y == 1u) {
         t_base *= 1.0 - thinned(vec4<f32>(rho), depth).x;
         return;
     }
-    // The cells are cross-sections of one grid at one level: a new level or another instance
+    // The samples are cross-sections of one grid at one level: a new level or another instance
     // starts afresh with what got through.
     if (key != cur_key) {
         t_base = transmittance();
-        reset_cells();
+        closed = vec3<u32>(0u);
         cur_key = key;
     }
-    if ((full | partial) == 0u) {
-        return;
-    }
-    closed[axis] |= full;
-    if (full != 0u) {
-        edge[axis] |= partial;
-    }
-    for (var q = 0u; q < 4u; q++) {
-        let l = lanes(partial, q);
-        let i = 4u * axis + q;
-        let f = thinned(fill[q], depth);
-        cells_t[i] = select(cells_t[i], cells_t[i] * (vec4<f32>(1.0) - f), l);
-        sums[i] = select(sums[i], sums[i] + f, l);
-    }
-    means[axis] = cells_mean(axis);
+    closed[axis] |= bits;
 }
 
 // ---- the pyramid of texture `tx` ----
@@ -214,41 +161,42 @@ fn dominant_axis(d: vec3<f32>) -> u32 {
     return select(select(2u, 1u, ad.y >= ad.z), 0u, ad.x >= ad.y && ad.x >= ad.z);
 }
 
-// What `gather` read: the beam's full and partial cells (the fills go to `fill`), and the
-// normal of what it read, weighted by coverage.
-var<private> g_full: u32;
-var<private> g_partial: u32;
+// What `gather` read: the beam's samples covered, and the normal of what it read, weighted by
+// coverage.
+var<private> g_bits: u32;
 var<private> g_n: vec3<f32>;
 
 fn div_floor4(x: vec4<i32>) -> vec4<i32> {
     return select((x - vec4<i32>(3)) / 4, x / 4, x >= vec4<i32>(0));
 }
 
-// One row of the beam (cells 4·cv .. 4·cv + 3) read from source mask `m` (touched | full << 16)
-// at cells `c`, in the lanes `mine`; adds to g_full / g_partial / fill and returns the coverage.
-fn gather_row(m: u32, p: f32, c: vec4<u32>, mine: vec4<bool>, cv: u32) -> f32 {
+// One row of the beam (cells 4·cv .. 4·cv + 3) read from source mask `m` at cells `c`, in the
+// lanes `mine`; adds both samples of each to g_bits and returns how many are covered.
+fn gather_row(m: u32, c: vec4<u32>, mine: vec4<bool>, cv: u32) -> u32 {
     let one = vec4<u32>(1u);
-    let f = select(vec4<u32>(0u), (vec4<u32>(m) >> (c + vec4<u32>(16u))) & one, mine);
-    let t = select(vec4<u32>(0u), (vec4<u32>(m) >> c) & one, mine) & ~f;
-    let full = f.x | (f.y << 1u) | (f.z << 2u) | (f.w << 3u);
-    let part = t.x | (t.y << 1u) | (t.z << 2u) | (t.w << 3u);
-    g_full |= full << (4u * cv);
-    g_partial |= part << (4u * cv);
-    fill[cv] = select(fill[cv], vec4<f32>(p), mine);
-    return f32(countOneBits(full)) + p * f32(countOneBits(part));
+    let b0 = select(vec4<u32>(0u), (vec4<u32>(m) >> c) & one, mine);
+    let b1 = select(vec4<u32>(0u), (vec4<u32>(m) >> (c + vec4<u32>(16u))) & one, mine);
+    let lo = b0.x | (b0.y << 1u) | (b0.z << 2u) | (b0.w << 3u);
+    let hi = b1.x | (b1.y << 1u) | (b1.z << 2u) | (b1.w << 3u);
+    g_bits |= (lo << (4u * cv)) | (hi << (16u + 4u * cv));
+    return countOneBits(lo) + countOneBits(hi);
 }
 
 // The beam's 4×4 cells across axis `a`, `bw` voxels wide (the cone, at most a voxel), centred
 // on `pm` (voxel-local) in voxel `v` of level k of the running texture: cell (cu, cv) reads the
 // mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋ — in the voxel or in the
-// neighbour across a side (at most 2×2 voxels). Returns the normal of what it read, weighted
-// by coverage. Mirror: Ctx::gather.
-fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
+// neighbour across a side — of the voxel along `a` that holds the plane through `pm` with depth
+// slope `slope` (a-units per lateral unit: a sheet the beam crosses continues into the voxels
+// above and below; 0 for a thick voxel). Returns the normal of what it read, weighted by
+// coverage. Mirror: Ctx::gather.
+fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>) -> vec3<f32> {
     let u = (a + 1u) % 3u;
     let wa = (a + 2u) % 3u;
-    // Unit vectors of the two lateral axes (selects, not dynamic component indexing).
+    // Unit vectors of the three axes (selects, not dynamic component indexing).
+    let ea = vec3<bool>(a == 0u, a == 1u, a == 2u);
     let eu = vec3<bool>(u == 0u, u == 1u, u == 2u);
     let ew = vec3<bool>(wa == 0u, wa == 1u, wa == 2u);
+    let pa = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), ea));
     let pu = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), eu));
     let pw = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), ew));
     let lane = vec4<f32>(-1.5, -0.5, 0.5, 1.5) * bw;
@@ -259,24 +207,29 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
     let nw = div_floor4(gw);
     let cu = vec4<u32>(gu - 4 * nu);
     let cw = vec4<u32>(gw - 4 * nw);
-    g_full = 0u;
-    g_partial = 0u;
+    // Along a: the plane's depth under each column (add the row's share), and the range of
+    // neighbours (−1, 0, 1) it reaches over the beam.
+    let da = vec4<f32>(pa) + slope.x * 0.25 * lane;
+    let dw = slope.y * 0.25 * lane;
+    let d_lo = min(min(da.x + dw.x, da.x + dw.w), min(da.w + dw.x, da.w + dw.w));
+    let d_hi = max(max(da.x + dw.x, da.x + dw.w), max(da.w + dw.x, da.w + dw.w));
+    let a_lo = clamp(i32(floor(d_lo)), -1, 1);
+    let a_hi = clamp(i32(floor(d_hi)), -1, 1);
+    g_bits = 0u;
     g_n = vec3<f32>(0.0);
-    fill[0] = vec4<f32>(0.0);
-    fill[1] = vec4<f32>(0.0);
-    fill[2] = vec4<f32>(0.0);
-    fill[3] = vec4<f32>(0.0);
     let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
-    // The (at most) four voxels under the beam, one loop body (lavapipe pays for every copy).
-    for (var src = 0u; src < 4u; src++) {
+    // The (at most) twelve voxels under the beam, one loop body (lavapipe pays for every copy).
+    for (var src = 0u; src < 12u; src++) {
         let iu = i32(src & 1u);
-        let iv = i32(src >> 1u);
-        if ((iu == 1 && nu.w == nu.x) || (iv == 1 && nw.w == nw.x)) {
+        let iv = i32((src >> 1u) & 1u);
+        let sa = a_lo + i32(src >> 2u);
+        if ((iu == 1 && nu.w == nu.x) || (iv == 1 && nw.w == nw.x) || sa > a_hi) {
             continue;
         }
         let su = select(nu.x, nu.w, iu == 1);
         let sv = select(nw.x, nw.w, iv == 1);
-        let v2 = v + select(vec3<i32>(0), vec3<i32>(su), eu) + select(vec3<i32>(0), vec3<i32>(sv), ew);
+        let v2 = v + select(vec3<i32>(0), vec3<i32>(su), eu) + select(vec3<i32>(0), vec3<i32>(sv), ew)
+            + select(vec3<i32>(0), vec3<i32>(sa), ea);
         if (any(v2 < vec3<i32>(0)) || any(v2 >= dims)) {
             continue;
         }
@@ -290,16 +243,16 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32) -> vec3<f32> {
         }
         let o2 = payload_base(r_tx, gs, b2);
         let m2 = payload_all[o2 + 1u + a];
-        let p2 = partial_fill(dequantize_unit(payload_all[o2] >> (8u * a)), m2);
-        let mine = nu == vec4<i32>(su);
-        var cover = 0.0;
+        var cover = 0u;
         for (var row = 0u; row < 4u; row++) {
+            let na = clamp(vec4<i32>(floor(da + vec4<f32>(dw[row]))), vec4<i32>(-1), vec4<i32>(1));
+            let mine = (nu == vec4<i32>(su)) & (na == vec4<i32>(sa));
             if (nw[row] == sv) {
-                cover += gather_row(m2, p2, cu + vec4<u32>(4u * cw[row]), mine, row);
+                cover += gather_row(m2, cu + vec4<u32>(4u * cw[row]), mine, row);
             }
         }
-        if (cover > 0.0) {
-            g_n += cover * normal_at(o2, a);
+        if (cover > 0u) {
+            g_n += f32(cover) * normal_at(o2, a);
         }
     }
     return g_n;
@@ -439,6 +392,59 @@ fn start_run(j: u32, limit: f32) {
     r_first = true;
 }
 
+// A surface normal `n` (either side) turned toward a viewer looking along `d`: flipped where it
+// clearly faces away (the far side of a two-sided sheet), laid across the ray where it only
+// slightly does (a curved surface met at a grazing angle, whose mean normal over the voxel can
+// lean past the ray; flipped it would face the other way). Mirror: facing.
+fn facing(n: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
+    let c = dot(n, d);
+    if (c > FACING_FLIP * length(n)) {
+        return -n;
+    }
+    if (c > 0.0) {
+        return n - c * d;
+    }
+    return n;
+}
+
+// A thicker voxel's samples as met over a path of `l` layers (l = 1 / |d_dom| ≥ 1, the ray's path
+// through the layer it stands for): its content is a volume, met with optical depth growing
+// with the path, so its coverage x (of its own samples) grows to 1 − (1 − x)^l — the beam's
+// samples it leaves open close with probability (that − x) / (1 − x), at thresholds spread over
+// the 32 samples (a golden-ratio sequence offset by a hash of the voxel, so neighbours differ).
+// Mirror: thickened.
+fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
+    if (l <= 1.0001 || x <= 0.0 || x >= 1.0) {
+        return bits;
+    }
+    let p = (1.0 - pow(1.0 - x, l) - x) / (1.0 - x);
+    let h = vec3<u32>(v);
+    let key = f32((h.x * 73856093u ^ h.y * 19349663u ^ h.z * 83492791u ^ k * 2654435761u) >> 8u) / 16777216.0;
+    var out = bits;
+    for (var i = 0u; i < 32u; i++) {
+        if (fract(key + f32(i) * 0.618034) < p) {
+            out |= 1u << i;
+        }
+    }
+    return out;
+}
+
+// Whether the voxel of level k at grid point p is a stored one whose slab is thicker than a
+// sheet (see run_step's layer rule).
+fn thick_at(k: u32, p: vec3<f32>, s: f32, dims: vec3<i32>) -> bool {
+    let v = voxel_of(p, s, dims);
+    let gs = slot_of(r_tx, k, v);
+    if (gs == EMPTY) {
+        return false;
+    }
+    let b = bit_of(v);
+    if (!has_bit(kept_all[gs * BRICK_WORDS + (b >> 5u)], b)) {
+        return false;
+    }
+    let w5 = payload_all[payload_base(r_tx, gs, b) + 5u];
+    return slab_dequantize(w5 >> 24u) - slab_dequantize(w5 >> 16u) > SHEET_SLAB;
+}
+
 // One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
 fn run_step(shade: bool) -> u32 {
     steps++;
@@ -504,7 +510,6 @@ fn run_step(shade: bool) -> u32 {
     r_first = false;
     let e = box_exit(r_o, r_d, lo, hi);
     let t_step = r_t;
-    let axis_in = r_axis;
     r_t = max(e.x, r_t + 0.1 * nudge);
     r_axis = u32(e.y);
     if (!kept) {
@@ -514,16 +519,12 @@ fn run_step(shade: bool) -> u32 {
     // Only what this step uses is decoded (format.wgsl has the layout).
     let w0 = payload_all[o5];
     let rhos = decode_rho(w0);
-    // Which axis's density to composite. The entry axis always (the beam crosses that face).
-    // In a voxel holding one sheet of surface (slab at most SHEET_SLAB thick), a step that
-    // leaves by another face may have crossed the sheet sideways (a wall slipped through, a
-    // curved surface the ray runs into): where the beam meets the slab, the densest of the
-    // entry, exit and slab axes; and once the beam has met a slab it is among surfaces, and
-    // every sheet it passes takes the denser of entry and exit (the rule hidden-voxel culling
-    // assumes). A beam that has met none passes beside every surface so far — a grazing ray
-    // outside a rim — and takes the entry axis only, so a silhouette does not grow by the
-    // voxels it grazes; so does every step through a thicker slab (specks, folds, several
-    // sheets), whose entry-axis coverage is what a beam meets there.
+    // Which axis's samples to composite. The masks are projections along the axes; the one
+    // along the ray's dominant axis is the nearest to its own — except in a voxel holding one
+    // sheet of surface (slab at most SHEET_SLAB thick): a beam that meets its slab crosses the
+    // sheet, and meets it where it crosses it, which the projection along the sheet's own
+    // normal axis tells (a wall the ray runs along stays opaque); a beam beside the slab meets
+    // nothing there (a grazing ray does not grow a silhouette).
     let sb = slab_axis(rhos);
     let w5 = payload_all[o5 + 5u];
     let n_s = normal_at(o5, sb);
@@ -542,75 +543,97 @@ fn run_step(shade: bool) -> u32 {
     let shi = slab_dequantize(w5 >> 24u);
     let band = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
     let sheet = shi - slo <= SHEET_SLAB;
-    var a = axis_in;
-    if (sheet && (band || engaged) && rhos[r_axis] > rhos[a]) {
-        a = r_axis;
-    }
-    if (sheet && band && rhos[sb] > rhos[a]) {
-        a = sb;
+    let dom = dominant_axis(r_d);
+    var a = dom;
+    // Where the ray crosses the mid plane of the voxel's layer along `dom`.
+    let t_mid = ((f32(v[dom]) + 0.5) * s - r_o[dom]) / r_d[dom];
+    // A beam beside a voxel's one sheet meets nothing of it — unless it has met a surface slab
+    // before (it is among surfaces: inside a closed one, past a wall's edge) and leaves by a face
+    // the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side.
+    var beside_wall = false;
+    if (sheet) {
+        if (!band) {
+            if (!(engaged && rhos[r_axis] >= 1.0)) {
+                return GO;
+            }
+            beside_wall = true;
+            a = r_axis;
+        } else {
+            a = dominant_axis(n_s);
+        }
     }
     engaged = engaged || band;
-    let dom = dominant_axis(r_d);
+    if (!sheet && (rp.flags.x | rp.flags.y) == 0u && (t_mid < t_step || t_mid >= r_t)
+        && thick_at(k, r_o + r_d * t_mid, s, dims)) {
+        // A thicker voxel's projection along `dom` holds its whole layer: the beam meets it in
+        // the voxel where it crosses the layer's mid plane, once per layer — an oblique ray
+        // passes through two or three voxels of a layer, each for part of its depth. Where that
+        // voxel is not a thicker one (empty, or one sheet), this one stands in for it: what the
+        // ray passes through here must not go unseen.
+        return GO;
+    }
     let before = transmittance();
     let key = r_key0 + k;
     var gathered = vec3<f32>(0.0);
-    // What to composite: (ρ, full cells, partial cells, fills). One call of `composite` below:
-    // lavapipe pays for every inlined copy of its loops on every step.
+    // What to composite: the beam's samples covered (ρ in the ablations). One call of
+    // `composite` below: lavapipe pays for every inlined copy of its loops on every step.
     var c_rho = rhos[a];
-    var c_full = 0u;
-    var c_partial = 0u;
-    if (rp.flags.y == 1u) {
+    var c_bits = 0u;
+    if (beside_wall) {
+        c_bits = 0xffffffffu;
+    } else if (rp.flags.y == 1u) {
         c_rho = dequantize_unit(w0 >> 24u);
-        c_partial = 0xffffu;
-        fill[0] = vec4<f32>(c_rho);
-        fill[1] = fill[0];
-        fill[2] = fill[0];
-        fill[3] = fill[0];
-    } else if (rp.flags.x == 0u && a == dom && a == axis_in && rhos[a] < 1.0) {
-        // Along the dominant axis the beam's cells read where the beam is — at the ray's
-        // crossing of the slab's mid plane (within this voxel), one cone wide, from this voxel
-        // and the neighbours across its sides — not the voxel's own cells, which a slanted ray
-        // crossing many rim columns would union as if aligned. (Every such step gathers: a cell
-        // state mixing gathered and own cells would mean two different beams.)
-        var tc = 0.5 * (t_step + r_t);
-        if (abs(nd) > 1.0e-6) {
+    } else if (rp.flags.x == 0u && rhos[a] < 1.0) {
+        // The beam's samples read where the beam is — where the ray crosses the slab's mid
+        // plane (within this voxel), one cone wide, from this voxel and the neighbours across
+        // its sides — not the voxel's own cells, which would widen the beam to the voxel.
+        var tc = t_mid;
+        if (sheet && abs(nd) > 1.0e-6) {
             let mid = 0.5 * (slo + shi);
             let p0 = (r_o - lo_v) / s - vec3<f32>(0.5);
-            tc = clamp((mid - dot(n_s, p0)) / (nd / s), min(t_step, r_t), max(t_step, r_t));
+            tc = (mid - dot(n_s, p0)) / (nd / s);
         }
+        tc = clamp(tc, min(t_step, r_t), max(t_step, r_t));
         let pm = (r_o + r_d * tc - lo_v) / s;
-        gathered = gather(v, k, a, pm, min(w, 1.0));
-        c_full = g_full;
-        c_partial = g_partial;
+        // A sheet's plane across the beam (its depth along a per lateral unit).
+        var slope = vec2<f32>(0.0);
+        if (sheet) {
+            let ua = (a + 1u) % 3u;
+            let wa = (a + 2u) % 3u;
+            let nsa = n_s[a];
+            if (abs(nsa) > 1.0e-3) {
+                slope = clamp(-vec2<f32>(n_s[ua], n_s[wa]) / nsa, vec2<f32>(-2.0), vec2<f32>(2.0));
+            }
+        }
+        gathered = gather(v, k, a, pm, min(w, 1.0), slope);
+        c_bits = g_bits;
+        if (!sheet) {
+            let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
+            c_bits = thickened(c_bits, own, 1.0 / abs(r_d[dom]), v, k);
+        }
     } else {
-        let mask = payload_all[o5 + 1u + a];
-        c_full = mask >> 16u;
-        c_partial = (mask & 0xffffu) & ~c_full;
-        fill[0] = vec4<f32>(partial_fill(c_rho, mask));
-        fill[1] = fill[0];
-        fill[2] = fill[0];
-        fill[3] = fill[0];
+        c_bits = payload_all[o5 + 1u + a];
     }
-    // The path length through the voxel, in its own voxels (see `thinned`; at most the
-    // voxel's diagonal) — through a volume of specks or folds; a sheet is met once.
+    // The ablations' path length through the voxel, in its own voxels (see `thinned`; at most
+    // the voxel's diagonal); a sheet is met once.
     var depth = min((r_t - t_step) / s, 1.7320508);
-    if (sheet && band) {
-        // A beam that crosses a sheet meets its coverage once, whatever its path.
+    if (sheet) {
         depth = 1.0;
     }
-    composite(c_rho, c_full, c_partial, a, key, depth);
+    composite(c_rho, c_bits, a, key, depth);
     let after = transmittance();
     if (shade) {
         let alpha = before - after;
-        // Shade by what the viewer sees: the visible normals of the three axes, each turned
-        // toward the viewer (the stored one faces +a) and weighted by its projected share
-        // |d_a|·ρ_a — or the gathered normal where the beam read its neighbours. Then to world
-        // (R = (Rᵀ)ᵀ).
+        // Shade by what the viewer sees: the gathered normal where the beam read its neighbours,
+        // or a sheet's own along its axis — turned toward the viewer (`facing`);
+        // in a thicker voxel the visible normals of the three axes, each turned toward the
+        // viewer and weighted by its projected share |d_a|·ρ_a. Then to world (R = (Rᵀ)ᵀ).
         var n = gathered;
+        if (sheet && dot(n, n) == 0.0) {
+            n = normal_at(o5, a);
+        }
         if (dot(n, n) > 0.0) {
-            if (r_d[a] > 0.0) {
-                n = -n;
-            }
+            n = facing(n, r_d);
         } else {
             let n0 = normal_at(o5, 0u);
             let n1 = normal_at(o5, 1u);
@@ -689,7 +712,6 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     m.hit_level = 0u;
     m.hit_size = 0.0;
     m.hit_n = vec3<f32>(0.0);
-    engaged = false;
     t_base = 1.0;
     let dims = vec3<i32>(rp.top_dims.xyz);
     let cell = rp.top_cell.xyz;
@@ -698,7 +720,8 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     if (span.x >= span.y) {
         return;
     }
-    reset_cells();
+    closed = vec3<u32>(0u);
+    engaged = false;
     cur_key = 0xffffffffu;
     steps = 0u;
     n_active = 0u;

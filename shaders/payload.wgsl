@@ -292,27 +292,21 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var a = 0u; a < 3u; a++) {
         var count = 0u;
         var m = 0u;
-        var all_rows = 0u;
         for (var i = 0u; i < 8u; i++) {
             let w = atomicLoad(&coverage[cb + 8u * a + i]);
             count += countOneBits(w);
-            // word i holds rows 2i (low half) and 2i+1; mask row cv = rows 4cv..4cv+3: a cell is
-            // touched if any of its 16 samples is covered, full if all are
-            let rows = (w & 0xffffu) | (w >> 16u);
-            let both = (w & 0xffffu) & (w >> 16u);
-            if ((i & 1u) == 0u) {
-                all_rows = both;
-            } else {
-                all_rows &= both;
-            }
-            for (var cu = 0u; cu < 4u; cu++) {
-                let c = cu + 4u * (i / 2u);
-                if (((rows >> (4u * cu)) & 0xfu) != 0u) {
-                    m |= 1u << c;
-                }
-                if ((i & 1u) == 1u && ((all_rows >> (4u * cu)) & 0xfu) == 0xfu) {
-                    m |= 1u << (16u + c);
-                }
+        }
+        // Each mask cell keeps two of its 4×4 samples (level0_sample): the mask is binary, and
+        // identical geometry gives identical bits at any depth.
+        for (var c = 0u; c < 32u; c++) {
+            let cu = c & 3u;
+            let cv = (c >> 2u) & 3u;
+            let q = level0_sample(cu, cv, c >> 4u);
+            let row = 4u * cv + q.y;
+            let col = 4u * cu + q.x;
+            let w = atomicLoad(&coverage[cb + 8u * a + row / 2u]);
+            if (((w >> (16u * (row & 1u) + col)) & 1u) != 0u) {
+                m |= 1u << c;
             }
         }
         rho[a] = f32(count) / 256.0;

@@ -1,13 +1,12 @@
 // Level k+1 from level k, 2×2×2 (DESIGN step 6). Mirror: src/cpu/reduce.rs.
 //
-// occupancy: OR of the children. Directional density along axis a: the parent's cross-section is
-// four quadrants, each covered by two children stacked along a; stacked children combine as a
-// union, not an average, so a wall one voxel thick stays opaque head-on at every level. The union
-// uses the coverage masks to estimate how much the two children overlap: per mask cell a full
-// cell covers it and a touched one is taken as uniformly filled by what ρ leaves after the full
-// cells, combining independently, so identical full masks (aligned plates) overlap fully and
-// scattered specks combine independently. Masks: downsampled 2×2 into the quadrant (touched: OR;
-// full: every sub-cell full in either child). Normals and albedo: coverage-weighted merge.
+// occupancy: OR of the children. Along axis a the parent's cross-section is four quadrants, each
+// covered by two children stacked along a; stacked children combine as a union, not an average,
+// so a wall one voxel thick stays opaque head-on at every level: the parent's samples are
+// samples of the children's union (OR of their masks), two per parent cell out of the eight its
+// 2×2 child cells hold, picked by the parent's lateral position only — so aligned plates keep
+// one plate's samples, shifted ones their union, and a fog's samples stay independent. Density:
+// the union's coverage. Normals and albedo: coverage-weighted merge.
 
 struct ReduceParams {
     // xyz: child-level brick dims; w: child slots
@@ -79,94 +78,81 @@ fn reduce_occupancy(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// Mirror: src/cpu/reduce.rs EDGE_CLOSE.
-
-// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
-// cells are the two sides of a surface crossing between the children and add up; else the fills
-// combine independently.
-fn cell_union(f0: f32, f1: f32, edges: bool) -> f32 {
-    if (edges && f0 < 1.0 && f1 < 1.0) {
-        // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
-        return select(f0 + f1, 1.0, f0 + f1 >= EDGE_CLOSE);
-    }
-    return 1.0 - (1.0 - f0) * (1.0 - f1);
+// A parent's key for picking child samples along axis a: its lateral coordinates only, so
+// identical geometry at any depth picks the same samples. Mirror: src/cpu/reduce.rs
+// lateral_key, hash_u32, pick_hash.
+fn lateral_key(u: u32, v: u32, a: u32) -> u32 {
+    return hash_u32(u * 0x9e3779b1u ^ hash_u32(v * 0x85ebca77u + a));
 }
 
-struct Union {
-    // coverage of the quadrant, a fraction
-    cover: f32,
-    // the quadrant's cells (child resolution) the union covers fully
-    full: u32,
+fn hash_u32(x0: u32) -> u32 {
+    var x = x0;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
 }
 
-// Union of two stacked children (see the header), cell by cell of their masks. Cells fall into
-// four classes — full in a child, touched by both, by one only, by neither — so the sum over the
-// 16 cells is a few popcounts.
-fn union_cells(r0: f32, m0: u32, r1: f32, m1: u32) -> Union {
-    let f0 = m0 >> 16u;
-    let f1 = m1 >> 16u;
-    let full = f0 | f1;
-    let a = (m0 & 0xffffu) & ~full;
-    let b = (m1 & 0xffffu) & ~full;
-    let both = a & b;
-    let only0 = a & ~b;
-    let only1 = b & ~a;
-    let p0 = partial_fill(r0, m0);
-    let p1 = partial_fill(r1, m1);
-    let edges = f0 != 0u || f1 != 0u;
-    let ub = cell_union(p0, p1, edges);
-    let u0 = cell_union(p0, 0.0, edges);
-    let u1 = cell_union(0.0, p1, edges);
-    let sum = f32(countOneBits(full)) + f32(countOneBits(only0)) * u0
-        + f32(countOneBits(only1)) * u1 + f32(countOneBits(both)) * ub;
-    var out: Union;
-    out.full = full | select(0u, both, ub >= 1.0) | select(0u, only0, u0 >= 1.0)
-        | select(0u, only1, u1 >= 1.0);
-    if (r0 <= 0.0 || m0 == 0u) {
-        out.cover = r1;
-    } else if (r1 <= 0.0 || m1 == 0u) {
-        out.cover = r0;
-    } else {
-        out.cover = clamp(sum / 16.0, max(r0, r1), min(1.0, r0 + r1));
-    }
-    return out;
+// The pick of parent cell c (see parent_pick).
+fn pick_hash(key: u32, c: u32) -> u32 {
+    return hash_u32(key + c * 0x27d4eb2fu) >> 7u;
 }
 
-// The union of two stacked children, downsampled into quadrant (qu, qv) of the parent's mask: a
-// parent cell is touched if any of its 2×2 child cells is, full if the union covers all four.
-fn mask_to_quadrant(touched: u32, full: u32, qu: u32, qv: u32) -> u32 {
-    var out = 0u;
-    for (var pv = 0u; pv < 2u; pv++) {
-        for (var pu = 0u; pu < 2u; pu++) {
-            let sub = (0x33u << (2u * pu + 8u * pv));
-            let c = (2u * qu + pu) + 4u * (2u * qv + pv);
-            if ((touched & sub) != 0u) {
-                out |= 1u << c;
-            }
-            if ((full & sub) == sub) {
-                out |= 1u << (16u + c);
-            }
-        }
-    }
-    return out;
-}
-
-// Density and mask of the parent along one axis from its four quadrant columns.
+// Density and mask of the parent along one axis.
 struct AxisUnion {
     rho: f32,
     mask: u32,
 }
 
-fn quadrant(r0: f32, m0: u32, r1: f32, m1: u32, q: u32) -> AxisUnion {
-    let u = union_cells(r0, m0, r1, m1);
-    return AxisUnion(u.cover, mask_to_quadrant((m0 | m1) & 0xffffu, u.full, q & 1u, q >> 1u));
+// The coverage of two stacked children's union: r0 + r1 less their overlap, which the samples
+// tell — the share of the sparser mask's samples the other covers, times its ρ (identical masks
+// overlap wholly, disjoint ones not at all, independent ones by r0·r1 on average; a child whose
+// samples all missed overlaps independently). Below 1 unless every sample of the union is
+// covered, as the march and culling take ρ = 1 for a closed voxel. Mirror: union_cover.
+fn union_cover(r0: f32, m0: u32, r1: f32, m1: u32) -> f32 {
+    let n0 = countOneBits(m0);
+    let n1 = countOneBits(m1);
+    var overlap = r0 * r1;
+    if (n0 > 0u && n1 > 0u) {
+        let share = f32(countOneBits(m0 & m1)) / f32(min(n0, n1));
+        overlap = select(r1, r0, n0 <= n1) * share;
+    }
+    var cover = clamp(r0 + r1 - overlap, max(r0, r1), min(1.0, r0 + r1));
+    if ((m0 | m1) != 0xffffffffu) {
+        cover = min(cover, 254.0 / 255.0);
+    }
+    return cover;
 }
 
-fn axis_union(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>) -> AxisUnion {
-    let a = quadrant(r0.x, m0.x, r1.x, m1.x, 0u);
-    let b = quadrant(r0.y, m0.y, r1.y, m1.y, 1u);
-    let c = quadrant(r0.z, m0.z, r1.z, m1.z, 2u);
-    let d = quadrant(r0.w, m0.w, r1.w, m1.w, 3u);
+// The union of two children stacked along the axis, into quadrant (qu, qv) = (q & 1, q >> 1) of
+// the parent's mask: each parent cell keeps two samples of its 2×2 child cells (parent_pick)
+// from the union of the children's masks.
+fn quadrant(r0: f32, m0: u32, r1: f32, m1: u32, q: u32, key: u32) -> AxisUnion {
+    let u = m0 | m1;
+    let qu = q & 1u;
+    let qv = q >> 1u;
+    var out = 0u;
+    for (var c4 = 0u; c4 < 4u; c4++) {
+        let pu = c4 & 1u;
+        let pv = c4 >> 1u;
+        let c = (2u * qu + pu) + 4u * (2u * qv + pv);
+        let h = pick_hash(key, c);
+        for (var j = 0u; j < 2u; j++) {
+            let p = parent_pick(h, j);
+            let bit = (2u * pu + p.x) + 4u * (2u * pv + p.y) + 16u * p.z;
+            out |= ((u >> bit) & 1u) << (c + 16u * j);
+        }
+    }
+    return AxisUnion(union_cover(r0, m0, r1, m1), out);
+}
+
+fn axis_union(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>, key: u32) -> AxisUnion {
+    let a = quadrant(r0.x, m0.x, r1.x, m1.x, 0u, key);
+    let b = quadrant(r0.y, m0.y, r1.y, m1.y, 1u, key);
+    let c = quadrant(r0.z, m0.z, r1.z, m1.z, 2u, key);
+    let d = quadrant(r0.w, m0.w, r1.w, m1.w, 3u, key);
     return AxisUnion((a.rho + b.rho + c.rho + d.rho) / 4.0, a.mask | b.mask | c.mask | d.mask);
 }
 
@@ -325,9 +311,9 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
             wsum += wt;
         }
     }
-    let ux = axis_union(rx0, mx0, rx1, mx1);
-    let uy = axis_union(ry0, my0, ry1, my1);
-    let uz = axis_union(rz0, mz0, rz1, mz1);
+    let ux = axis_union(rx0, mx0, rx1, mx1, lateral_key(pv.y, pv.z, 0u));
+    let uy = axis_union(ry0, my0, ry1, my1, lateral_key(pv.z, pv.x, 1u));
+    let uz = axis_union(rz0, mz0, rz1, mz1, lateral_key(pv.x, pv.y, 2u));
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;

@@ -155,16 +155,8 @@ fn a_plane_half_in_a_wall_shadow() {
 fn gratings_cover_their_exact_union() {
     use hitex::gen::grating::Grating;
     // 256 columns over 150 units of x, 24 rows over the middle of the plates (y ∈ 64 ± 7).
-    let (d, view, w, h) = (1.0e5, 150.0, 256u32, 24u32);
-    let cam = Camera {
-        eye: DVec3::new(64.0, 64.0, d),
-        target: DVec3::new(64.0, 64.0, 0.0),
-        up: DVec3::Y,
-        fov_y: 2.0 * (view * h as f64 / w as f64 / 2.0 / d).atan().to_degrees(),
-        width: w,
-        height: h,
-    };
-    let px = view / w as f64;
+    let (w, h) = (256u32, 24u32);
+    let (cam, px, [x0, _]) = common::grating_camera(150.0, w, h);
     for g in [
         Grating::new(2, 0.3),
         Grating::new(16, 1.3),
@@ -180,7 +172,6 @@ fn gratings_cover_their_exact_union() {
         let img = render(&g.mesh(), &cam, &shading(DVec3::Y, false, 8));
         let [lo, hi] = g.window(1.0);
         // Columns whose footprint lies inside [lo, hi].
-        let x0 = 64.0 - view / 2.0;
         let (c0, c1) = (
             ((lo - x0) / px).ceil() as u32,
             ((hi - x0) / px).floor() as u32,

@@ -140,10 +140,7 @@ fn shared_constants_are_defined_once() {
     assert_eq!(value("T_MIN"), naga::Literal::F32(m::T_MIN));
     assert_eq!(value("BEAM_HALF"), naga::Literal::F32(m::BEAM_HALF));
     assert_eq!(value("ACTIVE"), naga::Literal::U32(m::ACTIVE));
-    assert_eq!(
-        value("EDGE_CLOSE"),
-        naga::Literal::F32(hitex::model::composite::EDGE_CLOSE as f32)
-    );
+    assert_eq!(value("SHEET_SLAB"), naga::Literal::F32(m::SHEET_SLAB));
     assert_eq!(
         value("BRICK_WORDS"),
         naga::Literal::U32(hitex::texture::grid::BRICK_WORDS)

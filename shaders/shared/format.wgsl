@@ -6,8 +6,10 @@
 //       | iso << 24                   and the isotropic averaged density of voxel cone tracers
 //                                     (max ρ at level 0, the mean of the 8 children above), for
 //                                     the --density isotropic ablation
-//   w1, w2, w3: the coverage mask along x, y, z: 4×4 cells of the cross-section, bit cu + 4·cv,
-//       (u, v) = axes (a+1, a+2); low 16 bits: cells touched, high 16 bits: cells fully covered
+//   w1, w2, w3: the coverage samples along x, y, z: the cross-section in 4×4 cells, (u, v) = axes
+//       (a+1, a+2), two point samples per cell: bit cu + 4·cv the cell's first, bit 16 + cu + 4·cv
+//       its second — whether the voxel's geometry, projected along a, covers the sample
+//       (level0_sample and parent_pick say where; binary, so a beam composes them by union)
 //   w4: oct(n_x) | oct(n_y) << 16      per-axis visible normal: the surface normal flipped toward
 //   w5: oct(n_z)                       +a, weighted by projected area (−n for a viewer on −a),
 //                                      octahedral u8×2
@@ -17,6 +19,26 @@
 //                                      normal of the densest axis (slab_axis); it tells a ray
 //                                      that passes the voxel's surface from one that crosses it
 
+
+// Where mask cell (cu, cv) samples at level 0: sample j (0, 1) of the cell's 4×4 payload
+// samples, (column, row) in the cell. The first samples form a rook pattern (one per row and
+// column of the 16×16); the second sits in the opposite quadrant of its cell. Mirror:
+// src/texture/format.rs level0_sample.
+fn level0_sample(cu: u32, cv: u32, j: u32) -> vec2<u32> {
+    let s = vec2<u32>((cu + cv) & 3u, (3u * cu + cv + 2u) & 3u);
+    return (s + vec2<u32>(2u * j)) & vec2<u32>(3u);
+}
+
+// Which samples parent cell c keeps of its 2×2 child cells (cells (2pu + i, 2pv + j)): two
+// diagonal child cells, one sample of each, picked by `h` (a hash of the parent's lateral
+// position, so geometry repeated at any depth keeps the same samples). Returns per kept
+// sample j (0, 1) the child cell's offset (i, j) and which of its samples. Mirror:
+// src/texture/format.rs parent_pick.
+fn parent_pick(h: u32, j: u32) -> vec3<u32> {
+    let anti = h & 1u;
+    let i = select(j, 1u - j, anti == 1u);
+    return vec3<u32>(i, j, (h >> (1u + j)) & 1u);
+}
 
 fn quantize_unit(x: f32) -> u32 {
     return u32(round(clamp(x, 0.0, 1.0) * 255.0));
@@ -123,23 +145,6 @@ fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: ve
     return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz) | (255u << 24u)));
 }
 
-
-// Estimated fill of the touched-but-not-full cells of a mask: what ρ leaves after the full cells.
-fn partial_fill(rho: f32, m: u32) -> f32 {
-    let full = countOneBits(m >> 16u);
-    let part = countOneBits((m & 0xffffu) & ~(m >> 16u));
-    if (part == 0u) {
-        return 0.0;
-    }
-    return clamp((rho * 16.0 - f32(full)) / f32(part), 0.0, 1.0);
-}
-
-fn cell_fill(m: u32, p: f32, c: u32) -> f32 {
-    if (((m >> (16u + c)) & 1u) != 0u) {
-        return 1.0;
-    }
-    return select(0.0, p, ((m >> c) & 1u) != 0u);
-}
 
 fn pack_rgba8(c: vec3<f32>) -> u32 {
     return quantize_unit(c.x) | (quantize_unit(c.y) << 8u) | (quantize_unit(c.z) << 16u) | (255u << 24u);

@@ -2,19 +2,20 @@
 //! level, after reduction: a voxel keeps its payload only if some 6-connected path from outside
 //! the grid reaches it with non-zero transmittance under the renderer's compositing.
 //!
-//! The flood follows (voxel, entry axis) states. A step crosses one face; the voxel left behind
-//! passes light on only if it is not opaque (ρ < 1) both along the axis the light entered by and
-//! — where it holds one sheet of surface, the only voxels where the renderer takes another axis
-//! than the entry — along the axis it leaves by: an opaque axis gives T = 0 under both
-//! compositing models. The renderer skips the exit axis only for a beam that has not yet met any
-//! voxel's surface slab: such a beam has crossed no surface, so it is outside every closed one
-//! and what it reaches past an opaque face is reached from outside anyway. This is
-//! conservative: it keeps every voxel the renderer could reach, and possibly more. Since a ray
-//! may switch to a coarser level mid-flight, every level-k voxel above a voxel reached at level
-//! k − 1 is seeded as reached from anywhere. A reached voxel's 26 neighbours keep their payload
-//! too (the beam reads its neighbours' masks where it overlaps them). Culled voxels keep their
-//! occupancy (empty-space skipping still sees them) and drop their payload, so images from
-//! outside the grid do not change.
+//! The flood reaches voxels from outside the grid face to face. A voxel holding one sheet of
+//! surface is composited along the sheet's normal axis where a ray crosses the sheet: light does
+//! not go on into an opaque one (ρ = 1 along that axis: T = 0 under both compositing models).
+//! Beside the sheet nothing is met, except by a beam that has met a slab before and leaves by a
+//! face of an axis the sheet closes; the flood lets light leave a sheet by the faces of its
+//! non-opaque axes only: a beam that has met no slab has crossed no surface, so it is outside
+//! every closed one and what it reaches past an opaque face is reached from outside anyway. A
+//! thicker voxel stops nothing for sure (the march meets its projection along the ray's
+//! dominant axis in one voxel per layer, which may be another): light leaves it by any face.
+//! This keeps every voxel the renderer could reach, and possibly more. Since a ray may switch to a coarser level mid-flight, every
+//! level-k voxel above a voxel reached at level k − 1 is seeded as reached from anywhere. A
+//! reached voxel's 26 neighbours keep their payload too (the beam reads its neighbours' masks
+//! where it overlaps them). Culled voxels keep their occupancy (empty-space skipping still sees
+//! them) and drop their payload, so images from outside the grid do not change.
 
 use crate::error::Result;
 use crate::texture::pyramid::Pyramid;
@@ -22,8 +23,6 @@ use std::collections::VecDeque;
 
 /// Largest level-0 grid (voxels) the dense flood accepts: one byte of state per voxel.
 pub const MAX_CULL_VOXELS: u64 = 1 << 28;
-
-const FREE: u8 = 8;
 
 /// Culls `p` in place; returns the voxels culled per level.
 pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
@@ -46,28 +45,32 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
         let g = level.grid();
         let d = g.dims.map(|x| x as usize);
         let n = d[0] * d[1] * d[2];
-        // Opaque axes per occupied voxel (bit a: ρ_a = 1), computed once; and the axes light
-        // cannot leave by: the same for a voxel holding one sheet, none for a thicker slab
-        // (there the renderer composites the entry axis only).
-        let mut opaque = vec![0u8; n];
+        // Per occupied voxel, the faces light cannot leave it by (bit a: the two faces of axis
+        // a): those of a sheet's opaque axes (ρ_a = 1), none for a thicker voxel. And whether
+        // light that enters it goes on at all: not into a sheet opaque along its normal axis.
         let mut blocks = vec![0u8; n];
+        let mut stops = vec![false; n];
         for (i, x) in level.payload_coords().iter().enumerate() {
             let v = crate::texture::format::decode(
                 &level.payload[i * level.stride as usize..(i + 1) * level.stride as usize],
             );
             let lin = x[0] as usize + d[0] * (x[1] as usize + d[1] * x[2] as usize);
-            opaque[lin] = (0..3)
-                .filter(|&a| v.rho[a] >= 1.0)
-                .fold(0, |m, a| m | 1 << a);
             if is_sheet(v.slab) {
-                blocks[lin] = opaque[lin];
+                blocks[lin] = (0..3)
+                    .filter(|&a| v.rho[a] >= 1.0)
+                    .fold(0, |m, a| m | 1 << a);
+                // The sheet's normal axis (the shader's dominant_axis of it; near a tie either).
+                let nn = v.normal[v.slab_axis()].map(f64::abs);
+                let top = nn[0].max(nn[1]).max(nn[2]);
+                stops[lin] = (0..3).all(|a| nn[a] < top - 1.0e-4 || v.rho[a] >= 1.0);
             }
         }
+        // 1 where light from outside reaches.
         let mut state = vec![0u8; n];
         let mut queue = VecDeque::new();
-        let seed = |state: &mut Vec<u8>, lin: usize, bits: u8, queue: &mut VecDeque<usize>| {
-            if state[lin] | bits != state[lin] {
-                state[lin] |= bits;
+        let seed = |state: &mut Vec<u8>, lin: usize, queue: &mut VecDeque<usize>| {
+            if state[lin] == 0 {
+                state[lin] = 1;
                 queue.push_back(lin);
             }
         };
@@ -75,14 +78,8 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             for y in 0..d[1] {
                 for x in 0..d[0] {
                     let c = [x, y, z];
-                    let mut bits = 0;
-                    for a in 0..3 {
-                        if c[a] == 0 || c[a] == d[a] - 1 {
-                            bits |= 1 << a;
-                        }
-                    }
-                    if bits != 0 {
-                        seed(&mut state, x + d[0] * (y + d[1] * z), bits, &mut queue);
+                    if (0..3).any(|a| c[a] == 0 || c[a] == d[a] - 1) {
+                        seed(&mut state, x + d[0] * (y + d[1] * z), &mut queue);
                     }
                 }
             }
@@ -95,7 +92,6 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                             seed(
                                 &mut state,
                                 x / 2 + d[0] * (y / 2 + d[1] * (z / 2)),
-                                FREE,
                                 &mut queue,
                             );
                         }
@@ -104,10 +100,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             }
         }
         while let Some(lin) = queue.pop_front() {
-            let s = state[lin];
-            let op = opaque[lin];
-            // Light inside `lin` with T > 0: entered free, or by an axis that is not opaque.
-            if s & FREE == 0 && (0..3).all(|a| s & (1 << a) == 0 || op & (1 << a) != 0) {
+            if stops[lin] {
                 continue;
             }
             let c = [lin % d[0], (lin / d[0]) % d[1], lin / (d[0] * d[1])];
@@ -123,7 +116,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                     let mut cn = c;
                     cn[b] = nb as usize;
                     let ln = cn[0] + d[0] * (cn[1] + d[1] * cn[2]);
-                    seed(&mut state, ln, 1 << b, &mut queue);
+                    seed(&mut state, ln, &mut queue);
                 }
             }
         }

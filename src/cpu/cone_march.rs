@@ -1,28 +1,21 @@
 //! Mirror of `shaders/cone_march.wgsl`: the same march, in f32 with the same operations, so a
 //! test can compare every pixel (DDA ties may flip a voxel on a few).
 
-use crate::model::composite::{EDGE_CLOSE, EDGE_OVERLAP};
 use crate::render::march_layout::Settings;
 use crate::render::march_layout::{
     params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams,
 };
-use crate::texture::format::partial_fill;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, SHEET_SLAB, T_MIN};
+use crate::model::march::{AUTO_LEVEL, BEAM_HALF, FACING_FLIP, MAX_STEPS, SHEET_SLAB, T_MIN};
 
 struct State {
     exponential: bool,
     t_base: f32,
-    /// Per axis: 16 cells of that axis's cross-section.
-    cells: [[f32; 16]; 3],
-    sums: [[f32; 16]; 3],
+    /// Per axis: the beam's 32 samples across that axis's cross-section, closed so far.
     closed: [u32; 3],
-    edge: [u32; 3],
     cur_key: u32,
-    /// cells_mean of each axis, kept current (as the shader does).
-    means: [f32; 3],
 }
 
 impl State {
@@ -30,62 +23,24 @@ impl State {
         Self {
             exponential,
             t_base: 1.0,
-            cells: [[1.0; 16]; 3],
-            sums: [[0.0; 16]; 3],
             closed: [0; 3],
-            edge: [0; 3],
             cur_key: 99,
-            means: [1.0; 3],
         }
-    }
-
-    fn cells_mean(&self, a: usize) -> f32 {
-        let mut t = 0.0f32;
-        for q in 0..4 {
-            let mut lane = [0f32; 4];
-            for (j, l) in lane.iter_mut().enumerate() {
-                let c = 4 * q + j;
-                let s = self.sums[a][c];
-                *l = if self.closed[a] & (1 << c) != 0 {
-                    0.0
-                } else if self.edge[a] & (1 << c) != 0 && s <= EDGE_OVERLAP as f32 {
-                    if s >= EDGE_CLOSE as f32 {
-                        0.0
-                    } else {
-                        1.0 - s
-                    }
-                } else {
-                    self.cells[a][c]
-                };
-            }
-            t += lane[0] + lane[1] + lane[2] + lane[3];
-        }
-        t / 16.0
     }
 
     fn transmittance(&self) -> f32 {
         if self.exponential {
             self.t_base
         } else {
-            self.t_base * self.means[0] * self.means[1] * self.means[2]
+            let open = |a: usize| (32 - self.closed[a].count_ones()) as f32 / 32.0;
+            self.t_base * open(0) * open(1) * open(2)
         }
     }
 
-    /// Composites one voxel along `axis`, crossed over `depth` of its length: `full` and
-    /// `partial` cells of the beam, `p[c]` the fill of partial cell c (uniform for a voxel's own
-    /// mask, per source voxel for a gathered one).
-    #[allow(clippy::too_many_arguments)]
-    fn composite(
-        &mut self,
-        rho: f32,
-        full: u32,
-        partial: u32,
-        p: &[f32; 16],
-        axis: u32,
-        key: u32,
-        depth: f32,
-    ) {
-        if self.exponential {
+    /// Composites one voxel along `axis`: the beam's samples it covers, or, in the ablations
+    /// (`ablation`: exponential or isotropic), its density `rho` over a path of `depth` voxels.
+    fn composite(&mut self, rho: f32, bits: u32, axis: u32, key: u32, depth: f32, ablation: bool) {
+        if ablation {
             self.t_base *= 1.0 - thinned(rho, depth);
             return;
         }
@@ -97,23 +52,45 @@ impl State {
                 ..Self::new(false)
             };
         }
-        if full | partial == 0 {
-            return;
-        }
-        let a = axis as usize;
-        self.closed[a] |= full;
-        if full != 0 {
-            self.edge[a] |= partial;
-        }
-        for c in 0..16 {
-            if partial & (1 << c) != 0 {
-                let f = thinned(p[c], depth);
-                self.cells[a][c] *= 1.0 - f;
-                self.sums[a][c] += f;
-            }
-        }
-        self.means[a] = self.cells_mean(a);
+        self.closed[axis as usize] |= bits;
     }
+}
+
+/// The shader's `facing`: a surface normal (either side) turned toward a viewer looking along
+/// `d` — flipped where it clearly faces away, laid across the ray where it only slightly does.
+fn facing(n: Vec3, d: Vec3) -> Vec3 {
+    let c = n.dot(d);
+    if c > FACING_FLIP * n.length() {
+        -n
+    } else if c > 0.0 {
+        n - c * d
+    } else {
+        n
+    }
+}
+
+/// The shader's `thickened`: a thicker voxel's samples as met over a path of `l` layers, its
+/// coverage x (of its own samples) grown to 1 − (1 − x)^l by closing open samples of the beam at
+/// spread thresholds.
+fn thickened(bits: u32, x: f32, l: f32, v: [i32; 3], k: u32) -> u32 {
+    if l <= 1.0001 || x <= 0.0 || x >= 1.0 {
+        return bits;
+    }
+    let p = (1.0 - (1.0 - x).powf(l) - x) / (1.0 - x);
+    let h = v.map(|c| c as u32);
+    let key = ((h[0].wrapping_mul(73_856_093)
+        ^ h[1].wrapping_mul(19_349_663)
+        ^ h[2].wrapping_mul(83_492_791)
+        ^ k.wrapping_mul(2_654_435_761))
+        >> 8) as f32
+        / 16_777_216.0;
+    let mut out = bits;
+    for i in 0..32u32 {
+        if (key + i as f32 * 0.618034).fract() < p {
+            out |= 1 << i;
+        }
+    }
+    out
 }
 
 /// The coverage met over a path of `depth` voxels in a voxel of coverage x (measured over one):
@@ -284,9 +261,11 @@ impl Ctx<'_> {
 
     /// The shader's `gather`: the beam's 4×4 cells across axis `a`, `bw` voxels wide (the
     /// cone, at most a voxel), centred on `pm` (voxel-local) in voxel `x` of level `k`: cell
-    /// (cu, cv) reads the mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋,
-    /// in the voxel or the neighbour across a side. Returns the full and partial cells, the
-    /// partial fills and the normal of what was read, weighted by coverage.
+    /// (cu, cv) reads both samples of the mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋,
+    /// ⌊4·pm_v + bw·(cv − 1.5)⌋, in the voxel or the neighbour across a side. Returns the
+    /// beam's samples covered and the normal of what was read, weighted by coverage. Each cell
+    /// reads the voxel along `a` that holds the plane through `pm` with depth slope `slope` (a
+    /// sheet continues into the voxels above and below; 0 for a thick voxel).
     #[allow(clippy::too_many_arguments)]
     fn gather(
         &self,
@@ -296,19 +275,23 @@ impl Ctx<'_> {
         a: u32,
         pm: Vec3,
         bw: f32,
+        slope: [f32; 2],
         dims: [i32; 3],
-    ) -> (u32, u32, [f32; 16], Option<Vec3>) {
+    ) -> (u32, Option<Vec3>) {
         let (u, w) = (((a + 1) % 3) as usize, ((a + 2) % 3) as usize);
-        let (mut full, mut partial, mut p) = (0u32, 0u32, [0f32; 16]);
+        let mut bits = 0u32;
         let mut n = Vec3::ZERO;
         let lane = |c: u32| (c as f32 - 1.5) * bw;
         for cv in 0..4u32 {
             let gw = (4.0 * pm[w] + lane(cv)).floor() as i32;
+            let dw = slope[1] * 0.25 * lane(cv);
             for cu in 0..4u32 {
                 let gu = (4.0 * pm[u] + lane(cu)).floor() as i32;
+                let da = pm[a as usize] + slope[0] * 0.25 * lane(cu);
                 let mut x2 = x;
                 x2[u] += gu.div_euclid(4) as i64;
                 x2[w] += gw.div_euclid(4) as i64;
+                x2[a as usize] += ((da + dw).floor() as i32).clamp(-1, 1) as i64;
                 if (0..3).any(|i| x2[i] < 0 || x2[i] >= dims[i] as i64) {
                     continue;
                 }
@@ -318,21 +301,13 @@ impl Ctx<'_> {
                 let m = sv.mask[a as usize];
                 let c = gu.rem_euclid(4) as u32 + 4 * gw.rem_euclid(4) as u32;
                 let to = cu + 4 * cv;
-                let f = if (m >> (16 + c)) & 1 != 0 {
-                    full |= 1 << to;
-                    1.0
-                } else if (m >> c) & 1 != 0 {
-                    partial |= 1 << to;
-                    p[to as usize] = partial_fill(sv.rho[a as usize], m) as f32;
-                    p[to as usize]
-                } else {
-                    0.0
-                };
-                n += f * f3(sv.normal[a as usize]);
+                let (b0, b1) = ((m >> c) & 1, (m >> (16 + c)) & 1);
+                bits |= (b0 << to) | (b1 << (16 + to));
+                n += (b0 + b1) as f32 * f3(sv.normal[a as usize]);
             }
         }
         let n = (n.length() > 0.0).then(|| n.normalize());
-        (full, partial, p, n)
+        (bits, n)
     }
 
     fn sh(&self, inst: u32) -> f32 {
@@ -404,7 +379,7 @@ impl Ctx<'_> {
             return Step::Wait;
         }
         let (te, ae) = box_exit(o, d, lo, hi);
-        let axis = a_j.axis;
+
         r.active[j].t = te.max(t + 0.1 * nudge);
         r.active[j].axis = ae;
         let Some(vx) = vx else {
@@ -412,9 +387,8 @@ impl Ctx<'_> {
         };
         let te = r.active[j].t;
         let lo_v = vv * s;
-        // The axis to composite (see the shader): the entry axis; in a voxel holding one
-        // sheet, where the beam meets its slab also the exit and slab axes, the denser; once it
-        // has met any slab, the denser of entry and exit at every sheet.
+        // The axis to composite (see the shader): the ray's dominant axis; in a voxel holding
+        // one sheet, the sheet's normal axis where the beam meets its slab, nothing beside it.
         let sb = vx.slab_axis();
         let n_s = f3(vx.normal[sb]);
         let ca = (o + d * t - lo_v) / s - Vec3::splat(0.5);
@@ -431,19 +405,39 @@ impl Ctx<'_> {
         let band = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
         let sheet = shi - slo <= SHEET_SLAB;
         let rho3 = vx.rho.map(|x| x as f32);
-        let mut a = axis;
-        if sheet && (band || r.engaged) && rho3[ae as usize] > rho3[a as usize] {
-            a = ae;
-        }
-        if sheet && band && rho3[sb] > rho3[a as usize] {
-            a = sb as u32;
+        let dom = dominant_axis(d);
+        let mut a = dom;
+        // Where the ray crosses the mid plane of the voxel's layer along `dom`.
+        let t_mid = ((v[dom as usize] as f32 + 0.5) * s - o[dom as usize]) / d[dom as usize];
+        let ablation = self.rp.flags[0] | self.rp.flags[1] != 0;
+        // Beside a sheet nothing is met — unless the beam has met a slab before and leaves by a
+        // face the sheet closes (see the shader).
+        let mut beside_wall = false;
+        if sheet {
+            if !band {
+                if !(r.engaged && rho3[ae as usize] >= 1.0) {
+                    return Step::Go;
+                }
+                beside_wall = true;
+                a = ae;
+            } else {
+                a = dominant_axis(n_s);
+            }
         }
         r.engaged |= band;
-        let dom = dominant_axis(d);
-        // The path length through the voxel, in its own voxels (see `thinned`; at most the
-        // voxel's diagonal).
-        let depth = if sheet && band {
-            // A beam that crosses a sheet meets its coverage once, whatever its path.
+        if !sheet && !ablation && (t_mid < t || t_mid >= te) {
+            // A thicker voxel is met once per layer, where the ray crosses the layer's mid
+            // plane — unless the voxel there is not a thicker one (see the shader).
+            let xm = voxel_of(o + d * t_mid, s, dims).map(|c| c as i64);
+            let thick = tx.idx[k as usize]
+                .voxel(xm)
+                .is_some_and(|m| m.slab[1] as f32 - m.slab[0] as f32 > SHEET_SLAB);
+            if thick {
+                return Step::Go;
+            }
+        }
+        // The ablations' path length through the voxel (see `thinned`); a sheet is met once.
+        let depth = if sheet {
             1.0
         } else {
             ((te - t) / s).min(1.732_050_8)
@@ -451,42 +445,39 @@ impl Ctx<'_> {
         let before = r.st.transmittance();
         let key = a_j.inst * 16 + k;
         let mut gathered: Option<Vec3> = None;
-        if self.rp.flags[1] == 1 {
-            r.st.composite(
-                vx.iso as f32,
-                0,
-                0xffff,
-                &[vx.iso as f32; 16],
-                a,
-                key,
-                depth,
-            );
-        } else if self.rp.flags[0] == 0 && a == dom && a == axis && rho3[a as usize] < 1.0 {
-            // The beam's cells read where the beam is (see the shader's `gather`).
-            let tc = if nd.abs() > 1.0e-6 {
+        let exponential = self.rp.flags[0] == 1;
+        if beside_wall {
+            r.st.composite(rho3[a as usize], u32::MAX, a, key, depth, exponential);
+        } else if self.rp.flags[1] == 1 {
+            r.st.composite(vx.iso as f32, 0, a, key, depth, true);
+        } else if !exponential && rho3[a as usize] < 1.0 {
+            // The beam's samples read where the beam is (see the shader's `gather`).
+            let tc = if sheet && nd.abs() > 1.0e-6 {
                 let mid = 0.5 * (slo + shi);
                 let p0 = (o - lo_v) / s - Vec3::splat(0.5);
-                ((mid - n_s.dot(p0)) / (nd / s)).clamp(t.min(te), t.max(te))
+                (mid - n_s.dot(p0)) / (nd / s)
             } else {
-                0.5 * (t + te)
-            };
+                t_mid
+            }
+            .clamp(t.min(te), t.max(te));
             let pm = (o + d * tc - lo_v) / s;
-            let (full, partial, p, n) = self.gather(tx, k, x, a, pm, w.min(1.0), dims);
+            // A sheet's plane across the beam (its depth along a per lateral unit).
+            let mut slope = [0.0f32; 2];
+            let ai = a as usize;
+            if sheet && n_s[ai].abs() > 1.0e-3 {
+                let (ua, wa) = ((ai + 1) % 3, (ai + 2) % 3);
+                slope = [ua, wa].map(|c| (-n_s[c] / n_s[ai]).clamp(-2.0, 2.0));
+            }
+            let (mut bits, n) = self.gather(tx, k, x, a, pm, w.min(1.0), slope, dims);
+            if !sheet {
+                let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
+                bits = thickened(bits, own, 1.0 / d[dom as usize].abs(), v, k);
+            }
             gathered = n;
-            r.st.composite(rho3[a as usize], full, partial, &p, a, key, depth);
+            r.st.composite(rho3[a as usize], bits, a, key, depth, false);
         } else {
             let m = vx.mask[a as usize];
-            let full = m >> 16;
-            let pf = partial_fill(vx.rho[a as usize], m) as f32;
-            r.st.composite(
-                rho3[a as usize],
-                full,
-                (m & 0xffff) & !full,
-                &[pf; 16],
-                a,
-                key,
-                depth,
-            );
+            r.st.composite(rho3[a as usize], m, a, key, depth, exponential);
         }
         let after = r.st.transmittance();
         if shade {
@@ -496,7 +487,8 @@ impl Ctx<'_> {
             // A stored normal faces +ax: turned toward the viewer.
             let toward = |n: Vec3, ax: usize| if d[ax] > 0.0 { -n } else { n };
             let mut n = match gathered {
-                Some(g) => toward(g, a as usize),
+                Some(g) => facing(g, d),
+                None if sheet => facing(f3(vx.normal[a as usize]), d),
                 None => (0..3)
                     .map(|ax| d[ax].abs() * rho3[ax] * toward(f3(vx.normal[ax]), ax))
                     .sum(),

@@ -157,23 +157,15 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
     let mut rho = [0.0; 3];
     let mut mask = [0u32; 3];
     for a in 0..3 {
-        let mut count = 0;
-        let mut all_rows = 0;
-        for (i, &w) in acc.coverage[a].iter().enumerate() {
-            count += w.count_ones();
-            // a cell is touched if any of its 16 samples is covered, full if all are
-            let rows = (w & 0xffff) | (w >> 16);
-            let both = (w & 0xffff) & (w >> 16);
-            all_rows = if i % 2 == 0 { both } else { all_rows & both };
-            for cu in 0..4 {
-                let c = cu + 4 * (i / 2);
-                if (rows >> (4 * cu)) & 0xf != 0 {
-                    mask[a] |= 1 << c;
-                }
-                if i % 2 == 1 && (all_rows >> (4 * cu)) & 0xf == 0xf {
-                    mask[a] |= 1 << (16 + c);
-                }
-            }
+        let count: u32 = acc.coverage[a].iter().map(|w| w.count_ones()).sum();
+        // Each mask cell keeps two of its 4×4 samples (`level0_sample`); word i of the
+        // coverage holds rows 2i (low half) and 2i + 1.
+        for c in 0..32 {
+            let (cu, cv) = (c & 3, (c >> 2) & 3);
+            let (su, sv) = format::level0_sample(cu, cv, c >> 4);
+            let (row, col) = (4 * cv + sv, 4 * cu + su);
+            let w = acc.coverage[a][row as usize / 2];
+            mask[a] |= ((w >> (16 * (row & 1) + col)) & 1) << c;
         }
         rho[a] = count as f64 / 256.0;
     }

@@ -1,79 +1,69 @@
 //! Mirror of `shaders/reduce.wgsl`: level k+1 from level k, 2×2×2 (see the shader for the model).
 
-use crate::model::composite::EDGE_CLOSE;
 use crate::texture::brick_pool::BrickPool;
 use crate::texture::format;
 use crate::texture::grid::Grid;
 use crate::texture::pyramid::Level;
 use std::collections::HashMap;
 
-/// Union of two fills of one cell. Where a child is a surface edge (it has full cells), partial
-/// cells are the two sides of a surface crossing between the children and add up; else the fills
-/// combine independently.
-pub fn cell_union(f0: f64, f1: f64, edges: bool) -> f64 {
-    if edges && f0 < 1.0 && f1 < 1.0 {
-        // Sides that nearly meet close the cell: the fills are per-voxel means of quantized ρ.
-        if f0 + f1 >= EDGE_CLOSE {
-            1.0
-        } else {
-            f0 + f1
-        }
-    } else {
-        1.0 - (1.0 - f0) * (1.0 - f1)
-    }
+/// The mixing hash of the sample picks (the shader's `hash_u32`).
+pub fn hash_u32(x: u32) -> u32 {
+    let mut x = x;
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^= x >> 16;
+    x
 }
 
-/// Union of two children stacked along the axis, cell by cell of their masks: (coverage of the
-/// quadrant, the cells it covers fully). A full cell covers; a touched one is filled uniformly
-/// by what ρ leaves after the full cells; two fills combine by `cell_union` — so identical full
-/// masks (aligned plates) overlap fully and scattered specks combine independently.
-pub fn union_cells(r0: f64, m0: u32, r1: f64, m1: u32) -> (f64, u32) {
-    let (f0, f1) = (m0 >> 16, m1 >> 16);
-    let full = f0 | f1;
-    let (a, b) = ((m0 & 0xffff) & !full, (m1 & 0xffff) & !full);
-    let (both, only0, only1) = (a & b, a & !b, b & !a);
-    let (p0, p1) = (format::partial_fill(r0, m0), format::partial_fill(r1, m1));
-    let edges = f0 != 0 || f1 != 0;
-    let (ub, u0, u1) = (
-        cell_union(p0, p1, edges),
-        cell_union(p0, 0.0, edges),
-        cell_union(0.0, p1, edges),
-    );
-    let n = |m: u32| m.count_ones() as f64;
-    let sum = n(full) + n(only0) * u0 + n(only1) * u1 + n(both) * ub;
-    let mut fullm = full;
-    for (cells, u) in [(both, ub), (only0, u0), (only1, u1)] {
-        if u >= 1.0 {
-            fullm |= cells;
-        }
-    }
-    let cover = if r0 <= 0.0 || m0 == 0 {
-        r1
-    } else if r1 <= 0.0 || m1 == 0 {
-        r0
-    } else {
-        (sum / 16.0).clamp(r0.max(r1), (r0 + r1).min(1.0))
-    };
-    (cover, fullm)
+/// A parent's key for picking child samples along axis `a`: its lateral coordinates (u, v)
+/// only, so identical geometry at any depth keeps the same samples.
+pub fn lateral_key(u: u32, v: u32, a: u32) -> u32 {
+    hash_u32(u.wrapping_mul(0x9e37_79b1) ^ hash_u32(v.wrapping_mul(0x85eb_ca77).wrapping_add(a)))
 }
 
-/// Touched and full child cells downsampled into quadrant (qu, qv) of the parent's mask: a parent
-/// cell is touched if any of its 2×2 child cells is, full if the union covers all four.
-pub fn mask_to_quadrant(touched: u32, full: u32, qu: u32, qv: u32) -> u32 {
+/// The pick of parent cell `c` under `key` (see `format::parent_pick`).
+pub fn pick_hash(key: u32, c: u32) -> u32 {
+    hash_u32(key.wrapping_add(c.wrapping_mul(0x27d4_eb2f))) >> 7
+}
+
+/// The union of two children stacked along the axis (masks `m0`, `m1`, densities `r0`, `r1`),
+/// into quadrant (qu, qv) of the parent's mask: each parent cell keeps two samples of its 2×2
+/// child cells, picked by `key`. Returns the quadrant's coverage (`union_cover`) and its mask
+/// bits.
+pub fn quadrant(r0: f64, m0: u32, r1: f64, m1: u32, qu: u32, qv: u32, key: u32) -> (f64, u32) {
+    let u = m0 | m1;
     let mut out = 0;
-    for pv in 0..2 {
-        for pu in 0..2 {
-            let sub = 0x33 << (2 * pu + 8 * pv);
-            let c = (2 * qu + pu) + 4 * (2 * qv + pv);
-            if touched & sub != 0 {
-                out |= 1 << c;
-            }
-            if full & sub == sub {
-                out |= 1 << (16 + c);
-            }
+    for c4 in 0..4 {
+        let (pu, pv) = (c4 & 1, c4 >> 1);
+        let c = (2 * qu + pu) + 4 * (2 * qv + pv);
+        let h = pick_hash(key, c);
+        for j in 0..2 {
+            let (i, jj, which) = format::parent_pick(h, j);
+            let bit = (2 * pu + i) + 4 * (2 * pv + jj) + 16 * which;
+            out |= ((u >> bit) & 1) << (c + 16 * j);
         }
     }
-    out
+    (union_cover(r0, m0, r1, m1), out)
+}
+
+/// The coverage of two stacked children's union (see the shader's `union_cover`, which says
+/// why): r0 + r1 less the overlap the samples tell, below 1 unless every sample is covered.
+pub fn union_cover(r0: f64, m0: u32, r1: f64, m1: u32) -> f64 {
+    let (n0, n1) = (m0.count_ones(), m1.count_ones());
+    let overlap = if n0 > 0 && n1 > 0 {
+        let share = (m0 & m1).count_ones() as f32 / n0.min(n1) as f32;
+        (if n0 <= n1 { r0 } else { r1 }) * share as f64
+    } else {
+        r0 * r1
+    };
+    let cover = (r0 + r1 - overlap).clamp(r0.max(r1), (r0 + r1).min(1.0));
+    if m0 | m1 != u32::MAX {
+        cover.min(254.0 / 255.0)
+    } else {
+        cover
+    }
 }
 
 /// Decoded voxels of a level by grid coordinates.
@@ -125,9 +115,10 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
                 let j1 = j0 | (1 << a);
                 let (r0, m0) = present[j0].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
                 let (r1, m1) = present[j1].map_or((0.0, 0), |c| (c.rho[a], c.mask[a]));
-                let (cover, full) = union_cells(r0, m0, r1, m1);
+                let key = lateral_key(pv[u] as u32, pv[v] as u32, a as u32);
+                let (cover, bits) = quadrant(r0, m0, r1, m1, qu, qv, key);
                 sum += cover;
-                mask[a] |= mask_to_quadrant((m0 | m1) & 0xffff, full, qu, qv);
+                mask[a] |= bits;
             }
             rho[a] = sum / 4.0;
             let mut n = [0.0; 3];

@@ -54,7 +54,6 @@ pub const BLOCK: u64 = (SCAN_THREADS * PER_THREAD) as u64;
 
 /// The constants Rust and WGSL share, each written once in Rust: (name, WGSL literal).
 pub fn shared_constants() -> Vec<(&'static str, String)> {
-    use crate::model::composite as c;
     use crate::model::march as m;
     use crate::texture::{brick_pool, format, grid};
     let u = |v: u64| format!("{v}u");
@@ -81,13 +80,12 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("FIX", f(format::FIX)),
         ("COVERAGE_WORDS", u(format::COVERAGE_WORDS)),
         ("SUM_WORDS", u(format::SUM_WORDS)),
-        ("EDGE_CLOSE", f(c::EDGE_CLOSE)),
-        ("EDGE_OVERLAP", f(c::EDGE_OVERLAP)),
         ("AUTO_LEVEL", format!("0x{:x}u", m::AUTO_LEVEL)),
         ("MAX_STEPS", u(m::MAX_STEPS as u64)),
         ("T_MIN", f(m::T_MIN as f64)),
         ("BEAM_HALF", f(m::BEAM_HALF as f64)),
         ("SHEET_SLAB", f(m::SHEET_SLAB as f64)),
+        ("FACING_FLIP", f(m::FACING_FLIP as f64)),
         ("ACTIVE", u(m::ACTIVE as u64)),
         ("BURST", u(m::BURST as u64)),
         ("MAX_LEVELS", u(m::MAX_LEVELS as u64)),

@@ -72,7 +72,8 @@ pub struct Voxel {
     pub rho: [f64; 3],
     /// Isotropic averaged density (the voxel-cone-tracing ablation).
     pub iso: f64,
-    /// Per axis: low 16 bits the 4×4 cells touched, high 16 bits the cells fully covered.
+    /// Per axis: the 32 coverage samples, two per cell of a 4×4 grid over the cross-section
+    /// (bit c the first of cell c, bit 16 + c its second).
     pub mask: [u32; 3],
     /// Visible normal facing +a, per axis a.
     pub normal: [[f64; 3]; 3],
@@ -190,23 +191,19 @@ pub fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
         .to_degrees()
 }
 
-/// Estimated fill of a mask's touched-but-not-full cells: what ρ leaves after the full cells.
-pub fn partial_fill(rho: f64, m: u32) -> f64 {
-    let full = (m >> 16).count_ones() as f64;
-    let part = ((m & 0xffff) & !(m >> 16)).count_ones();
-    if part == 0 {
-        return 0.0;
-    }
-    ((rho * 16.0 - full) / part as f64).clamp(0.0, 1.0)
+/// Where mask cell (cu, cv) samples at level 0: sample j (0, 1) of the cell's 4×4 payload
+/// samples, (column, row) within the cell. The first samples form a rook pattern (one per row
+/// and column of the 16×16, so strips along either axis are sampled evenly); the second sits in
+/// the opposite quadrant of its cell.
+pub fn level0_sample(cu: u32, cv: u32, j: u32) -> (u32, u32) {
+    let (su, sv) = ((cu + cv) & 3, (3 * cu + cv + 2) & 3);
+    ((su + 2 * j) & 3, (sv + 2 * j) & 3)
 }
 
-/// Estimated fill of cell `c`: 1 if full, the partial fill `p` if touched, else 0.
-pub fn cell_fill(m: u32, p: f64, c: u32) -> f64 {
-    if (m >> (16 + c)) & 1 != 0 {
-        1.0
-    } else if (m >> c) & 1 != 0 {
-        p
-    } else {
-        0.0
-    }
+/// Which sample j (0, 1) of a parent cell keeps of its 2×2 child cells, for pick hash `h`: two
+/// diagonal child cells, one sample of each. Returns the child cell's offset (i, j) in the 2×2
+/// and which of its two samples.
+pub fn parent_pick(h: u32, j: u32) -> (u32, u32, u32) {
+    let i = if h & 1 == 1 { 1 - j } else { j };
+    (i, j, (h >> (1 + j)) & 1)
 }

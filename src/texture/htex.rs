@@ -15,7 +15,8 @@ use crate::texture::pyramid::{level_count, Level, Pyramid};
 /// The first bytes of every `.htex` file.
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
 /// 2: payload word 5 carries the surface slab (version-1 files lack it: rebuild them).
-pub const VERSION: u32 = 2;
+/// 3: the mask words hold 32 coverage samples per axis, not touched / full cells (rebuild).
+pub const VERSION: u32 = 3;
 
 /// FNV-1a 64 of `bytes`: the checksum of saved pyramids (and the bench's cache keys).
 pub fn fnv1a(bytes: &[u8]) -> u64 {

@@ -123,3 +123,20 @@ pub fn fog(n: f64, count: usize, edge: f64, rng: &mut hitex::gen::rng::SplitMix6
     }
     Mesh::from_triangles("fog", p, t)
 }
+
+/// The gratings' view (`hitex gen grating`, side 128): along z from 10⁵ units away, centred on
+/// the plates, `view` units of x across `w` × `h` pixels — parallax under 1 % of a strip. Returns
+/// the camera, the pixel size and the view's lower-left corner (x, y).
+pub fn grating_camera(view: f64, w: u32, h: u32) -> (hitex::render::camera::Camera, f64, [f64; 2]) {
+    let d = 1.0e5;
+    let vh = view * h as f64 / w as f64;
+    let cam = hitex::render::camera::Camera {
+        eye: glam::DVec3::new(64.0, 64.0, d),
+        target: glam::DVec3::new(64.0, 64.0, 0.0),
+        up: glam::DVec3::Y,
+        fov_y: 2.0 * (vh / 2.0 / d).atan().to_degrees(),
+        width: w,
+        height: h,
+    };
+    (cam, view / w as f64, [64.0 - view / 2.0, 64.0 - vh / 2.0])
+}

@@ -43,6 +43,7 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
         light: hitex::render::light::Light::shadows(true),
         samples: 8,
     };
+    let mut failed = Vec::new();
     for k in 0..4usize {
         // The distance where a cone is 2^k voxels wide at the centre.
         let d = (1u32 << k) as f64 * m.grid.h / base.pixel_angle();
@@ -68,29 +69,26 @@ fn cone_march_error_against_the_reference_on_the_bunny() {
             "bunny k={k}: cone FLIP {:.4} RMSE {:.4} |Δα| {:.4}; isotropic+exponential FLIP {:.4} RMSE {:.4}; measured {:?}",
             e.flip, e.rmse, e.alpha_mae, ab.flip, ab.rmse, MEASURED[k]
         );
-        assert!(
-            e.flip <= LIMIT[k].0,
-            "k={k}: FLIP {} over {}",
-            e.flip,
-            LIMIT[k].0
-        );
-        assert!(
-            e.rmse <= LIMIT[k].1,
-            "k={k}: RMSE {} over {}",
-            e.rmse,
-            LIMIT[k].1
-        );
+        if e.flip > LIMIT[k].0 || e.rmse > LIMIT[k].1 {
+            failed.push(format!(
+                "k={k}: FLIP {} RMSE {} over {:?}",
+                e.flip, e.rmse, LIMIT[k]
+            ));
+        }
         if k >= 2 {
-            assert!(
-                e.rmse <= ab.rmse && e.flip <= ab.flip,
-                "k={k}: cone {e:?} worse than the isotropic + exponential ablation {ab:?}"
-            );
-            // The goal: at least 3× lower MSE than the ablation (measured 9.9× and 9.8×).
+            if e.rmse > ab.rmse || e.flip > ab.flip {
+                failed.push(format!(
+                    "k={k}: cone {e:?} worse than the isotropic + exponential ablation {ab:?}"
+                ));
+            }
+            // The goal: at least 3× lower MSE than the ablation.
             let ratio = (ab.rmse / e.rmse).powi(2);
-            assert!(
-                ratio >= 3.0,
-                "k={k}: MSE only {ratio:.2}× lower than the ablation"
-            );
+            if ratio < 3.0 {
+                failed.push(format!(
+                    "k={k}: MSE only {ratio:.2}× lower than the ablation"
+                ));
+            }
         }
     }
+    assert!(failed.is_empty(), "{}", failed.join("; "));
 }

@@ -62,10 +62,8 @@ fn wall_case(label: &str, mesh: &Mesh, inside: impl Fn([f64; 2], [f64; 2]) -> bo
             for i in 0..b.length as i64 {
                 if let Some(v) = idx.voxel([b.start[0], b.start[1], i]) {
                     eprintln!(
-                        "  {b:?} z {i}: ρ {:.4} full {:016b} touched {:016b}",
-                        v.rho[2],
-                        v.mask[2] >> 16,
-                        v.mask[2] & 0xffff
+                        "  {b:?} z {i}: ρ {:.4} samples {:032b}",
+                        v.rho[2], v.mask[2]
                     );
                 }
             }
@@ -220,13 +218,23 @@ fn correlated_beats_exponential_on_real_meshes() {
                 "{name} @ 128 level {k} L {len}: {} beams, mean |err| exponential {:.4}, correlated {:.4} (signed {:+.4}, {:+.4})",
                 s[0], s[1], s[2], s[3], s[4]
             );
-            // (At L = 1 both models are 1 − ρ; the margin absorbs float rounding.)
-            assert!(
-                s[2] <= s[1] + 1e-9,
-                "{name} level {k} L {len}: correlated {} > exponential {}",
-                s[2],
-                s[1]
-            );
+            if len == 1 {
+                // One voxel: the exponential model is 1 − ρ (ρ from 256 samples), the union the
+                // share of its 32 samples left open — no correlation to win, sampling noise to pay
+                // (measured 0.016 at level 0).
+                assert!(
+                    s[2] <= 0.03,
+                    "{name} level {k} L 1: correlated mean |err| {} (sampling noise bound 0.03)",
+                    s[2]
+                );
+            } else {
+                assert!(
+                    s[2] <= s[1],
+                    "{name} level {k} L {len}: correlated {} > exponential {}",
+                    s[2],
+                    s[1]
+                );
+            }
         }
     }
 }

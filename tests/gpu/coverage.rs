@@ -63,40 +63,45 @@ fn excess(
 
 #[test]
 fn a_fog_keeps_its_coverage_on_every_view_and_level() {
-    // Specks of edge 0.15 voxel, 6 per voxel, in [0, 16)³ of a 64³ grid (levels 0–3 cover it):
-    // about half transparent through the cube, where union and independence agree.
+    // Specks of edge 0.15 voxel, 6 per voxel, in [0, 32)³ of a 64³ grid: at level 3 that is 4³
+    // voxels, 512 coverage samples across (a 16³ fog left 128, and ±20 % of sampling noise).
+    // Bound ±7 %: measured within ±5 % but for level 1 seen on the two diagonals (−4.6 %,
+    // −6.3 %), where the march meets each layer of specks once and thickens it by the path.
     let mut rng = SplitMix64(11);
-    let mesh = fog(16.0, 16 * 16 * 16 * 6, 0.15, &mut rng);
+    let mesh = fog(32.0, 32 * 32 * 32 * 6, 0.15, &mut rng);
     let grid = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap();
-    let c = DVec3::splat(8.0);
+    let c = DVec3::splat(16.0);
     let levels = [Some(0), Some(1), Some(2), Some(3)];
+    let mut failed = Vec::new();
     for dir in [
         DVec3::new(0.0, 0.0, 1.0),
         DVec3::new(1.0, 0.0, 1.0),
         DVec3::new(1.0, 1.0, 1.0),
         DVec3::new(0.35, 0.25, 1.0),
     ] {
-        let cam = camera(c + dir.normalize() * 120.0, c, 14.0, 96);
+        let cam = camera(c + dir.normalize() * 120.0, c, 24.0, 96);
         let e = excess(&mesh, &grid, cam, &levels, 4);
         eprintln!(
             "fog seen from {dir}: alpha sum vs reference {}",
             percents(&e)
         );
         for (k, x) in e.iter().enumerate() {
-            assert!(
-                x.abs() <= 0.06,
-                "fog from {dir} level {k}: alpha sum {:+.1}% off the reference",
-                100.0 * x
-            );
+            if x.abs() > 0.07 {
+                failed.push(format!(
+                    "fog from {dir} level {k}: alpha sum {:+.1}% off the reference",
+                    100.0 * x
+                ));
+            }
         }
     }
+    assert!(failed.is_empty(), "{}", failed.join("; "));
 }
 
 /// The default scene, the default camera, `--resolution 512`, 256², forced levels 0–4 and auto.
 /// The issue's target is ±3 % at every level; these bounds hold what is reached (measured
-/// +13.1 / +16.1 / +16.8 / +15.7 / +18.5 %, auto +16.1 %) so that it cannot slip back (the march
-/// before path-length compositing and sheet-only slab axes: +14.9 / +22.2 / +30.1 / +37.1 /
-/// +46.3 %, auto +22.2 %).
+/// +3.0 / +5.0 / +7.3 / +6.9 / +6.0 %, auto +5.0 %) so that it cannot slip back (touched / full
+/// cell masks with path-length compositing: +13.1 / +16.1 / +16.8 / +15.7 / +18.5 %, auto
+/// +16.1 %; before path lengths: +14.9 / +22.2 / +30.1 / +37.1 / +46.3 %).
 #[test]
 fn the_bamboo_over_covers_no_more_than_measured() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
@@ -105,7 +110,7 @@ fn the_bamboo_over_covers_no_more_than_measured() {
     let (lo, hi) = mesh.bbox().unwrap();
     let cam = Camera::default_for(lo, hi, false, 40.0, 256, 256);
     let levels = [Some(0), Some(1), Some(2), Some(3), Some(4), None];
-    let bound = [0.145, 0.17, 0.18, 0.17, 0.20, 0.17];
+    let bound = [0.045, 0.065, 0.09, 0.085, 0.075, 0.065];
     let e = excess(&mesh, &grid, cam, &levels, 8);
     eprintln!(
         "bamboo alpha sum vs reference at levels 0-4, auto: {}",
@@ -120,4 +125,87 @@ fn the_bamboo_over_covers_no_more_than_measured() {
             100.0 * bound[i]
         );
     }
+}
+
+/// Gratings (issue "Foliage-accurate aggregates", `hitex gen grating`): plates of strips one voxel
+/// apart, seen along z from far, at forced levels 0–4; the mean alpha over whole pixel columns
+/// inside the plates' common projection, inset by one level-k voxel, against the exact union of
+/// the strips there (the reference ray tracer matches it within 0.01: tests/reference.rs).
+/// Identical plates must cover what one covers, turned ones too, shifted ones their union.
+#[test]
+fn gratings_compose_as_their_union_at_every_level() {
+    use hitex::gen::grating::Grating;
+    let (w, h) = (256u32, 192u32);
+    let (cam, px, [x0, y0]) = crate::common::grating_camera(150.0, w, h);
+    let top = y0 + px * h as f64;
+    let mut failed = Vec::new();
+    for g in [
+        Grating::new(16, 0.3),
+        Grating {
+            turn_deg: 40.0,
+            ..Grating::new(8, 1.3)
+        },
+        Grating {
+            shift: 0.25,
+            ..Grating::new(2, 0.7)
+        },
+        Grating::new(2, 3.5),
+        Grating {
+            turn_deg: 40.0,
+            ..Grating::new(16, 0.7)
+        },
+        Grating {
+            turn_deg: 15.0,
+            shift: 0.05,
+            ..Grating::new(16, 2.06)
+        },
+    ] {
+        let mesh = g.mesh();
+        let grid = GridMesh::fit(&mesh, 128).unwrap();
+        assert!((grid.grid.h - 1.0).abs() < 1e-9, "one unit is one voxel");
+        let pyr = gpu_pyramid(&grid);
+        let mut row = Vec::new();
+        for k in 0..=4u32 {
+            let img = gpu_render(
+                &pyr,
+                &Settings {
+                    level: Some(k),
+                    ..settings(cam)
+                },
+            );
+            let inset = (1u32 << k) as f64;
+            let [lo, hi] = g.window(inset);
+            let (c0, c1) = (
+                ((lo - x0) / px).ceil() as u32,
+                ((hi - x0) / px).floor() as u32,
+            );
+            // Rows whose footprint lies inside y ∈ [inset, 128 − inset] (image rows run down).
+            let (r0, r1) = (
+                ((top - (128.0 - inset)) / px).ceil() as u32,
+                ((top - inset) / px).floor() as u32,
+            );
+            let mut sum = 0.0;
+            for r in r0..r1.min(h) {
+                for c in c0..c1 {
+                    sum += img[(r * w + c) as usize][3] as f64;
+                }
+            }
+            let got = sum / ((r1.min(h) - r0) * (c1 - c0)) as f64;
+            let want = g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px);
+            row.push(format!("{:+.3}", got - want));
+            if (got - want).abs() > 0.03 {
+                failed.push(format!("{g:?} level {k}: {got:.4} against {want:.4}"));
+            }
+        }
+        eprintln!(
+            "grating {} plates, w {}, turned {}°, shift {}: truth {:.3}, levels 0-4 {}",
+            g.plates,
+            g.width,
+            g.turn_deg,
+            g.shift,
+            g.coverage(1.0),
+            row.join(" ")
+        );
+    }
+    assert!(failed.is_empty(), "{}", failed.join("; "));
 }

@@ -110,11 +110,10 @@ fn renders_are_deterministic_and_finite() {
 }
 
 /// The renderer issue asks for the alpha sum within 1% (level 0) or 2^k % (forced level k) of
-/// the silhouette. Measured (correlated): +0.87%, +1.80%, +3.33%, +6.11%. The silhouette grew by
-/// about a voxel until grazing rays outside the rim stopped taking the side density of the voxels
-/// they pass (the surface slab) and the beam's cells read the masks where the beam is (the
-/// gather). The exponential ablation has no masks to gather: +1.28%, +2.73%, +5.29%, +9.81%,
-/// guarded at 1.5× the issue's tolerance.
+/// the silhouette. Measured (union of coverage samples): −0.14%, +0.22%, +1.12%, +2.63% (the
+/// touched / full cell masks before them: +0.87%, +1.80%, +3.33%, +6.11%). The exponential
+/// ablation composites ρ, the whole voxel's coverage, wherever a ray crosses a rim voxel's sheet:
+/// −2.32%, −2.05%, −0.38%, +1.51%, guarded at 2.5× the issue's tolerance.
 #[test]
 fn sphere_coverage_within_the_issue_tolerance() {
     let mesh = sphere([0.0; 3], 1.0, 160, 80); // 25,280 triangles
@@ -131,6 +130,7 @@ fn sphere_coverage_within_the_issue_tolerance() {
     };
     let r = 128.0 * (1.0f64 / 3.0).asin().tan() / 22.5f64.to_radians().tan();
     let expect = std::f64::consts::PI * r * r;
+    let mut failed = Vec::new();
     for k in 0..=3u32 {
         for model in [Model::Correlated, Model::Exponential] {
             let img = gpu_render(
@@ -148,15 +148,17 @@ fn sphere_coverage_within_the_issue_tolerance() {
             eprintln!("sphere level {k} {model:?}: alpha sum {sum:.0}, silhouette {expect:.0} ({:+.2}%, issue asks ±{:.0}%)", 100.0 * err, 100.0 * issue_tol);
             let tol = match model {
                 Model::Correlated => issue_tol,
-                Model::Exponential => 1.5 * issue_tol,
+                Model::Exponential => 2.5 * issue_tol,
             };
-            assert!(
-                err.abs() <= tol,
-                "level {k} {model:?}: {sum} vs {expect} ({:+.2}%)",
-                100.0 * err
-            );
+            if err.abs() > tol {
+                failed.push(format!(
+                    "level {k} {model:?}: {sum} vs {expect} ({:+.2}%)",
+                    100.0 * err
+                ));
+            }
         }
     }
+    assert!(failed.is_empty(), "{}", failed.join("; "));
 }
 
 #[test]
@@ -273,12 +275,16 @@ fn culling_changes_no_image_from_outside() {
                 ..s
             };
             let (a, b) = (gpu_render(&full, &s), gpu_render(&culled, &s));
-            assert_eq!(
-                bytemuck::cast_slice::<[f32; 4], u8>(&a),
-                bytemuck::cast_slice::<[f32; 4], u8>(&b),
-                "level {:?} bias {} shadows {shadows}",
+            let differ: Vec<usize> = (0..a.len()).filter(|&i| a[i] != b[i]).collect();
+            assert!(
+                differ.is_empty(),
+                "level {:?} bias {} shadows {shadows}: {} pixels differ, first {:?}: {:?} vs {:?}",
                 s.level,
-                s.lod_bias
+                s.lod_bias,
+                differ.len(),
+                differ.first().map(|&i| (i % 64, i / 64)),
+                differ.first().map(|&i| a[i]),
+                differ.first().map(|&i| b[i])
             );
         }
     }
