@@ -392,19 +392,10 @@ fn start_run(j: u32, limit: f32) {
     r_first = true;
 }
 
-// A surface normal `n` (either side) turned toward a viewer looking along `d`: flipped where it
-// clearly faces away (the far side of a two-sided sheet), laid across the ray where it only
-// slightly does (a curved surface met at a grazing angle, whose mean normal over the voxel can
-// lean past the ray; flipped it would face the other way). Mirror: facing.
+// A surface normal `n` (either side: stored normals face +a) turned toward a viewer looking
+// along `d`: the side of the sheet the ray comes from. Mirror: facing.
 fn facing(n: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
-    let c = dot(n, d);
-    if (c > FACING_FLIP * length(n)) {
-        return -n;
-    }
-    if (c > 0.0) {
-        return n - c * d;
-    }
-    return n;
+    return select(n, -n, dot(n, d) > 0.0);
 }
 
 // A thicker voxel's samples as met over a path of `l` layers (l = 1 / |d_dom| ≥ 1, the ray's path

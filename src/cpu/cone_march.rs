@@ -8,7 +8,7 @@ use crate::render::march_layout::{
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{AUTO_LEVEL, BEAM_HALF, FACING_FLIP, MAX_STEPS, SHEET_SLAB, T_MIN};
+use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, SHEET_SLAB, T_MIN};
 
 struct State {
     exponential: bool,
@@ -57,13 +57,10 @@ impl State {
 }
 
 /// The shader's `facing`: a surface normal (either side) turned toward a viewer looking along
-/// `d` — flipped where it clearly faces away, laid across the ray where it only slightly does.
+/// `d`, the side of the sheet the ray comes from.
 fn facing(n: Vec3, d: Vec3) -> Vec3 {
-    let c = n.dot(d);
-    if c > FACING_FLIP * n.length() {
+    if n.dot(d) > 0.0 {
         -n
-    } else if c > 0.0 {
-        n - c * d
     } else {
         n
     }

@@ -20,10 +20,6 @@ pub const BEAM_HALF: f32 = 0.05;
 /// slab holds specks, folds or several sheets, whose coverage along the entry axis is already
 /// what the beam meets; the densest axis there over-covers (a fog by a fifth head-on).
 pub const SHEET_SLAB: f32 = 0.5;
-/// A normal whose cosine with the ray exceeds this faces away from the viewer: the far side of a
-/// two-sided sheet, shaded flipped. Below it a normal leaning past the ray is a curved surface
-/// met at a grazing angle (its mean over a voxel leans past the tangent ray), laid across the ray.
-pub const FACING_FLIP: f32 = 0.25;
 /// Instances a ray interleaves at once (overlapping boxes composite in depth order).
 pub const ACTIVE: u32 = 8;
 /// Steps a run takes before the march looks at the other active instances.
