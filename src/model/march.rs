@@ -12,13 +12,15 @@ pub const AUTO_LEVEL: u32 = u32::MAX;
 pub const MAX_STEPS: u32 = 4096;
 /// Transmittance below which the march stops (early exit).
 pub const T_MIN: f32 = 1.0e-3;
-/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab.
+/// The beam's half width, in cone widths, that counts as meeting a voxel's surface slab: a beam
+/// beside a sheet meets nothing of it, so a margin grows every silhouette (0.1 made the bamboo's
+/// culms 7 % too wide) and none shrinks the parts of a wide beam that do overlap the sheet.
 pub const BEAM_HALF: f32 = 0.05;
 /// A voxel whose surface slab is at most this thick (voxel-local units, of 2) holds one sheet of
-/// surface: a beam that meets the slab crosses the sheet, and takes the densest of its entry,
-/// exit and slab axes (a solid's wall must not leak where a ray enters it sideways). A thicker
-/// slab holds specks, folds or several sheets, whose coverage along the entry axis is already
-/// what the beam meets; the densest axis there over-covers (a fog by a fifth head-on).
+/// surface: a beam that meets the slab crosses the sheet, and meets it along the sheet's normal
+/// axis. A thicker slab holds specks, folds or several sheets, a volume met along the ray's
+/// dominant axis once per layer (1.0 made voxels of sparse specks sheets: the fog +7 % head-on,
+/// the bamboo up to +6 %).
 pub const SHEET_SLAB: f32 = 0.5;
 /// Instances a ray interleaves at once (overlapping boxes composite in depth order).
 pub const ACTIVE: u32 = 8;
