@@ -98,16 +98,18 @@ fn transmittance() -> f32 {
 // all of x would over-cover by that factor, while over the path lengths they meet x once in
 // sum (the volume integral of the optical depth). Full coverage stays full: a wall blocks every
 // beam that enters it. Mirror: thinned.
-fn thinned(x: vec4<f32>, depth: f32) -> vec4<f32> {
-    let t = vec4<f32>(1.0) - pow(max(vec4<f32>(1.0) - x, vec4<f32>(1.0e-30)), vec4<f32>(depth));
-    return select(t, x, x >= vec4<f32>(1.0) | vec4<bool>(depth == 1.0));
+fn thinned(x: f32, depth: f32) -> f32 {
+    if (x >= 1.0 || depth == 1.0) {
+        return x;
+    }
+    return 1.0 - pow(max(1.0 - x, 1.0e-30), depth);
 }
 
 // Composites one voxel along `axis`: the beam's samples it covers (`bits`), or, in the
 // exponential and isotropic ablations, its density `rho` over a path of `depth` voxels.
 fn composite(rho: f32, bits: u32, axis: u32, key: u32, depth: f32) {
     if (rp.flags.x == 1u || rp.flags.y == 1u) {
-        t_base *= 1.0 - thinned(vec4<f32>(rho), depth).x;
+        t_base *= 1.0 - thinned(rho, depth);
         return;
     }
     // The samples are cross-sections of one grid at one level: a new level or another instance
@@ -144,6 +146,20 @@ fn payload_base(tx: u32, gslot: u32, bit: u32) -> u32 {
     let w = gslot * BRICK_WORDS + (bit >> 5u);
     let r = ranks_all[w] + countOneBits(kept_all[w] & ((1u << (bit & 31u)) - 1u));
     return rp.textures[tx].info.z + r * rp.textures[tx].info.y;
+}
+
+// Where voxel v of level k of the running texture keeps its payload, or EMPTY where it keeps
+// none (an empty brick, an empty or a culled voxel).
+fn stored_at(k: u32, v: vec3<i32>) -> u32 {
+    let gs = slot_of(r_tx, k, v);
+    if (gs == EMPTY) {
+        return EMPTY;
+    }
+    let b = bit_of(v);
+    if (!has_bit(kept_all[gs * BRICK_WORDS + (b >> 5u)], b)) {
+        return EMPTY;
+    }
+    return payload_base(r_tx, gs, b);
 }
 
 fn voxel_of(p: vec3<f32>, s: f32, dims: vec3<i32>) -> vec3<i32> {
@@ -233,15 +249,10 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
         if (any(v2 < vec3<i32>(0)) || any(v2 >= dims)) {
             continue;
         }
-        let gs = slot_of(r_tx, k, v2);
-        if (gs == EMPTY) {
+        let o2 = stored_at(k, v2);
+        if (o2 == EMPTY) {
             continue;
         }
-        let b2 = bit_of(v2);
-        if (!has_bit(kept_all[gs * BRICK_WORDS + (b2 >> 5u)], b2)) {
-            continue;
-        }
-        let o2 = payload_base(r_tx, gs, b2);
         let m2 = payload_all[o2 + 1u + a];
         var cover = 0u;
         for (var row = 0u; row < 4u; row++) {
@@ -423,16 +434,11 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
 // Whether the voxel of level k at grid point p is a stored one whose slab is thicker than a
 // sheet (see run_step's layer rule).
 fn thick_at(k: u32, p: vec3<f32>, s: f32, dims: vec3<i32>) -> bool {
-    let v = voxel_of(p, s, dims);
-    let gs = slot_of(r_tx, k, v);
-    if (gs == EMPTY) {
+    let o = stored_at(k, voxel_of(p, s, dims));
+    if (o == EMPTY) {
         return false;
     }
-    let b = bit_of(v);
-    if (!has_bit(kept_all[gs * BRICK_WORDS + (b >> 5u)], b)) {
-        return false;
-    }
-    let w5 = payload_all[payload_base(r_tx, gs, b) + 5u];
+    let w5 = payload_all[o + 5u];
     return slab_dequantize(w5 >> 24u) - slab_dequantize(w5 >> 16u) > SHEET_SLAB;
 }
 

@@ -170,20 +170,7 @@ fn gratings_cover_their_exact_union() {
         },
     ] {
         let img = render(&g.mesh(), &cam, &shading(DVec3::Y, false, 8));
-        let [lo, hi] = g.window(1.0);
-        // Columns whose footprint lies inside [lo, hi].
-        let (c0, c1) = (
-            ((lo - x0) / px).ceil() as u32,
-            ((hi - x0) / px).floor() as u32,
-        );
-        let mut sum = 0.0;
-        for r in 0..h {
-            for c in c0..c1 {
-                sum += img[(r * w + c) as usize][3] as f64;
-            }
-        }
-        let got = sum / (h * (c1 - c0)) as f64;
-        let want = g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px);
+        let (got, want) = common::grating_window(&g, &img, (w, px, x0), 1.0, 0..h);
         eprintln!("{g:?}: reference {got:.4}, exact {want:.4}");
         assert!(
             (got - want).abs() < 0.01,

@@ -11,11 +11,12 @@
 //! every closed one and what it reaches past an opaque face is reached from outside anyway. A
 //! thicker voxel stops nothing for sure (the march meets its projection along the ray's
 //! dominant axis in one voxel per layer, which may be another): light leaves it by any face.
-//! This keeps every voxel the renderer could reach, and possibly more. Since a ray may switch to a coarser level mid-flight, every
-//! level-k voxel above a voxel reached at level k − 1 is seeded as reached from anywhere. A
-//! reached voxel's 26 neighbours keep their payload too (the beam reads its neighbours' masks
-//! where it overlaps them). Culled voxels keep their occupancy (empty-space skipping still sees
-//! them) and drop their payload, so images from outside the grid do not change.
+//! This keeps every voxel the renderer could reach, and possibly more. Since a ray may switch to
+//! a coarser level mid-flight, every level-k voxel above a voxel reached at level k − 1 is seeded
+//! as reached from anywhere. A reached voxel's 26 neighbours keep their payload too (the beam
+//! reads its neighbours' masks where it overlaps them). Culled voxels keep their occupancy
+//! (empty-space skipping still sees them) and drop their payload, so images from outside the
+//! grid do not change.
 
 use crate::error::Result;
 use crate::texture::pyramid::Pyramid;
@@ -39,7 +40,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
         )));
     }
     let mut culled = Vec::new();
-    let mut prev_reached: Option<(Vec<u8>, [u32; 3])> = None;
+    let mut prev_reached: Option<(Vec<bool>, [u32; 3])> = None;
     let mut kept_all = Vec::new();
     for level in &p.levels {
         let g = level.grid();
@@ -55,7 +56,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                 &level.payload[i * level.stride as usize..(i + 1) * level.stride as usize],
             );
             let lin = x[0] as usize + d[0] * (x[1] as usize + d[1] * x[2] as usize);
-            if is_sheet(v.slab) {
+            if crate::model::march::is_sheet(v.slab) {
                 blocks[lin] = (0..3)
                     .filter(|&a| v.rho[a] >= 1.0)
                     .fold(0, |m, a| m | 1 << a);
@@ -65,12 +66,12 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                 stops[lin] = (0..3).all(|a| nn[a] < top - 1.0e-4 || v.rho[a] >= 1.0);
             }
         }
-        // 1 where light from outside reaches.
-        let mut state = vec![0u8; n];
+        // Where light from outside reaches.
+        let mut state = vec![false; n];
         let mut queue = VecDeque::new();
-        let seed = |state: &mut Vec<u8>, lin: usize, queue: &mut VecDeque<usize>| {
-            if state[lin] == 0 {
-                state[lin] = 1;
+        let seed = |state: &mut Vec<bool>, lin: usize, queue: &mut VecDeque<usize>| {
+            if !state[lin] {
+                state[lin] = true;
                 queue.push_back(lin);
             }
         };
@@ -88,7 +89,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
             for z in 0..pd[2] as usize {
                 for y in 0..pd[1] as usize {
                     for x in 0..pd[0] as usize {
-                        if prev[x + pd[0] as usize * (y + pd[1] as usize * z)] != 0 {
+                        if prev[x + pd[0] as usize * (y + pd[1] as usize * z)] {
                             seed(
                                 &mut state,
                                 x / 2 + d[0] * (y / 2 + d[1] * (z / 2)),
@@ -174,17 +175,12 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
     Ok(culled)
 }
 
-/// Whether a voxel's slab holds one sheet, as the renderer decides it (in f32, as it does).
-fn is_sheet(slab: [f64; 2]) -> bool {
-    slab[1] as f32 - slab[0] as f32 <= crate::model::march::SHEET_SLAB
-}
-
 /// Whether voxel `c` or one of its 26 neighbours was reached: a beam marching a reached voxel
 /// reads its neighbours' masks where it overlaps them (the cone march's gather), so they keep
 /// their payload too.
-fn near_reached(state: &[u8], d: [usize; 3], c: [usize; 3]) -> bool {
+fn near_reached(state: &[bool], d: [usize; 3], c: [usize; 3]) -> bool {
     let r = |a: usize| c[a].saturating_sub(1)..=(c[a] + 1).min(d[a] - 1);
-    r(2).any(|z| r(1).any(|y| r(0).any(|x| state[x + d[0] * (y + d[1] * z)] != 0)))
+    r(2).any(|z| r(1).any(|y| r(0).any(|x| state[x + d[0] * (y + d[1] * z)])))
 }
 
 /// Voxels per level that lost their payload to culling (0 for an unculled pyramid).

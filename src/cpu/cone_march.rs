@@ -8,10 +8,11 @@ use crate::render::march_layout::{
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{AUTO_LEVEL, BEAM_HALF, MAX_STEPS, SHEET_SLAB, T_MIN};
+use crate::model::march::{is_sheet, AUTO_LEVEL, BEAM_HALF, MAX_STEPS, T_MIN};
 
 struct State {
-    exponential: bool,
+    /// The exponential or the isotropic ablation: T from ρ alone (see `composite`).
+    ablation: bool,
     t_base: f32,
     /// Per axis: the beam's 32 samples across that axis's cross-section, closed so far.
     closed: [u32; 3],
@@ -19,9 +20,9 @@ struct State {
 }
 
 impl State {
-    fn new(exponential: bool) -> Self {
+    fn new(ablation: bool) -> Self {
         Self {
-            exponential,
+            ablation,
             t_base: 1.0,
             closed: [0; 3],
             cur_key: 99,
@@ -29,7 +30,7 @@ impl State {
     }
 
     fn transmittance(&self) -> f32 {
-        if self.exponential {
+        if self.ablation {
             self.t_base
         } else {
             let open = |a: usize| (32 - self.closed[a].count_ones()) as f32 / 32.0;
@@ -37,20 +38,17 @@ impl State {
         }
     }
 
-    /// Composites one voxel along `axis`: the beam's samples it covers, or, in the ablations
-    /// (`ablation`: exponential or isotropic), its density `rho` over a path of `depth` voxels.
-    fn composite(&mut self, rho: f32, bits: u32, axis: u32, key: u32, depth: f32, ablation: bool) {
-        if ablation {
+    /// Composites one voxel along `axis`: the beam's samples it covers, or, in the ablations,
+    /// its density `rho` over a path of `depth` voxels.
+    fn composite(&mut self, rho: f32, bits: u32, axis: u32, key: u32, depth: f32) {
+        if self.ablation {
             self.t_base *= 1.0 - thinned(rho, depth);
             return;
         }
         if key != self.cur_key {
-            let t = self.transmittance();
-            *self = Self {
-                t_base: t,
-                cur_key: key,
-                ..Self::new(false)
-            };
+            self.t_base = self.transmittance();
+            self.closed = [0; 3];
+            self.cur_key = key;
         }
         self.closed[axis as usize] |= bits;
     }
@@ -376,7 +374,6 @@ impl Ctx<'_> {
             return Step::Wait;
         }
         let (te, ae) = box_exit(o, d, lo, hi);
-
         r.active[j].t = te.max(t + 0.1 * nudge);
         r.active[j].axis = ae;
         let Some(vx) = vx else {
@@ -400,7 +397,7 @@ impl Ctx<'_> {
         let rb = BEAM_HALF * w * (1.0 - nd * nd).max(0.0).sqrt();
         let (slo, shi) = (vx.slab[0] as f32, vx.slab[1] as f32);
         let band = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
-        let sheet = shi - slo <= SHEET_SLAB;
+        let sheet = is_sheet(vx.slab);
         let rho3 = vx.rho.map(|x| x as f32);
         let dom = dominant_axis(d);
         let mut a = dom;
@@ -428,7 +425,7 @@ impl Ctx<'_> {
             let xm = voxel_of(o + d * t_mid, s, dims).map(|c| c as i64);
             let thick = tx.idx[k as usize]
                 .voxel(xm)
-                .is_some_and(|m| m.slab[1] as f32 - m.slab[0] as f32 > SHEET_SLAB);
+                .is_some_and(|m| !is_sheet(m.slab));
             if thick {
                 return Step::Go;
             }
@@ -444,9 +441,9 @@ impl Ctx<'_> {
         let mut gathered: Option<Vec3> = None;
         let exponential = self.rp.flags[0] == 1;
         if beside_wall {
-            r.st.composite(rho3[a as usize], u32::MAX, a, key, depth, exponential);
+            r.st.composite(rho3[a as usize], u32::MAX, a, key, depth);
         } else if self.rp.flags[1] == 1 {
-            r.st.composite(vx.iso as f32, 0, a, key, depth, true);
+            r.st.composite(vx.iso as f32, 0, a, key, depth);
         } else if !exponential && rho3[a as usize] < 1.0 {
             // The beam's samples read where the beam is (see the shader's `gather`).
             let tc = if sheet && nd.abs() > 1.0e-6 {
@@ -471,10 +468,10 @@ impl Ctx<'_> {
                 bits = thickened(bits, own, 1.0 / d[dom as usize].abs(), v, k);
             }
             gathered = n;
-            r.st.composite(rho3[a as usize], bits, a, key, depth, false);
+            r.st.composite(rho3[a as usize], bits, a, key, depth);
         } else {
             let m = vx.mask[a as usize];
-            r.st.composite(rho3[a as usize], m, a, key, depth, exponential);
+            r.st.composite(rho3[a as usize], m, a, key, depth);
         }
         let after = r.st.transmittance();
         if shade {
@@ -562,7 +559,7 @@ impl Ctx<'_> {
                 hit_size: 0.0,
                 hit_n: Vec3::ZERO,
             },
-            st: State::new(self.rp.flags[0] == 1),
+            st: State::new(self.rp.flags[0] | self.rp.flags[1] != 0),
             steps: 0,
             active: Vec::with_capacity(ACTIVE),
             o,

@@ -22,6 +22,11 @@ pub const BEAM_HALF: f32 = 0.05;
 /// dominant axis once per layer (1.0 made voxels of sparse specks sheets: the fog +7 % head-on,
 /// the bamboo up to +6 %).
 pub const SHEET_SLAB: f32 = 0.5;
+
+/// Whether a voxel's slab [lo, hi] holds one sheet (`SHEET_SLAB`), in f32 as the shader decides.
+pub fn is_sheet(slab: [f64; 2]) -> bool {
+    slab[1] as f32 - slab[0] as f32 <= SHEET_SLAB
+}
 /// Instances a ray interleaves at once (overlapping boxes composite in depth order).
 pub const ACTIVE: u32 = 8;
 /// Steps a run takes before the march looks at the other active instances.

@@ -140,3 +140,29 @@ pub fn grating_camera(view: f64, w: u32, h: u32) -> (hitex::render::camera::Came
     };
     (cam, view / w as f64, [64.0 - view / 2.0, 64.0 - vh / 2.0])
 }
+
+/// What a grating image (`grating_camera`'s view, `w` pixels wide) shows over the plates' common
+/// projection inset by `inset`: the mean alpha over the pixel columns whose footprint lies inside
+/// it, over image rows `rows`, and the exact coverage over those columns.
+pub fn grating_window(
+    g: &hitex::gen::grating::Grating,
+    img: &[[f32; 4]],
+    (w, px, x0): (u32, f64, f64),
+    inset: f64,
+    rows: std::ops::Range<u32>,
+) -> (f64, f64) {
+    let [lo, hi] = g.window(inset);
+    let (c0, c1) = (
+        ((lo - x0) / px).ceil() as u32,
+        ((hi - x0) / px).floor() as u32,
+    );
+    let n = (rows.len() as u32 * (c1 - c0)) as f64;
+    let sum: f64 = rows
+        .flat_map(|r| (c0..c1).map(move |c| (r * w + c) as usize))
+        .map(|i| img[i][3] as f64)
+        .sum();
+    (
+        sum / n,
+        g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px),
+    )
+}

@@ -174,24 +174,10 @@ fn gratings_compose_as_their_union_at_every_level() {
                 },
             );
             let inset = (1u32 << k) as f64;
-            let [lo, hi] = g.window(inset);
-            let (c0, c1) = (
-                ((lo - x0) / px).ceil() as u32,
-                ((hi - x0) / px).floor() as u32,
-            );
             // Rows whose footprint lies inside y ∈ [inset, 128 − inset] (image rows run down).
-            let (r0, r1) = (
-                ((top - (128.0 - inset)) / px).ceil() as u32,
-                ((top - inset) / px).floor() as u32,
-            );
-            let mut sum = 0.0;
-            for r in r0..r1.min(h) {
-                for c in c0..c1 {
-                    sum += img[(r * w + c) as usize][3] as f64;
-                }
-            }
-            let got = sum / ((r1.min(h) - r0) * (c1 - c0)) as f64;
-            let want = g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px);
+            let rows = ((top - (128.0 - inset)) / px).ceil() as u32
+                ..(((top - inset) / px).floor() as u32).min(h);
+            let (got, want) = crate::common::grating_window(&g, &img, (w, px, x0), inset, rows);
             row.push(format!("{:+.3}", got - want));
             if (got - want).abs() > 0.03 {
                 failed.push(format!("{g:?} level {k}: {got:.4} against {want:.4}"));
