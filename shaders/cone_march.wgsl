@@ -171,6 +171,12 @@ fn normal_at(o5: u32, a: u32) -> vec3<f32> {
     return oct_decode(normal_bits(payload_all[o5 + 4u], payload_all[o5 + 5u], a));
 }
 
+// Axis a's mean normal: the visible normal scaled by its spread (the mean resultant length of
+// the normals behind it).
+fn mean_normal_at(o5: u32, a: u32) -> vec3<f32> {
+    return dequantize_unit(payload_all[o5 + 6u] >> (8u * a)) * normal_at(o5, a);
+}
+
 // The axis the ray travels along most (the first on a tie). Mirror: dominant_axis.
 fn dominant_axis(d: vec3<f32>) -> u32 {
     let ad = abs(d);
@@ -181,6 +187,8 @@ fn dominant_axis(d: vec3<f32>) -> u32 {
 // coverage.
 var<private> g_bits: u32;
 var<private> g_n: vec3<f32>;
+// How many samples `gather` read covered (g_n's weight).
+var<private> g_w: f32;
 
 fn div_floor4(x: vec4<i32>) -> vec4<i32> {
     return select((x - vec4<i32>(3)) / 4, x / 4, x >= vec4<i32>(0));
@@ -233,6 +241,7 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
     let a_hi = clamp(i32(floor(d_hi)), -1, 1);
     g_bits = 0u;
     g_n = vec3<f32>(0.0);
+    g_w = 0.0;
     let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
     // The (at most) twelve voxels under the beam, one loop body (lavapipe pays for every copy).
     for (var src = 0u; src < 12u; src++) {
@@ -263,7 +272,8 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
             }
         }
         if (cover > 0u) {
-            g_n += f32(cover) * normal_at(o2, a);
+            g_n += f32(cover) * mean_normal_at(o2, a);
+            g_w += f32(cover);
         }
     }
     return g_n;
@@ -407,6 +417,28 @@ fn start_run(j: u32, limit: f32) {
 // along `d`: the side of the sheet the ray comes from. Mirror: facing.
 fn facing(n: vec3<f32>, d: vec3<f32>) -> vec3<f32> {
     return select(n, -n, dot(n, d) > 0.0);
+}
+
+// The mean of max(0, n·l) over normals of mean direction `n` and resultant length `spread`, all
+// turned toward the viewer at `v`: the share `spread` as one normal, the rest as spread evenly
+// over the viewer's hemisphere ((1 + l·v) / 4 for that). Mirror: diffuse.
+fn diffuse(n: vec3<f32>, spread: f32, v: vec3<f32>, l: vec3<f32>) -> f32 {
+    let p = clamp(2.0 * spread - 1.0, 0.0, 1.0);
+    return p * max(0.0, dot(n, l)) + (1.0 - p) * 0.25 * (1.0 + dot(l, v));
+}
+
+// How much more of a thicker voxel's layer the ray along `d` meets than the projection along
+// `dom` shows: the projections' densities ρ weighted by how far the ray travels along each axis
+// in the layer, |(d ∘ ρ)| / (|d_dom| ρ_dom) ≥ 1. Isotropic content (ρ alike) gives the path
+// through the layer, 1 / |d_dom|; sheets the ray runs along (ρ ≈ 0 across the axis it also
+// travels) add nothing for it: vertical leaves seen from slightly above are not thickened.
+// Mirror: layer_path.
+fn layer_path(d: vec3<f32>, rho: vec3<f32>, dom: u32) -> f32 {
+    let r = abs(d[dom]) * rho[dom];
+    if (r <= 0.0) {
+        return 1.0;
+    }
+    return clamp(length(abs(d) * rho) / r, 1.0, 8.0);
 }
 
 // A thicker voxel's samples as met over a path of `l` layers (l = 1 / |d_dom| ≥ 1, the ray's path
@@ -572,6 +604,7 @@ fn run_step(shade: bool) -> u32 {
     let before = transmittance();
     let key = r_key0 + k;
     var gathered = vec3<f32>(0.0);
+    var gathered_w = 0.0;
     // What to composite: the beam's samples covered (ρ in the ablations). One call of
     // `composite` below: lavapipe pays for every inlined copy of its loops on every step.
     var c_rho = rhos[a];
@@ -603,10 +636,11 @@ fn run_step(shade: bool) -> u32 {
             }
         }
         gathered = gather(v, k, a, pm, min(w, 1.0), slope);
+        gathered_w = g_w;
         c_bits = g_bits;
         if (!sheet) {
             let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
-            c_bits = thickened(c_bits, own, 1.0 / abs(r_d[dom]), v, k);
+            c_bits = thickened(c_bits, own, layer_path(r_d, rhos, dom), v, k);
         }
     } else {
         c_bits = payload_all[o5 + 1u + a];
@@ -626,26 +660,33 @@ fn run_step(shade: bool) -> u32 {
         // in a thicker voxel the visible normals of the three axes, each turned toward the
         // viewer and weighted by its projected share |d_a|·ρ_a. Then to world (R = (Rᵀ)ᵀ).
         var n = gathered;
-        if (sheet && dot(n, n) == 0.0) {
-            n = normal_at(o5, a);
+        var wn = gathered_w;
+        if (sheet && wn == 0.0) {
+            n = mean_normal_at(o5, a);
+            wn = 1.0;
         }
-        if (dot(n, n) > 0.0) {
+        if (wn > 0.0) {
             n = facing(n, r_d);
         } else {
-            let n0 = normal_at(o5, 0u);
-            let n1 = normal_at(o5, 1u);
-            let n2 = normal_at(o5, 2u);
+            let n0 = mean_normal_at(o5, 0u);
+            let n1 = mean_normal_at(o5, 1u);
+            let n2 = mean_normal_at(o5, 2u);
             n = abs(r_d.x) * rhos.x * select(n0, -n0, r_d.x > 0.0)
                 + abs(r_d.y) * rhos.y * select(n1, -n1, r_d.y > 0.0)
                 + abs(r_d.z) * rhos.z * select(n2, -n2, r_d.z > 0.0);
+            wn = dot(abs(r_d), rhos);
         }
-        if (dot(n, n) > 0.0) {
+        // How far the normals behind n agree (1: one orientation).
+        var spread = 1.0;
+        if (dot(n, n) > 0.0 && wn > 0.0) {
+            spread = min(length(n) / wn, 1.0);
             n = normalize(n);
         } else {
             n = normal_at(o5, a);
             if (r_d[a] > 0.0) {
                 n = -n;
             }
+            spread = dequantize_unit(payload_all[o5 + 6u] >> (8u * a));
         }
         n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
         var alb = rp.textures[r_tx].albedo.xyz;
@@ -653,7 +694,7 @@ fn run_step(shade: bool) -> u32 {
             alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
         }
         alb *= ins.tint.xyz;
-        m.sun += alpha * alb * rp.sun.w * max(0.0, dot(n, rp.sun.xyz));
+        m.sun += alpha * alb * rp.sun.w * diffuse(n, spread, -ray_d, rp.sun.xyz);
         m.amb += alpha * alb * rp.albedo.w;
         if (m.hit_t < 0.0 && after <= 0.5) {
             m.hit_t = t_step * r_sh;

@@ -259,6 +259,9 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     atomicAdd(&sums[s + 7u], fix(area * nn.x * nn.y));
     atomicAdd(&sums[s + 8u], fix(area * nn.x * nn.z));
     atomicAdd(&sums[s + 9u], fix(area * nn.y * nn.z));
+    atomicAdd(&sums[s + 10u], fix(area * abs(nn.x)));
+    atomicAdd(&sums[s + 11u], fix(area * abs(nn.y)));
+    atomicAdd(&sums[s + 12u], fix(area * abs(nn.z)));
     return;
 }
 
@@ -322,8 +325,12 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     let nx = axis_normal(vec3<f32>(xx, xy, xz), 0u);
     let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
     let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
+    // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis (1: one orientation; less where the
+    // voxel's surfaces face several ways and one normal would light all of them alike).
+    let proj = vec3<f32>(f32(atomicLoad(&sums[s + 10u])), f32(atomicLoad(&sums[s + 11u])), f32(atomicLoad(&sums[s + 12u])));
+    let spread = select(vec3<f32>(1.0), vec3<f32>(length(nx), length(ny), length(nz)) / proj, proj > vec3<f32>(0.0));
     let o = (wp.voxel_lo + v) * wp.stride;
-    store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz), o);
+    store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz, min(spread, vec3<f32>(1.0))), o);
     if (wp.has_albedo != 0u) {
         let area = f32(atomicLoad(&sums[s]));
         var alb = vec3<f32>(0.8);

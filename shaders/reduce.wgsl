@@ -201,6 +201,15 @@ fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
     return e;
 }
 
+// The parent's visible normal: the children's mean normals summed, or, where those cancel, their
+// unit normals.
+fn mean_normal(n: vec3<f32>, unit: vec3<f32>, a: u32) -> vec3<f32> {
+    if (dot(n, n) > 1.0e-12) {
+        return n;
+    }
+    return or_nonzero(unit, a);
+}
+
 // A child's slab as its parent sees it: the extreme values of n_p·(q − ½) over the child box ∩
 // the child slab (vertices: the box corners inside the slab, the box edges' crossings of its two
 // planes), q in parent-local coordinates, the child at `off` ∈ {0, 1}³ halves. Mirror:
@@ -267,6 +276,12 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     var nx = vec3<f32>(0.0);
     var ny = vec3<f32>(0.0);
     var nz = vec3<f32>(0.0);
+    // The children's unit normals weighted by coverage (the direction where their mean
+    // resultants cancel) and the coverage itself (the spread's denominator).
+    var ux0 = vec3<f32>(0.0);
+    var uy0 = vec3<f32>(0.0);
+    var uz0 = vec3<f32>(0.0);
+    var rsum = vec3<f32>(0.0);
     var alb = vec3<f32>(0.0);
     var wsum = 0.0;
     var iso = 0.0;
@@ -276,7 +291,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (o == EMPTY) {
             continue;
         }
-        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u], child_payload[o + 4u], child_payload[o + 5u]);
+        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u], child_payload[o + 4u], child_payload[o + 5u], child_payload[o + 6u]);
         let qx = d.y + 2u * d.z;
         let qy = d.z + 2u * d.x;
         let qz = d.x + 2u * d.y;
@@ -302,9 +317,13 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
             mz1[qz] = v.mask.z;
         }
         iso += v.iso / 8.0;
-        nx += v.rho.x * v.nx;
-        ny += v.rho.y * v.ny;
-        nz += v.rho.z * v.nz;
+        nx += v.rho.x * v.spread.x * v.nx;
+        ny += v.rho.y * v.spread.y * v.ny;
+        nz += v.rho.z * v.spread.z * v.nz;
+        ux0 += v.rho.x * v.nx;
+        uy0 += v.rho.y * v.ny;
+        uz0 += v.rho.z * v.nz;
+        rsum += v.rho;
         if (rp.flags.x != 0u) {
             let wt = v.rho.x + v.rho.y + v.rho.z + 1.0e-3;
             alb += wt * unpack_rgb8(child_payload[o + PAYLOAD_WORDS]);
@@ -317,7 +336,9 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
-    let words = encode_voxel(prho, iso, pmask, or_nonzero(nx, 0u), or_nonzero(ny, 1u), or_nonzero(nz, 2u));
+    let spread = select(vec3<f32>(1.0), vec3<f32>(length(nx), length(ny), length(nz)) / rsum, rsum > vec3<f32>(0.0));
+    let words = encode_voxel(prho, iso, pmask, mean_normal(nx, ux0, 0u), mean_normal(ny, uy0, 1u), mean_normal(nz, uz0, 2u),
+        min(spread, vec3<f32>(1.0)));
     store_voxel(words, o);
     // The slab: each child's box ∩ slab, bounded along the parent's own stored normal.
     let np = oct_decode(normal_bits(words.b.y, words.b.z, slab_axis(decode_rho(words.a.x))));

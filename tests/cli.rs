@@ -855,6 +855,7 @@ fn every_flag_has_a_help_line() {
         &["bench"],
         &["gen", "bamboo"],
         &["gen", "grating"],
+        &["gen", "leaves"],
         &["gen", "grove"],
     ];
     for cmd in commands {

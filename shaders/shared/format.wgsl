@@ -18,6 +18,12 @@
 //                                      2/255 over [−1, 1], rounded outward), n* the visible
 //                                      normal of the densest axis (slab_axis); it tells a ray
 //                                      that passes the voxel's surface from one that crosses it
+//   w6: s_x | s_y << 8 | s_z << 16    per-axis spread of the normals behind n_a: the length of
+//                                     their mean (each unit normal flipped toward +a, weighted by
+//                                     projected area), u8 fraction of 255; 1 where the voxel's
+//                                     surfaces face one way, less where they face several (a
+//                                     clump of leaves), so shading can light them as a
+//                                     distribution rather than all as if they faced n_a
 
 
 // Where mask cell (cu, cv) samples at level 0: sample j (0, 1) of the cell's 4×4 payload
@@ -120,9 +126,11 @@ struct Voxel {
     nx: vec3<f32>,
     ny: vec3<f32>,
     nz: vec3<f32>,
+    // per axis: the mean resultant length of the normals behind that axis's visible normal
+    spread: vec3<f32>,
 }
 
-fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32) -> Voxel {
+fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32, w6: u32) -> Voxel {
     var v: Voxel;
     v.rho = decode_rho(w0);
     v.iso = dequantize_unit(w0 >> 24u);
@@ -130,19 +138,23 @@ fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32) -> Voxel {
     v.nx = oct_decode(w4 & 0xffffu);
     v.ny = oct_decode(w4 >> 16u);
     v.nz = oct_decode(w5 & 0xffffu);
+    v.spread = decode_rho(w6);
     return v;
 }
 
 struct Words {
     a: vec3<u32>,
     b: vec3<u32>,
+    c: u32,
 }
 
-fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>) -> Words {
+fn encode_voxel(rho: vec3<f32>, iso: f32, mask: vec3<u32>, nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>, spread: vec3<f32>) -> Words {
     let w0 = quantize_unit(rho.x) | (quantize_unit(rho.y) << 8u) | (quantize_unit(rho.z) << 16u)
         | (quantize_unit(iso) << 24u);
     let w4 = oct_encode(nx) | (oct_encode(ny) << 16u);
-    return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz) | (255u << 24u)));
+    let w6 = quantize_unit(spread.x) | (quantize_unit(spread.y) << 8u) | (quantize_unit(spread.z) << 16u)
+        | (255u << 24u);
+    return Words(vec3<u32>(w0, mask.x, mask.y), vec3<u32>(mask.z, w4, oct_encode(nz) | (255u << 24u)), w6);
 }
 
 

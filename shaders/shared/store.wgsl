@@ -7,4 +7,5 @@ fn store_voxel(w: Words, o: u32) {
     payload_out[o + 3u] = w.b.x;
     payload_out[o + 4u] = w.b.y;
     payload_out[o + 5u] = w.b.z;
+    payload_out[o + 6u] = w.c;
 }

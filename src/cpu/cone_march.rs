@@ -54,6 +54,23 @@ impl State {
     }
 }
 
+/// The shader's `layer_path`: how much more of a thicker voxel's layer the ray along `d` meets
+/// than the projection along `dom` shows, |(d ∘ ρ)| / (|d_dom| ρ_dom), in [1, 8].
+fn layer_path(d: Vec3, rho: Vec3, dom: usize) -> f32 {
+    let r = d[dom].abs() * rho[dom];
+    if r <= 0.0 {
+        return 1.0;
+    }
+    ((d.abs() * rho).length() / r).clamp(1.0, 8.0)
+}
+
+/// The shader's `diffuse`: the mean of max(0, n·l) over normals of mean direction `n` and
+/// resultant length `spread`, all turned toward the viewer at `v`.
+fn diffuse(n: Vec3, spread: f32, v: Vec3, l: Vec3) -> f32 {
+    let p = (2.0 * spread - 1.0).clamp(0.0, 1.0);
+    p * n.dot(l).max(0.0) + (1.0 - p) * 0.25 * (1.0 + l.dot(v))
+}
+
 /// The shader's `facing`: a surface normal (either side) turned toward a viewer looking along
 /// `d`, the side of the sheet the ray comes from.
 fn facing(n: Vec3, d: Vec3) -> Vec3 {
@@ -258,7 +275,8 @@ impl Ctx<'_> {
     /// cone, at most a voxel), centred on `pm` (voxel-local) in voxel `x` of level `k`: cell
     /// (cu, cv) reads both samples of the mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋,
     /// ⌊4·pm_v + bw·(cv − 1.5)⌋, in the voxel or the neighbour across a side. Returns the
-    /// beam's samples covered and the normal of what was read, weighted by coverage. Each cell
+    /// beam's samples covered and, when it read any covered, the sum of the mean normals
+    /// (normal × spread) of what was read, weighted by coverage, and that weight. Each cell
     /// reads the voxel along `a` that holds the plane through `pm` with depth slope `slope` (a
     /// sheet continues into the voxels above and below; 0 for a thick voxel).
     #[allow(clippy::too_many_arguments)]
@@ -272,10 +290,11 @@ impl Ctx<'_> {
         bw: f32,
         slope: [f32; 2],
         dims: [i32; 3],
-    ) -> (u32, Option<Vec3>) {
+    ) -> (u32, Option<(Vec3, f32)>) {
         let (u, w) = (((a + 1) % 3) as usize, ((a + 2) % 3) as usize);
         let mut bits = 0u32;
         let mut n = Vec3::ZERO;
+        let mut wn = 0.0f32;
         let lane = |c: u32| (c as f32 - 1.5) * bw;
         for cv in 0..4u32 {
             let gw = (4.0 * pm[w] + lane(cv)).floor() as i32;
@@ -298,11 +317,11 @@ impl Ctx<'_> {
                 let to = cu + 4 * cv;
                 let (b0, b1) = ((m >> c) & 1, (m >> (16 + c)) & 1);
                 bits |= (b0 << to) | (b1 << (16 + to));
-                n += (b0 + b1) as f32 * f3(sv.normal[a as usize]);
+                n += (b0 + b1) as f32 * sv.spread[a as usize] as f32 * f3(sv.normal[a as usize]);
+                wn += (b0 + b1) as f32;
             }
         }
-        let n = (n.length() > 0.0).then(|| n.normalize());
-        (bits, n)
+        (bits, (wn > 0.0).then_some((n, wn)))
     }
 
     fn sh(&self, inst: u32) -> f32 {
@@ -438,7 +457,7 @@ impl Ctx<'_> {
         };
         let before = r.st.transmittance();
         let key = a_j.inst * 16 + k;
-        let mut gathered: Option<Vec3> = None;
+        let mut gathered: Option<(Vec3, f32)> = None;
         let exponential = self.rp.flags[0] == 1;
         if beside_wall {
             r.st.composite(rho3[a as usize], u32::MAX, a, key, depth);
@@ -465,7 +484,13 @@ impl Ctx<'_> {
             let (mut bits, n) = self.gather(tx, k, x, a, pm, w.min(1.0), slope, dims);
             if !sheet {
                 let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
-                bits = thickened(bits, own, 1.0 / d[dom as usize].abs(), v, k);
+                bits = thickened(
+                    bits,
+                    own,
+                    layer_path(d, Vec3::from(rho3), dom as usize),
+                    v,
+                    k,
+                );
             }
             gathered = n;
             r.st.composite(rho3[a as usize], bits, a, key, depth);
@@ -480,17 +505,25 @@ impl Ctx<'_> {
             // normal where the beam read its neighbours).
             // A stored normal faces +ax: turned toward the viewer.
             let toward = |n: Vec3, ax: usize| if d[ax] > 0.0 { -n } else { n };
-            let mut n = match gathered {
-                Some(g) => facing(g, d),
-                None if sheet => facing(f3(vx.normal[a as usize]), d),
-                None => (0..3)
-                    .map(|ax| d[ax].abs() * rho3[ax] * toward(f3(vx.normal[ax]), ax))
-                    .sum(),
+            let mean = |ax: usize| vx.spread[ax] as f32 * f3(vx.normal[ax]);
+            let (mut n, wn) = match gathered {
+                Some((g, wn)) => (facing(g, d), wn),
+                None if sheet => (facing(mean(a as usize), d), 1.0),
+                None => (
+                    (0..3)
+                        .map(|ax| d[ax].abs() * rho3[ax] * toward(mean(ax), ax))
+                        .sum(),
+                    (0..3).map(|ax| d[ax].abs() * rho3[ax]).sum(),
+                ),
             };
-            if n.length() > 0.0 {
+            // How far the normals behind n agree (1: one orientation).
+            let spread;
+            if n.length() > 0.0 && wn > 0.0 {
+                spread = (n.length() / wn).min(1.0);
                 n = n.normalize();
             } else {
                 n = toward(f3(vx.normal[a as usize]), a as usize);
+                spread = vx.spread[a as usize] as f32;
             }
             n = v3(ins.rot0) * n.x + v3(ins.rot1) * n.y + v3(ins.rot2) * n.z;
             let alb = match vx.albedo {
@@ -499,7 +532,7 @@ impl Ctx<'_> {
             } * v3(ins.tint);
             let alpha = before - after;
             let l = v3(self.rp.sun);
-            r.m.sun += alpha * alb * self.rp.sun[3] * n.dot(l).max(0.0);
+            r.m.sun += alpha * alb * self.rp.sun[3] * diffuse(n, spread, -r.d, l);
             r.m.amb += alpha * alb * self.rp.albedo[3];
             if r.m.hit_t < 0.0 && after <= 0.5 {
                 r.m.hit_t = t * ins.rot0[3];

@@ -96,8 +96,8 @@ pub fn permute(p: [f64; 3], a: usize) -> [f64; 3] {
 #[derive(Clone, Default)]
 struct Accum {
     coverage: [[u32; 8]; 3],
-    /// area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz), fixed point
-    sums: [i64; 10],
+    /// area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz), area·|n| (x y z), fixed point
+    sums: [i64; 13],
 }
 
 fn fix(x: f64) -> i64 {
@@ -151,6 +151,9 @@ fn add_piece(m: &GridMesh, t: usize, x: [i64; 3], has_albedo: bool, acc: &mut Ac
     for (i, p) in prods.iter().enumerate() {
         acc.sums[4 + i] += fix(area * p);
     }
+    for a in 0..3 {
+        acc.sums[10 + a] += fix(area * nn[a].abs());
+    }
 }
 
 fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
@@ -184,6 +187,15 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
         axis_normal([s[7], s[5], s[9]], 1),
         axis_normal([s[8], s[9], s[6]], 2),
     ];
+    // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis.
+    let spread = [0, 1, 2].map(|a| {
+        let l = normals[a].iter().map(|c| c * c).sum::<f64>().sqrt();
+        if s[10 + a] > 0.0 {
+            (l / s[10 + a]).min(1.0)
+        } else {
+            1.0
+        }
+    });
     let albedo = has_albedo.then(|| {
         if s[0] > 0.0 {
             [s[1] / s[0], s[2] / s[0], s[3] / s[0]]
@@ -191,7 +203,14 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
             [0.8; 3]
         }
     });
-    format::encode(rho, rho[0].max(rho[1]).max(rho[2]), mask, normals, albedo)
+    format::encode(
+        rho,
+        rho[0].max(rho[1]).max(rho[2]),
+        mask,
+        normals,
+        spread,
+        albedo,
+    )
 }
 
 /// The level-0 level the GPU must produce from `pool` (the mirror's or the GPU's occupancy).

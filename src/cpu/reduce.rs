@@ -106,6 +106,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
         let mut rho = [0.0; 3];
         let mut mask = [0u32; 3];
         let mut normal = [[0.0; 3]; 3];
+        let mut spread = [1.0; 3];
         for a in 0..3 {
             let (u, v) = ((a + 1) % 3, (a + 2) % 3);
             let mut sum = 0.0;
@@ -121,11 +122,24 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
                 mask[a] |= bits;
             }
             rho[a] = sum / 4.0;
-            let mut n = [0.0; 3];
+            // The children's mean normals (unit normal × spread) weighted by coverage; where
+            // those cancel, their unit normals.
+            let (mut n, mut unit, mut wsum) = ([0.0; 3], [0.0; 3], 0.0);
             for c in present.iter().flatten() {
                 for i in 0..3 {
-                    n[i] += c.rho[a] * c.normal[a][i];
+                    n[i] += c.rho[a] * c.spread[a] * c.normal[a][i];
+                    unit[i] += c.rho[a] * c.normal[a][i];
                 }
+                wsum += c.rho[a];
+            }
+            let len = n.iter().map(|x| x * x).sum::<f64>().sqrt();
+            spread[a] = if wsum > 0.0 {
+                (len / wsum).min(1.0)
+            } else {
+                1.0
+            };
+            if len * len <= 1e-12 {
+                n = unit;
             }
             if n.iter().all(|&x| x == 0.0) {
                 n[a] = 1.0;
@@ -145,7 +159,7 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
             c.map(|x| x / wsum)
         });
         let iso = present.iter().flatten().map(|c| c.iso / 8.0).sum();
-        let mut w = format::encode(rho, iso, mask, normal, albedo);
+        let mut w = format::encode(rho, iso, mask, normal, spread, albedo);
         // The slab: each child's box ∩ slab, bounded along the parent's own (stored) normal.
         let np = format::decode(&w);
         let np = np.normal[np.slab_axis()];

@@ -7,16 +7,25 @@ use glam::DVec3;
 use std::fmt::Write as _;
 
 #[derive(Default)]
-struct Builder {
+pub(crate) struct Builder {
     v: Vec<DVec3>,
     /// (material, triangle)
     f: Vec<(usize, [u32; 3])>,
 }
 
 const CULM: usize = 0;
-const LEAF: usize = 1;
+pub(crate) const LEAF: usize = 1;
 const MATERIALS: [(&str, [f64; 3]); 2] =
     [("culm", [0.55, 0.58, 0.26]), ("leaf", [0.22, 0.45, 0.12])];
+
+/// Which parts of the clump to write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Parts {
+    /// Culms, branches and leaves.
+    All,
+    /// The leaves alone (the same leaves as `All`): foliage without the culms' surfaces.
+    Leaves,
+}
 
 impl Builder {
     fn vert(&mut self, p: DVec3) -> u32 {
@@ -53,8 +62,8 @@ impl Builder {
         }
     }
 
-    /// A lanceolate leaf from `base` along `dir`, folded slightly along its midrib: 6 triangles.
-    fn leaf(&mut self, base: DVec3, dir: DVec3, normal: DVec3, len: f64, width: f64) {
+    /// A lanceolate leaf from `base` along `dir`, folded slightly along its midrib: 8 triangles.
+    pub(crate) fn leaf(&mut self, base: DVec3, dir: DVec3, normal: DVec3, len: f64, width: f64) {
         let dir = dir.normalize();
         let side = dir.cross(normal).normalize();
         let droop = DVec3::new(0.0, -1.0, 0.0);
@@ -86,6 +95,11 @@ impl Builder {
 
 /// Generates the clump; returns (OBJ text, MTL text). `mtl_name` is referenced by `mtllib`.
 pub fn generate(seed: u64, mtl_name: &str) -> (String, String) {
+    generate_parts(seed, mtl_name, Parts::All)
+}
+
+/// The clump's `parts`: (OBJ text, MTL text).
+pub fn generate_parts(seed: u64, mtl_name: &str, parts: Parts) -> (String, String) {
     let mut rng = SplitMix64(seed ^ 0x6261_6d62_6f6f);
     let mut b = Builder::default();
     let culms = 9;
@@ -142,41 +156,92 @@ pub fn generate(seed: u64, mtl_name: &str) -> (String, String) {
             }
         }
     }
-    let mut obj = String::new();
-    let _ = writeln!(
-        obj,
-        "# hitex procedural bamboo clump, seed {seed}; {} triangles",
-        b.f.len()
-    );
-    let _ = writeln!(obj, "mtllib {mtl_name}");
-    for p in &b.v {
-        let _ = writeln!(obj, "v {:.5} {:.5} {:.5}", p.x, p.y, p.z);
-    }
-    for (m, (name, _)) in MATERIALS.iter().enumerate() {
-        let _ = writeln!(obj, "o {name}\nusemtl {name}");
-        for (_, t) in b.f.iter().filter(|(fm, _)| *fm == m) {
-            let _ = writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+    let title = match parts {
+        Parts::All => format!("bamboo clump, seed {seed}"),
+        Parts::Leaves => format!("bamboo clump's leaves alone, seed {seed}"),
+    };
+    let keep = |m: usize| parts == Parts::All || m == LEAF;
+    b.obj_mtl(&title, mtl_name, keep)
+}
+
+impl Builder {
+    /// The OBJ (triangles of the materials `keep` takes and the vertices they use, in
+    /// order) and its MTL, with fixed formatting so the bytes are the same on every machine.
+    pub(crate) fn obj_mtl(
+        &self,
+        title: &str,
+        mtl_name: &str,
+        keep: impl Fn(usize) -> bool,
+    ) -> (String, String) {
+        let mut used = vec![false; self.v.len()];
+        for (_, t) in self.f.iter().filter(|(m, _)| keep(*m)) {
+            for &i in t {
+                used[i as usize] = true;
+            }
         }
+        let mut index = vec![0u32; self.v.len()];
+        let mut n = 0;
+        for (i, u) in used.iter().enumerate() {
+            index[i] = n;
+            n += *u as u32;
+        }
+        let tris = self.f.iter().filter(|(m, _)| keep(*m)).count();
+        let mut obj = String::new();
+        let _ = writeln!(obj, "# hitex procedural {title}; {tris} triangles");
+        let _ = writeln!(obj, "mtllib {mtl_name}");
+        for p in self
+            .v
+            .iter()
+            .zip(&used)
+            .filter(|(_, u)| **u)
+            .map(|(p, _)| p)
+        {
+            let _ = writeln!(obj, "v {:.5} {:.5} {:.5}", p.x, p.y, p.z);
+        }
+        for (m, (name, _)) in MATERIALS.iter().enumerate().filter(|(m, _)| keep(*m)) {
+            let _ = writeln!(obj, "o {name}\nusemtl {name}");
+            for (_, t) in self.f.iter().filter(|(fm, _)| *fm == m) {
+                let t = t.map(|i| index[i as usize] + 1);
+                let _ = writeln!(obj, "f {} {} {}", t[0], t[1], t[2]);
+            }
+        }
+        let mut mtl = String::from("# hitex procedural bamboo materials\n");
+        for (name, kd) in MATERIALS {
+            let _ = writeln!(
+                mtl,
+                "newmtl {name}\nKd {:.3} {:.3} {:.3}",
+                kd[0], kd[1], kd[2]
+            );
+        }
+        (obj, mtl)
     }
-    let mut mtl = String::from("# hitex procedural bamboo materials\n");
-    for (name, kd) in MATERIALS {
-        let _ = writeln!(
-            mtl,
-            "newmtl {name}\nKd {:.3} {:.3} {:.3}",
-            kd[0], kd[1], kd[2]
-        );
-    }
-    (obj, mtl)
 }
 
 /// Writes the bamboo to `out` (OBJ) with its MTL beside it (same stem), the MTL first.
 pub fn write(seed: u64, out: &std::path::Path) -> crate::error::Result<std::path::PathBuf> {
+    write_parts(seed, Parts::All, out)
+}
+
+/// Writes the clump's `parts` to `out` (OBJ) with its MTL beside it (same stem), the MTL first.
+pub fn write_parts(
+    seed: u64,
+    parts: Parts,
+    out: &std::path::Path,
+) -> crate::error::Result<std::path::PathBuf> {
+    write_obj(out, |mtl_name| generate_parts(seed, mtl_name, parts))
+}
+
+/// Writes an OBJ made by `make(mtl name)` to `out` and its MTL beside it, the MTL first.
+pub(crate) fn write_obj(
+    out: &std::path::Path,
+    make: impl FnOnce(&str) -> (String, String),
+) -> crate::error::Result<std::path::PathBuf> {
     let mtl_path = out.with_extension("mtl");
     let mtl_name = mtl_path
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("bamboo.mtl");
-    let (obj, mtl) = generate(seed, mtl_name);
+    let (obj, mtl) = make(mtl_name);
     crate::output::write_atomic(&mtl_path, mtl.as_bytes())?;
     crate::output::write_atomic(out, obj.as_bytes())?;
     Ok(mtl_path)

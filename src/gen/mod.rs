@@ -1,6 +1,8 @@
-//! Procedural test assets: the bamboo, the grove of bamboo instances, gratings and their seeded random numbers.
+//! Procedural test assets: the bamboo (whole or its leaves), a clump of random leaves, the grove of
+//! bamboo instances, gratings and their seeded random numbers.
 
 pub mod bamboo;
+pub mod clump;
 pub mod grating;
 pub mod grove;
 pub mod rng;

@@ -1,7 +1,9 @@
 //! The light every renderer shades with (DESIGN "Shading model"), defined once so the three
 //! renderers and the bench cannot drift apart:
 //!     L = albedo · (E/π · max(0, n·l) · V + A)
-//! with V = 1 unless shadows are on.
+//! with V = 1 unless shadows are on. The cone march, which shades a voxel's aggregate of
+//! surfaces, takes max(0, n·l) as its mean over the voxel's normals (their mean direction and
+//! spread, `diffuse` in the shader): prefiltered like the coverage.
 
 use glam::DVec3;
 

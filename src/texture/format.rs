@@ -1,7 +1,7 @@
 //! The voxel payload format (mirror of `shaders/format.wgsl`; see there for the word layout).
 
 /// Payload words per voxel without albedo (one more with it).
-pub const PAYLOAD_WORDS: u32 = 6;
+pub const PAYLOAD_WORDS: u32 = 7;
 /// Coverage samples per voxel edge: the level-0 densities and masks come from SAMPLES² points of
 /// each cross-section (two rows of 16 bits per word in the payload pass's scratch).
 pub const SAMPLES: usize = 16;
@@ -9,8 +9,8 @@ pub const SAMPLES: usize = 16;
 pub const FIX: f64 = 65536.0;
 /// The payload pass's scratch words per voxel: 3 axes × SAMPLES² coverage bits, then the fixed-point sums.
 pub const COVERAGE_WORDS: u64 = (3 * SAMPLES * SAMPLES / 32) as u64;
-/// Area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz).
-pub const SUM_WORDS: u64 = 10;
+/// Area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz), area·|n| (x y z).
+pub const SUM_WORDS: u64 = 13;
 
 /// Payload words per voxel: the albedo word only when the scene's albedo varies.
 pub fn stride(has_albedo: bool) -> u32 {
@@ -77,6 +77,10 @@ pub struct Voxel {
     pub mask: [u32; 3],
     /// Visible normal facing +a, per axis a.
     pub normal: [[f64; 3]; 3],
+    /// Per axis: the mean resultant length of the normals behind `normal` (1: all one way; less
+    /// where the voxel's surfaces face several ways, which shading needs: one normal would light
+    /// a clump of leaves as if every leaf faced it).
+    pub spread: [f64; 3],
     /// The surface slab: every point p of the voxel's surface has d = n·(p − ½) (voxel-local
     /// units) in [lo, hi], n the visible normal of the densest axis (`slab_axis`).
     pub slab: [f64; 2],
@@ -140,16 +144,23 @@ pub fn decode(w: &[u32]) -> Voxel {
             oct_decode(w[5] & 0xffff),
         ],
         slab: [slab_dequantize(w[5] >> 16), slab_dequantize(w[5] >> 24)],
+        spread: [
+            dequantize_unit(w[6]),
+            dequantize_unit(w[6] >> 8),
+            dequantize_unit(w[6] >> 16),
+        ],
         albedo: w.get(PAYLOAD_WORDS as usize).map(|&c| unpack_rgb8(c)),
     }
 }
 
-/// Encodes rho, masks and normals (and albedo when given) into `stride(albedo.is_some())` words.
+/// Encodes rho, masks, normals (any length: only their direction is kept) and their spreads
+/// (and albedo when given) into `stride(albedo.is_some())` words.
 pub fn encode(
     rho: [f64; 3],
     iso: f64,
     mask: [u32; 3],
     normal: [[f64; 3]; 3],
+    spread: [f64; 3],
     albedo: Option<[f64; 3]>,
 ) -> Vec<u32> {
     let mut w = vec![
@@ -162,6 +173,10 @@ pub fn encode(
         mask[2],
         oct_encode(normal[0]) | (oct_encode(normal[1]) << 16),
         oct_encode(normal[2]) | (255 << 24),
+        quantize_unit(spread[0])
+            | (quantize_unit(spread[1]) << 8)
+            | (quantize_unit(spread[2]) << 16)
+            | (255 << 24),
     ];
     if let Some(a) = albedo {
         w.push(pack_rgba8(a));

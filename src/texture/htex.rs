@@ -16,7 +16,8 @@ use crate::texture::pyramid::{level_count, Level, Pyramid};
 pub const MAGIC: &[u8; 8] = b"HITEX3D\0";
 /// 2: payload word 5 carries the surface slab (version-1 files lack it: rebuild them).
 /// 3: the mask words hold 32 coverage samples per axis, not touched / full cells (rebuild).
-pub const VERSION: u32 = 3;
+/// 4: payload word 6 carries the normals' spread (rebuild).
+pub const VERSION: u32 = 4;
 
 /// FNV-1a 64 of `bytes`: the checksum of saved pyramids (and the bench's cache keys).
 pub fn fnv1a(bytes: &[u8]) -> u64 {

@@ -26,12 +26,13 @@ fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
 
 /// Agreement of two levels with the same occupancy, as (max |Δρ| or |Δiso| in 1/255 steps, share of voxels
 /// with any |Δρ| > 1 step, share with a mask difference, max normal angle among voxels with
-/// |ρ| ≥ 0.1 on that axis, max albedo step).
-fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
+/// |ρ| ≥ 0.1 on that axis, max albedo step, max normal-spread step among those).
+fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32, u32) {
     assert_eq!(a.pool, b.pool, "occupancy differs");
     assert_eq!(a.stride, b.stride);
     let (va, vb) = (voxels(a), voxels(b));
     let (mut max_d, mut big, mut masks, mut ang, mut alb) = (0u32, 0usize, 0usize, 0f64, 0u32);
+    let mut spread = 0u32;
     for ((_, x), (_, y)) in va.iter().zip(&vb) {
         let mut over = false;
         let di =
@@ -44,6 +45,8 @@ fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
             over |= d > 1;
             if x.rho[k] >= 0.1 && y.rho[k] >= 0.1 {
                 ang = ang.max(angle_deg(x.normal[k], y.normal[k]));
+                let ds = ((x.spread[k] - y.spread[k]).abs() * 255.0).round() as u32;
+                spread = spread.max(ds);
             }
         }
         big += over as usize;
@@ -55,17 +58,17 @@ fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32) {
         }
     }
     let n = va.len().max(1) as f64;
-    (max_d, big as f64 / n, masks as f64 / n, ang, alb)
+    (max_d, big as f64 / n, masks as f64 / n, ang, alb, spread)
 }
 
 fn payload_vs_mirror(label: &str, m: &GridMesh) {
     let p = gpu_pyramid(m);
     let l0 = &p.levels[0];
     let mirror = hitex::cpu::payload::level0(m, &l0.pool);
-    let (max_d, big, masks, ang, alb) = agreement(l0, &mirror);
+    let (max_d, big, masks, ang, alb, spr) = agreement(l0, &mirror);
     eprintln!(
         "{label}: level 0 GPU vs mirror over {} voxels: max |Δρ| {max_d}/255, >1 step {:.4}%, \
-         mask differs {:.4}%, max normal angle {ang:.2}°, max albedo step {alb}",
+         mask differs {:.4}%, max normal angle {ang:.2}°, max albedo step {alb}, max spread step {spr}",
         l0.voxels(),
         big * 100.0,
         masks * 100.0
@@ -87,13 +90,15 @@ fn payload_vs_mirror(label: &str, m: &GridMesh) {
     );
     assert!(ang <= 2.0, "{label}: normals differ by {ang:.2}°");
     assert!(alb <= 1, "{label}: albedo differs by {alb} steps");
+    // The spread: a ratio of f32 fixed-point sums (f64 in the mirror), one u8 step.
+    assert!(spr <= 1, "{label}: normal spreads differ by {spr} steps");
     for (k, l) in p.levels.iter().enumerate().skip(1) {
         let child = &p.levels[k - 1];
         let mirror = hitex::cpu::reduce::reduce(child, l.grid());
-        let (max_d, big, masks, ang, alb) = agreement(l, &mirror);
+        let (max_d, big, masks, ang, alb, spr) = agreement(l, &mirror);
         eprintln!(
             "{label}: level {k} GPU vs mirror over {} voxels: max |Δρ| {max_d}/255, >1 step {:.4}%, \
-             masks {:.4}%, normal {ang:.2}°, albedo {alb}",
+             masks {:.4}%, normal {ang:.2}°, albedo {alb}, spread {spr}",
             l.voxels(),
             big * 100.0,
             masks * 100.0
@@ -101,7 +106,7 @@ fn payload_vs_mirror(label: &str, m: &GridMesh) {
         // Same inputs (the GPU's level k−1), f32 vs f64 in the union and the normalization:
         // one quantization step at most; masks are integer ORs and must match.
         assert!(
-            max_d <= 1 && masks == 0.0 && ang <= 2.0 && alb <= 1,
+            max_d <= 1 && masks == 0.0 && ang <= 2.0 && alb <= 1 && spr <= 1,
             "{label}: level {k}"
         );
     }
@@ -345,5 +350,57 @@ fn slab_bounds_the_surface_at_every_level() {
                 "{name}: {loose} of {count} level-0 slabs loose"
             );
         }
+    }
+}
+
+/// The normals' spread (payload word 6): a sheet folded every voxel into ±45° slopes holds, in
+/// each voxel, normals (∓1, 1, 0)/√2 in equal parts, whose mean along y has length cos 45°; a
+/// flat sheet beside it has one normal. At every level, from the triangles (level 0) and from the
+/// children's mean normals (above); the GPU's against the mirror's is checked above.
+#[test]
+fn normal_spread_tells_a_folded_sheet_from_a_flat_one() {
+    let (mut p, mut t) = (Vec::new(), Vec::new());
+    let mut strip = |a: [f64; 3], b: [f64; 3]| {
+        let i = p.len() as u32;
+        p.extend([a, b, [b[0], b[1], 30.0], [a[0], a[1], 30.0]]);
+        t.extend([[i, i + 1, i + 2], [i, i + 2, i + 3]]);
+    };
+    for x in 2..30 {
+        let x = x as f64;
+        // Folded: up and down within one voxel layer (y in [8.25, 8.75]); flat at y = 20.5.
+        strip([x, 8.25, 2.0], [x + 0.5, 8.75, 2.0]);
+        strip([x + 0.5, 8.75, 2.0], [x + 1.0, 8.25, 2.0]);
+        strip([x, 20.5, 2.0], [x + 1.0, 20.5, 2.0]);
+    }
+    let mesh = Mesh::from_triangles("folded and flat", p, t);
+    let grid = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, [32; 3]).unwrap()).unwrap();
+    let pyr = gpu_pyramid(&grid);
+    for (k, l) in pyr.levels.iter().enumerate().take(4) {
+        let (mut folded, mut flat) = (Vec::new(), Vec::new());
+        for (x, v) in voxels(l) {
+            if v.rho[1] < 0.5 {
+                continue;
+            }
+            let y = (x[1] as f64 + 0.5) * (1 << k) as f64;
+            if y < 14.0 { &mut folded } else { &mut flat }.push(v.spread[1]);
+        }
+        let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len().max(1) as f64;
+        let lowest = flat.iter().cloned().fold(1.0, f64::min);
+        eprintln!(
+            "level {k}: folded spread {:.3} over {} voxels, flat min {lowest:.3} over {}",
+            mean(&folded),
+            folded.len(),
+            flat.len()
+        );
+        assert!(
+            !folded.is_empty() && !flat.is_empty(),
+            "level {k}: no voxels"
+        );
+        assert!(
+            (mean(&folded) - std::f64::consts::FRAC_1_SQRT_2).abs() <= 0.02,
+            "level {k}: folded sheet spread {:.3}, expected 0.707",
+            mean(&folded)
+        );
+        assert!(lowest >= 0.99, "level {k}: flat sheet spread {lowest:.3}");
     }
 }

@@ -263,6 +263,9 @@ pub enum GenCmd {
         /// Random seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Only its leaves (the same leaves; no culms or branches).
+        #[arg(long)]
+        leaves_only: bool,
         /// The mesh to write (.obj).
         #[arg(short = 'o', long)]
         out: PathBuf,
@@ -281,6 +284,18 @@ pub enum GenCmd {
         /// Plate i's strips moved by i·SHIFT strip widths.
         #[arg(long, default_value_t = 0.0)]
         shift: f64,
+        /// The mesh to write (.obj).
+        #[arg(short = 'o', long)]
+        out: PathBuf,
+    },
+    /// A clump of randomly turned leaves (foliage without culms), with its .mtl beside it.
+    Leaves {
+        /// Number of leaves.
+        #[arg(long, default_value_t = 2000)]
+        count: u32,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
         /// The mesh to write (.obj).
         #[arg(short = 'o', long)]
         out: PathBuf,

@@ -94,9 +94,19 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => compare(&reference, &test, json),
         Cmd::Gen {
-            what: GenCmd::Bamboo { seed, out },
+            what:
+                GenCmd::Bamboo {
+                    seed,
+                    leaves_only,
+                    out,
+                },
         } => {
-            let mtl = hitex::gen::bamboo::write(seed, &out)?;
+            let parts = if leaves_only {
+                hitex::gen::bamboo::Parts::Leaves
+            } else {
+                hitex::gen::bamboo::Parts::All
+            };
+            let mtl = hitex::gen::bamboo::write_parts(seed, parts, &out)?;
             eprintln!("hitex: wrote {} and {}", out.display(), mtl.display());
             Ok(())
         }
@@ -121,6 +131,16 @@ fn run(cli: Cli) -> Result<()> {
                 out.display(),
                 g.side
             );
+            Ok(())
+        }
+        Cmd::Gen {
+            what: GenCmd::Leaves { count, seed, out },
+        } => {
+            if count == 0 || count > 1 << 20 {
+                bail!("--count {count}: use 1..=1048576 leaves");
+            }
+            let mtl = hitex::gen::clump::write(count, seed, &out)?;
+            eprintln!("hitex: wrote {} and {}", out.display(), mtl.display());
             Ok(())
         }
         Cmd::Gen {
