@@ -8,6 +8,7 @@ use crate::common::fog;
 use crate::pyramid::gpu_pyramid;
 use crate::render::{gpu_render, settings};
 use glam::DVec3;
+use hitex::gen::bamboo::Parts;
 use hitex::gen::rng::SplitMix64;
 use hitex::render::camera::Camera;
 use hitex::render::light::Light;
@@ -97,34 +98,114 @@ fn a_fog_keeps_its_coverage_on_every_view_and_level() {
     assert!(failed.is_empty(), "{}", failed.join("; "));
 }
 
-/// The default scene, the default camera, `--resolution 512`, 256², forced levels 0–4 and auto.
-/// The issue's target is ±3 % at every level; these bounds hold what is reached (measured
-/// +3.0 / +5.0 / +7.3 / +6.9 / +6.0 %, auto +5.0 %) so that it cannot slip back (touched / full
-/// cell masks with path-length compositing: +13.1 / +16.1 / +16.8 / +15.7 / +18.5 %, auto
-/// +16.1 %; before path lengths: +14.9 / +22.2 / +30.1 / +37.1 / +46.3 %).
-#[test]
-fn the_bamboo_over_covers_no_more_than_measured() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
-    let mesh = Mesh::load_obj(&path).unwrap();
-    let grid = GridMesh::fit(&mesh, 512).unwrap();
-    let (lo, hi) = mesh.bbox().unwrap();
-    let cam = Camera::default_for(lo, hi, false, 40.0, 256, 256);
-    let levels = [Some(0), Some(1), Some(2), Some(3), Some(4), None];
-    let bound = [0.045, 0.065, 0.09, 0.085, 0.075, 0.065];
-    let e = excess(&mesh, &grid, cam, &levels, 8);
-    eprintln!(
-        "bamboo alpha sum vs reference at levels 0-4, auto: {}",
-        percents(&e)
-    );
-    for (i, x) in e.iter().enumerate() {
-        assert!(
-            (-0.03..=bound[i]).contains(x),
-            "bamboo {:?}: alpha sum {:+.1}% off the reference (bound {:+.1}%)",
-            levels[i],
-            100.0 * x,
-            100.0 * bound[i]
-        );
+/// Mean |Δα| of two `size`² alpha images after box-downsampling both by `f` pixels.
+fn downsampled_mae(a: &[[f32; 4]], b: &[[f32; 4]], size: usize, f: usize) -> f64 {
+    let n = size / f;
+    let block = |img: &[[f32; 4]], bx: usize, by: usize| -> f64 {
+        let mut s = 0.0;
+        for y in by * f..(by + 1) * f {
+            for x in bx * f..(bx + 1) * f {
+                s += img[y * size + x][3] as f64;
+            }
+        }
+        s / (f * f) as f64
+    };
+    let mut sum = 0.0;
+    for by in 0..n {
+        for bx in 0..n {
+            sum += (block(a, bx, by) - block(b, bx, by)).abs();
+        }
     }
+    sum / (n * n) as f64
+}
+
+/// Foliage at the default camera, `--resolution 512`, 256², forced levels 0–4 and auto, against
+/// the reference at 8×8: (alpha sum / reference − 1, mean |Δα| after box-downsampling both by
+/// the level's voxel size in pixels at the target, rounded to a power of two; auto: 1).
+fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
+    let size = 256;
+    let grid = GridMesh::fit(mesh, 512).unwrap();
+    let (lo, hi) = mesh.bbox().unwrap();
+    let cam = Camera::default_for(lo, hi, false, 40.0, size, size);
+    let pixel = 2.0 * (cam.eye - cam.target).length() * (cam.fov_y.to_radians() / 2.0).tan()
+        / size as f64;
+    let pyr = gpu_pyramid(&grid);
+    let sh = Shading {
+        light: Light::default(),
+        samples: 8,
+    };
+    let truth = reference::render(mesh, &cam, &sh);
+    let total = alpha_sum(&truth);
+    [Some(0), Some(1), Some(2), Some(3), Some(4), None]
+        .iter()
+        .map(|&level| {
+            let s = Settings {
+                level,
+                ..settings(cam)
+            };
+            let img = gpu_render(&pyr, &s);
+            let f = level.map_or(1.0, |k| grid.grid.h * (1u64 << k) as f64 / pixel);
+            let f = (2f64.powf(f.log2().round()) as usize).clamp(1, size as usize);
+            (
+                alpha_sum(&img) / total - 1.0,
+                downsampled_mae(&img, &truth, size as usize, f),
+            )
+        })
+        .collect()
+}
+
+/// The issue's targets are ±3 % of alpha sum at every level and mean |Δα| ≤ 0.02 after
+/// downsampling by the level's voxel; the alpha-sum bounds here hold what is reached (measured,
+/// levels 0–4 and auto: the bamboo +3.1 / +5.0 / +6.8 / +6.1 / +4.5 / +5.0 %, its leaves alone
+/// −0.4 / +0.6 / +5.0 / +6.9 / +7.5 / +0.6 %, a clump of random leaves −0.4 / −0.3 / +1.0 / +2.9 /
+/// +3.5 / −0.3 %) so that they cannot slip back; the downsampled error holds the target. Before
+/// this representation (touched / full cell masks): the bamboo +13.1 … +18.5 %.
+#[test]
+fn foliage_keeps_its_coverage_at_every_level() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let (leaves, _) = hitex::gen::bamboo::generate_parts(1, "none.mtl", Parts::Leaves);
+    let (clump, _) = hitex::gen::clump::generate(2000, 1, "none.mtl");
+    let cases = [
+        (
+            Mesh::load_obj(&path).unwrap(),
+            [0.045, 0.065, 0.085, 0.08, 0.065, 0.065],
+        ),
+        (
+            Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
+            [0.03, 0.03, 0.07, 0.085, 0.09, 0.03],
+        ),
+        (
+            Mesh::parse_obj("random leaves", clump.as_bytes(), None).unwrap(),
+            [0.03, 0.03, 0.03, 0.045, 0.05, 0.03],
+        ),
+    ];
+    let names = ["bamboo", "bamboo leaves", "random leaves"];
+    let mut failed = Vec::new();
+    for (i, (mesh, bound)) in cases.iter().enumerate() {
+        let e = foliage(mesh);
+        let sums: Vec<f64> = e.iter().map(|x| x.0).collect();
+        let maes: Vec<String> = e.iter().map(|x| format!("{:.4}", x.1)).collect();
+        eprintln!(
+            "{}: alpha sum vs reference at levels 0-4, auto: {}; downsampled mean |Δα| {}",
+            names[i],
+            percents(&sums),
+            maes.join(" / ")
+        );
+        for (k, &(x, mae)) in e.iter().enumerate() {
+            if !(-0.03..=bound[k]).contains(&x) {
+                failed.push(format!(
+                    "{} level {k}: alpha sum {:+.1}% (bound {:+.1}%)",
+                    names[i],
+                    100.0 * x,
+                    100.0 * bound[k]
+                ));
+            }
+            if mae > 0.02 {
+                failed.push(format!("{} level {k}: downsampled mean |Δα| {mae:.4}", names[i]));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{}", failed.join("; "));
 }
 
 /// Gratings (issue "Foliage-accurate aggregates", `hitex gen grating`): plates of strips one voxel
