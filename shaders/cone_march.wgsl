@@ -463,15 +463,23 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
     return out;
 }
 
-// Whether the voxel of level k at grid point p is a stored one whose slab is thicker than a
-// sheet (see run_step's layer rule).
+// Whether the voxel whose payload starts at o holds one sheet: a thin slab (SHEET_SLAB) and
+// normals that agree along its slab axis (SHEET_SPREAD). Mirror: model::march::is_sheet.
+fn is_sheet_at(o: u32) -> bool {
+    let w5 = payload_all[o + 5u];
+    let sb = slab_axis(decode_rho(payload_all[o]));
+    let spread = (payload_all[o + 6u] >> (8u * sb)) & 255u;
+    return slab_dequantize(w5 >> 24u) - slab_dequantize(w5 >> 16u) <= SHEET_SLAB && spread >= SHEET_SPREAD;
+}
+
+// Whether the voxel of level k at grid point p is a stored one that holds more than one sheet
+// (see run_step's layer rule).
 fn thick_at(k: u32, p: vec3<f32>, s: f32, dims: vec3<i32>) -> bool {
     let o = stored_at(k, voxel_of(p, s, dims));
     if (o == EMPTY) {
         return false;
     }
-    let w5 = payload_all[o + 5u];
-    return slab_dequantize(w5 >> 24u) - slab_dequantize(w5 >> 16u) > SHEET_SLAB;
+    return !is_sheet_at(o);
 }
 
 // One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
@@ -571,7 +579,7 @@ fn run_step(shade: bool) -> u32 {
     let slo = slab_dequantize(w5 >> 16u);
     let shi = slab_dequantize(w5 >> 24u);
     let band = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
-    let sheet = shi - slo <= SHEET_SLAB;
+    let sheet = shi - slo <= SHEET_SLAB && ((payload_all[o5 + 6u] >> (8u * sb)) & 255u) >= SHEET_SPREAD;
     let dom = dominant_axis(r_d);
     var a = dom;
     // Where the ray crosses the mid plane of the voxel's layer along `dom`.

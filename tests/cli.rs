@@ -856,6 +856,7 @@ fn every_flag_has_a_help_line() {
         &["gen", "bamboo"],
         &["gen", "grating"],
         &["gen", "leaves"],
+        &["gen", "stand"],
         &["gen", "grove"],
     ];
     for cmd in commands {

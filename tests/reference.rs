@@ -178,3 +178,25 @@ fn gratings_cover_their_exact_union() {
         );
     }
 }
+
+/// The stand's truth (`hitex gen stand`) against the ray tracer: thin vertical culms seen along
+/// z from far, the mean alpha over whole pixels inside the stand's projection equals the exact
+/// union of the culms' projected spans there.
+#[test]
+fn a_stand_covers_its_exact_union() {
+    use hitex::gen::stand::Stand;
+    // 256 columns over 150 units of x, 24 rows over the middle of the culms (y ∈ 64 ± 7).
+    let (w, h) = (256u32, 24u32);
+    let (cam, px, [x0, y0]) = common::grating_camera(150.0, w, h);
+    for count in [150u32, 420] {
+        let s = Stand::new(count, 1);
+        let img = render(&s.mesh(), &cam, &shading(DVec3::Y, false, 8));
+        let top = y0 + px * h as f64;
+        let (got, want) = common::stand_window(&s, &img, (w, h, px, x0, top), 1.0);
+        eprintln!("stand of {count}: reference {got:.4}, exact {want:.4}");
+        assert!(
+            (got - want).abs() < 0.01,
+            "stand of {count}: reference {got}, exact {want}"
+        );
+    }
+}

@@ -141,6 +141,7 @@ fn shared_constants_are_defined_once() {
     assert_eq!(value("BEAM_HALF"), naga::Literal::F32(m::BEAM_HALF));
     assert_eq!(value("ACTIVE"), naga::Literal::U32(m::ACTIVE));
     assert_eq!(value("SHEET_SLAB"), naga::Literal::F32(m::SHEET_SLAB));
+    assert_eq!(value("SHEET_SPREAD"), naga::Literal::U32(m::SHEET_SPREAD));
     assert_eq!(
         value("BRICK_WORDS"),
         naga::Literal::U32(hitex::texture::grid::BRICK_WORDS)

@@ -85,6 +85,7 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("T_MIN", f(m::T_MIN as f64)),
         ("BEAM_HALF", f(m::BEAM_HALF as f64)),
         ("SHEET_SLAB", f(m::SHEET_SLAB as f64)),
+        ("SHEET_SPREAD", u(m::SHEET_SPREAD as u64)),
         ("ACTIVE", u(m::ACTIVE as u64)),
         ("BURST", u(m::BURST as u64)),
         ("MAX_LEVELS", u(m::MAX_LEVELS as u64)),

@@ -23,9 +23,17 @@ pub const BEAM_HALF: f32 = 0.05;
 /// the bamboo up to +6 %).
 pub const SHEET_SLAB: f32 = 0.5;
 
-/// Whether a voxel's slab [lo, hi] holds one sheet (`SHEET_SLAB`), in f32 as the shader decides.
-pub fn is_sheet(slab: [f64; 2]) -> bool {
-    slab[1] as f32 - slab[0] as f32 <= SHEET_SLAB
+/// ... and whose normals agree: the spread of its slab axis's normals (u8 steps of 1/255) at
+/// least this. A culm thinner than the slab bound is no sheet — its normals turn half round
+/// (spread ≈ 0.785 along a side axis) — and met as one, along whichever axis saw it densest, a
+/// stand of them seen from the side lost half its coverage. A curved surface of radius R voxels
+/// keeps a spread of about 1 − 1/(6R²) in a voxel.
+pub const SHEET_SPREAD: u32 = 230;
+
+/// Whether a voxel with slab [lo, hi] and normal spread `spread` along its slab axis holds one
+/// sheet (`SHEET_SLAB`, `SHEET_SPREAD`), in f32 / u8 as the shader decides.
+pub fn is_sheet(slab: [f64; 2], spread: f64) -> bool {
+    slab[1] as f32 - slab[0] as f32 <= SHEET_SLAB && (spread * 255.0).round() as u32 >= SHEET_SPREAD
 }
 /// Instances a ray interleaves at once (overlapping boxes composite in depth order).
 pub const ACTIVE: u32 = 8;

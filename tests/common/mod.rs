@@ -166,3 +166,33 @@ pub fn grating_window(
         g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px),
     )
 }
+
+/// What a stand image (`hitex gen stand`; `grating_camera`'s view, `w` × `h` pixels, `px` a
+/// pixel, `x0` the view's left edge, `top` its top edge) shows over the stand's projection (x in
+/// its footprint, y between the culms' feet and tops) inset by `inset`: the mean alpha over the
+/// whole pixels inside it, and the exact coverage over those columns.
+pub fn stand_window(
+    s: &hitex::gen::stand::Stand,
+    img: &[[f32; 4]],
+    (w, h, px, x0, top): (u32, u32, f64, f64, f64),
+    inset: f64,
+) -> (f64, f64) {
+    use hitex::gen::stand::{FOOTPRINT, HEIGHT};
+    let (lo, hi) = (FOOTPRINT[0] + inset, FOOTPRINT[1] - inset);
+    let (c0, c1) = (
+        ((lo - x0) / px).ceil() as u32,
+        ((hi - x0) / px).floor() as u32,
+    );
+    // Image rows run down from `top`.
+    let rows = ((top - (HEIGHT[1] - inset)) / px).ceil().max(0.0) as u32
+        ..(((top - (HEIGHT[0] + inset)) / px).floor() as u32).min(h);
+    let n = (rows.len() as u32 * (c1 - c0)) as f64;
+    let sum: f64 = rows
+        .flat_map(|r| (c0..c1).map(move |c| (r * w + c) as usize))
+        .map(|i| img[i][3] as f64)
+        .sum();
+    (
+        sum / n,
+        s.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px),
+    )
+}

@@ -300,6 +300,18 @@ pub enum GenCmd {
         #[arg(short = 'o', long)]
         out: PathBuf,
     },
+    /// Thin vertical cylinders (diameters 0.1–0.5 units) at random places in [8, 120]² (build at --resolution 128: a unit is a voxel); prints the exact coverage seen along z.
+    Stand {
+        /// Number of cylinders.
+        #[arg(long, default_value_t = 300)]
+        count: u32,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The mesh to write (.obj).
+        #[arg(short = 'o', long)]
+        out: PathBuf,
+    },
     /// A scene file of N bamboo instances on a hillside, with the meshes it names beside it.
     Grove {
         /// Number of bamboo instances.

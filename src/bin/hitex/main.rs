@@ -144,6 +144,17 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Gen {
+            what: GenCmd::Stand { count, seed, out },
+        } => {
+            let s = hitex::gen::stand::Stand::new(count, seed);
+            let cover = hitex::gen::stand::write(&s, &out)?;
+            eprintln!(
+                "hitex: wrote {} ({count} cylinders; coverage along z {cover:.4})",
+                out.display()
+            );
+            Ok(())
+        }
+        Cmd::Gen {
             what: GenCmd::Grove { count, seed, out },
         } => {
             if count == 0 || count > 1 << 20 {
