@@ -119,23 +119,14 @@ impl Grating {
 
     /// The exact coverage seen along z over x ∈ [wlo, whi] (inside the common projection).
     pub fn coverage_over(&self, wlo: f64, whi: f64) -> f64 {
-        let mut iv: Vec<[f64; 2]> = (0..self.plates)
+        let iv: Vec<[f64; 2]> = (0..self.plates)
             .flat_map(|i| self.strips(i))
             .map(|[a, b]| {
                 let (x, y) = (self.turned_x(a), self.turned_x(b));
                 [x.min(y).max(wlo), x.max(y).min(whi)]
             })
-            .filter(|[a, b]| b > a)
             .collect();
-        iv.sort_by(|a, b| a[0].total_cmp(&b[0]));
-        let (mut covered, mut end) = (0.0, f64::NEG_INFINITY);
-        for [a, b] in iv {
-            if b > end {
-                covered += b - a.max(end);
-                end = b;
-            }
-        }
-        covered / (whi - wlo)
+        super::union_length(iv) / (whi - wlo)
     }
 }
 

@@ -7,3 +7,18 @@ pub mod grating;
 pub mod grove;
 pub mod rng;
 pub mod stand;
+
+/// The length of the union of intervals [a, b] (empty ones ignored): the exact coverage of
+/// strips and culms seen along their common axis.
+pub fn union_length(mut iv: Vec<[f64; 2]>) -> f64 {
+    iv.retain(|[a, b]| b > a);
+    iv.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let (mut covered, mut end) = (0.0, f64::NEG_INFINITY);
+    for [a, b] in iv {
+        if b > end {
+            covered += b - a.max(end);
+            end = b;
+        }
+    }
+    covered
+}

@@ -106,7 +106,7 @@ impl Stand {
     /// The exact coverage seen along z over x ∈ [wlo, whi] (y between the feet and the tops):
     /// the length of the union of the culms' projected spans there, over the window's.
     pub fn coverage_over(&self, wlo: f64, whi: f64) -> f64 {
-        let mut iv: Vec<[f64; 2]> = self
+        let iv: Vec<[f64; 2]> = self
             .culms()
             .iter()
             .map(|c| {
@@ -115,17 +115,8 @@ impl Stand {
                 let hi = xs.fold(f64::NEG_INFINITY, f64::max);
                 [lo.max(wlo), hi.min(whi)]
             })
-            .filter(|[a, b]| b > a)
             .collect();
-        iv.sort_by(|a, b| a[0].total_cmp(&b[0]));
-        let (mut covered, mut end) = (0.0, f64::NEG_INFINITY);
-        for [a, b] in iv {
-            if b > end {
-                covered += b - a.max(end);
-                end = b;
-            }
-        }
-        covered / (whi - wlo)
+        super::union_length(iv) / (whi - wlo)
     }
 }
 

@@ -151,7 +151,18 @@ pub fn grating_window(
     inset: f64,
     rows: std::ops::Range<u32>,
 ) -> (f64, f64) {
-    let [lo, hi] = g.window(inset);
+    let (mean, [a, b]) = window_alpha(img, (w, px, x0), g.window(inset), rows);
+    (mean, g.coverage_over(a, b))
+}
+
+/// The mean alpha over the whole pixel columns of image rows `rows` whose footprint lies in x ∈
+/// [lo, hi] (`w` pixels wide, `px` a pixel, `x0` the view's left edge), and those columns' x span.
+fn window_alpha(
+    img: &[[f32; 4]],
+    (w, px, x0): (u32, f64, f64),
+    [lo, hi]: [f64; 2],
+    rows: std::ops::Range<u32>,
+) -> (f64, [f64; 2]) {
     let (c0, c1) = (
         ((lo - x0) / px).ceil() as u32,
         ((hi - x0) / px).floor() as u32,
@@ -161,10 +172,7 @@ pub fn grating_window(
         .flat_map(|r| (c0..c1).map(move |c| (r * w + c) as usize))
         .map(|i| img[i][3] as f64)
         .sum();
-    (
-        sum / n,
-        g.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px),
-    )
+    (sum / n, [x0 + c0 as f64 * px, x0 + c1 as f64 * px])
 }
 
 /// What a stand image (`hitex gen stand`; `grating_camera`'s view, `w` × `h` pixels, `px` a
@@ -178,21 +186,10 @@ pub fn stand_window(
     inset: f64,
 ) -> (f64, f64) {
     use hitex::gen::stand::{FOOTPRINT, HEIGHT};
-    let (lo, hi) = (FOOTPRINT[0] + inset, FOOTPRINT[1] - inset);
-    let (c0, c1) = (
-        ((lo - x0) / px).ceil() as u32,
-        ((hi - x0) / px).floor() as u32,
-    );
     // Image rows run down from `top`.
     let rows = ((top - (HEIGHT[1] - inset)) / px).ceil().max(0.0) as u32
         ..(((top - (HEIGHT[0] + inset)) / px).floor() as u32).min(h);
-    let n = (rows.len() as u32 * (c1 - c0)) as f64;
-    let sum: f64 = rows
-        .flat_map(|r| (c0..c1).map(move |c| (r * w + c) as usize))
-        .map(|i| img[i][3] as f64)
-        .sum();
-    (
-        sum / n,
-        s.coverage_over(x0 + c0 as f64 * px, x0 + c1 as f64 * px),
-    )
+    let window = [FOOTPRINT[0] + inset, FOOTPRINT[1] - inset];
+    let (mean, [a, b]) = window_alpha(img, (w, px, x0), window, rows);
+    (mean, s.coverage_over(a, b))
 }
