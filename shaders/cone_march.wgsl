@@ -171,10 +171,15 @@ fn normal_at(o5: u32, a: u32) -> vec3<f32> {
     return oct_decode(normal_bits(payload_all[o5 + 4u], payload_all[o5 + 5u], a));
 }
 
-// Axis a's mean normal: the visible normal scaled by its spread (the mean resultant length of
-// the normals behind it).
+// Axis a's normal spread (the mean resultant length of the normals behind its visible normal),
+// u8 steps of 1/255.
+fn spread_q(o5: u32, a: u32) -> u32 {
+    return (payload_all[o5 + 6u] >> (8u * a)) & 255u;
+}
+
+// Axis a's mean normal: the visible normal scaled by its spread.
 fn mean_normal_at(o5: u32, a: u32) -> vec3<f32> {
-    return dequantize_unit(payload_all[o5 + 6u] >> (8u * a)) * normal_at(o5, a);
+    return dequantize_unit(spread_q(o5, a)) * normal_at(o5, a);
 }
 
 // The axis the ray travels along most (the first on a tie). Mirror: dominant_axis.
@@ -441,8 +446,8 @@ fn layer_path(d: vec3<f32>, rho: vec3<f32>, dom: u32) -> f32 {
     return clamp(length(abs(d) * rho) / r, 1.0, 8.0);
 }
 
-// A thicker voxel's samples as met over a path of `l` layers (l = 1 / |d_dom| ≥ 1, the ray's path
-// through the layer it stands for): its content is a volume, met with optical depth growing
+// A thicker voxel's samples as met over a path of `l` layers (l ≥ 1, `layer_path`: how much more
+// of the layer it stands for the ray meets): its content is a volume, met with optical depth growing
 // with the path, so its coverage x (of its own samples) grows to 1 − (1 − x)^l — the beam's
 // samples it leaves open close with probability (that − x) / (1 − x), at thresholds spread over
 // the 32 samples (a golden-ratio sequence offset by a hash of the voxel, so neighbours differ).
@@ -463,13 +468,11 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
     return out;
 }
 
-// Whether the voxel whose payload starts at o holds one sheet: a thin slab (SHEET_SLAB) and
-// normals that agree along its slab axis (SHEET_SPREAD). Mirror: model::march::is_sheet.
-fn is_sheet_at(o: u32) -> bool {
-    let w5 = payload_all[o + 5u];
-    let sb = slab_axis(decode_rho(payload_all[o]));
-    let spread = (payload_all[o + 6u] >> (8u * sb)) & 255u;
-    return slab_dequantize(w5 >> 24u) - slab_dequantize(w5 >> 16u) <= SHEET_SLAB && spread >= SHEET_SPREAD;
+// Whether a voxel with slab [slo, shi] and spread `spread` (u8) along its slab axis holds one
+// sheet: a thin slab (SHEET_SLAB) and normals that agree (SHEET_SPREAD). Mirror:
+// model::march::is_sheet.
+fn one_sheet(slo: f32, shi: f32, spread: u32) -> bool {
+    return shi - slo <= SHEET_SLAB && spread >= SHEET_SPREAD;
 }
 
 // Whether the voxel of level k at grid point p is a stored one that holds more than one sheet
@@ -479,7 +482,9 @@ fn thick_at(k: u32, p: vec3<f32>, s: f32, dims: vec3<i32>) -> bool {
     if (o == EMPTY) {
         return false;
     }
-    return !is_sheet_at(o);
+    let w5 = payload_all[o + 5u];
+    let sb = slab_axis(decode_rho(payload_all[o]));
+    return !one_sheet(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u), spread_q(o, sb));
 }
 
 // One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
@@ -579,7 +584,7 @@ fn run_step(shade: bool) -> u32 {
     let slo = slab_dequantize(w5 >> 16u);
     let shi = slab_dequantize(w5 >> 24u);
     let band = max(da, db) + rb >= slo - 1.0e-3 && min(da, db) - rb <= shi + 1.0e-3;
-    let sheet = shi - slo <= SHEET_SLAB && ((payload_all[o5 + 6u] >> (8u * sb)) & 255u) >= SHEET_SPREAD;
+    let sheet = one_sheet(slo, shi, spread_q(o5, sb));
     let dom = dominant_axis(r_d);
     var a = dom;
     // Where the ray crosses the mid plane of the voxel's layer along `dom`.
@@ -694,7 +699,7 @@ fn run_step(shade: bool) -> u32 {
             if (r_d[a] > 0.0) {
                 n = -n;
             }
-            spread = dequantize_unit(payload_all[o5 + 6u] >> (8u * a));
+            spread = dequantize_unit(spread_q(o5, a));
         }
         n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
         var alb = rp.textures[r_tx].albedo.xyz;

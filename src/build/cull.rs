@@ -56,7 +56,7 @@ pub fn cull(p: &mut Pyramid) -> Result<Vec<u64>> {
                 &level.payload[i * level.stride as usize..(i + 1) * level.stride as usize],
             );
             let lin = x[0] as usize + d[0] * (x[1] as usize + d[1] * x[2] as usize);
-            if crate::model::march::is_sheet(v.slab, v.spread[v.slab_axis()]) {
+            if crate::model::march::is_sheet(&v) {
                 blocks[lin] = (0..3)
                     .filter(|&a| v.rho[a] >= 1.0)
                     .fold(0, |m, a| m | 1 << a);

@@ -416,7 +416,7 @@ impl Ctx<'_> {
         let rb = BEAM_HALF * w * (1.0 - nd * nd).max(0.0).sqrt();
         let (slo, shi) = (vx.slab[0] as f32, vx.slab[1] as f32);
         let band = da.max(db) + rb >= slo - 1.0e-3 && da.min(db) - rb <= shi + 1.0e-3;
-        let sheet = is_sheet(vx.slab, vx.spread[vx.slab_axis()]);
+        let sheet = is_sheet(&vx);
         let rho3 = vx.rho.map(|x| x as f32);
         let dom = dominant_axis(d);
         let mut a = dom;
@@ -442,9 +442,7 @@ impl Ctx<'_> {
             // A thicker voxel is met once per layer, where the ray crosses the layer's mid
             // plane — unless the voxel there is not a thicker one (see the shader).
             let xm = voxel_of(o + d * t_mid, s, dims).map(|c| c as i64);
-            let thick = tx.idx[k as usize]
-                .voxel(xm)
-                .is_some_and(|m| !is_sheet(m.slab, m.spread[m.slab_axis()]));
+            let thick = tx.idx[k as usize].voxel(xm).is_some_and(|m| !is_sheet(&m));
             if thick {
                 return Step::Go;
             }

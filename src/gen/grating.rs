@@ -7,7 +7,6 @@
 //! one plate. The truth is exact: the union of the strips' projections along z.
 
 use crate::texture::mesh::Mesh;
-use std::fmt::Write as _;
 
 /// A grating's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,18 +86,11 @@ impl Grating {
 
     /// The mesh as OBJ text (fixed formatting: the same bytes on every machine).
     pub fn obj(&self) -> String {
-        let m = self.mesh();
-        let mut s = format!(
-            "# hitex grating: {} plates, strips {} wide, turned {}°, shifted {}·w per plate\n",
+        let header = format!(
+            "hitex grating: {} plates, strips {} wide, turned {}°, shifted {}·w per plate",
             self.plates, self.width, self.turn_deg, self.shift
         );
-        for v in &m.positions {
-            let _ = writeln!(s, "v {:.6} {:.6} {:.6}", v[0], v[1], v[2]);
-        }
-        for t in &m.triangles {
-            let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
-        s
+        super::obj_text(&header, &self.mesh())
     }
 
     /// The plates' common projection along z: the x range every plate covers, inset by `inset`

@@ -22,3 +22,17 @@ pub fn union_length(mut iv: Vec<[f64; 2]>) -> f64 {
     }
     covered
 }
+
+/// A triangle mesh as OBJ text after a `# header` line, with fixed formatting (six decimals)
+/// so a generated asset is the same bytes on every machine.
+pub fn obj_text(header: &str, m: &crate::texture::mesh::Mesh) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!("# {header}\n");
+    for v in &m.positions {
+        let _ = writeln!(s, "v {:.6} {:.6} {:.6}", v[0], v[1], v[2]);
+    }
+    for t in &m.triangles {
+        let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    s
+}

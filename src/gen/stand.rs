@@ -7,7 +7,6 @@
 
 use crate::gen::rng::SplitMix64;
 use crate::texture::mesh::Mesh;
-use std::fmt::Write as _;
 
 /// Sides of each culm's prism.
 const SIDES: u32 = 8;
@@ -89,18 +88,11 @@ impl Stand {
 
     /// The mesh as OBJ text (fixed formatting: the same bytes on every machine).
     pub fn obj(&self) -> String {
-        let m = self.mesh();
-        let mut s = format!(
-            "# hitex stand: {} vertical culms, diameters {}–{}, seed {}\n",
+        let header = format!(
+            "hitex stand: {} vertical culms, diameters {}–{}, seed {}",
             self.count, self.diameter[0], self.diameter[1], self.seed
         );
-        for v in &m.positions {
-            let _ = writeln!(s, "v {:.6} {:.6} {:.6}", v[0], v[1], v[2]);
-        }
-        for t in &m.triangles {
-            let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
-        s
+        super::obj_text(&header, &self.mesh())
     }
 
     /// The exact coverage seen along z over x ∈ [wlo, whi] (y between the feet and the tops):

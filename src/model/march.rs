@@ -1,6 +1,8 @@
 //! The cone march's fixed parameters, shared by the shader (through the generated prelude), the
 //! GPU renderer and its CPU mirror.
 
+use crate::texture::format::Voxel;
+
 /// Levels a texture may have.
 pub const MAX_LEVELS: usize = 16;
 /// Textures per scene: their level tables live in the uniform block, which the march reads at
@@ -30,11 +32,13 @@ pub const SHEET_SLAB: f32 = 0.5;
 /// keeps a spread of about 1 − 1/(6R²) in a voxel.
 pub const SHEET_SPREAD: u32 = 230;
 
-/// Whether a voxel with slab [lo, hi] and normal spread `spread` along its slab axis holds one
-/// sheet (`SHEET_SLAB`, `SHEET_SPREAD`), in f32 / u8 as the shader decides.
-pub fn is_sheet(slab: [f64; 2], spread: f64) -> bool {
-    slab[1] as f32 - slab[0] as f32 <= SHEET_SLAB && (spread * 255.0).round() as u32 >= SHEET_SPREAD
+/// Whether voxel `v` holds one sheet: a thin slab (`SHEET_SLAB`) and agreeing normals along its
+/// slab axis (`SHEET_SPREAD`), in f32 / u8 as the shader decides (`one_sheet`).
+pub fn is_sheet(v: &Voxel) -> bool {
+    let spread = (v.spread[v.slab_axis()] * 255.0).round() as u32;
+    v.slab[1] as f32 - v.slab[0] as f32 <= SHEET_SLAB && spread >= SHEET_SPREAD
 }
+
 /// Instances a ray interleaves at once (overlapping boxes composite in depth order).
 pub const ACTIVE: u32 = 8;
 /// Steps a run takes before the march looks at the other active instances.

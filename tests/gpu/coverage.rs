@@ -16,6 +16,7 @@ use hitex::render::march_layout::Settings;
 use hitex::render::reference::{self, Shading};
 use hitex::texture::grid::{Grid, GridMesh};
 use hitex::texture::mesh::Mesh;
+use hitex::texture::pyramid::Pyramid;
 use std::path::Path;
 
 fn alpha_sum(img: &[[f32; 4]]) -> f64 {
@@ -36,6 +37,36 @@ fn camera(eye: DVec3, target: DVec3, fov_y: f64, size: u32) -> Camera {
     }
 }
 
+/// The cone march's image of `pyr` from `cam` at `level` (None: auto).
+fn at_level(pyr: &Pyramid, cam: Camera, level: Option<u32>) -> Vec<[f32; 4]> {
+    gpu_render(
+        pyr,
+        &Settings {
+            level,
+            ..settings(cam)
+        },
+    )
+}
+
+/// The reference's image of `mesh` from `cam` at `samples`² per pixel, and the cone march's of
+/// `grid` at each level in `levels` (None: auto).
+fn cone_and_reference(
+    mesh: &Mesh,
+    grid: &GridMesh,
+    cam: Camera,
+    levels: &[Option<u32>],
+    samples: u32,
+) -> (Vec<[f32; 4]>, Vec<Vec<[f32; 4]>>) {
+    let pyr = gpu_pyramid(grid);
+    let sh = Shading {
+        light: Light::default(),
+        samples,
+    };
+    let truth = reference::render(mesh, &cam, &sh);
+    let images = levels.iter().map(|&l| at_level(&pyr, cam, l)).collect();
+    (truth, images)
+}
+
 /// (cone alpha sum / reference alpha sum − 1) at each level in `levels` (None: auto).
 fn excess(
     mesh: &Mesh,
@@ -44,21 +75,11 @@ fn excess(
     levels: &[Option<u32>],
     samples: u32,
 ) -> Vec<f64> {
-    let pyr = gpu_pyramid(grid);
-    let sh = Shading {
-        light: Light::default(),
-        samples,
-    };
-    let truth = alpha_sum(&reference::render(mesh, &cam, &sh));
-    levels
+    let (truth, images) = cone_and_reference(mesh, grid, cam, levels, samples);
+    let total = alpha_sum(&truth);
+    images
         .iter()
-        .map(|&level| {
-            let s = Settings {
-                level,
-                ..settings(cam)
-            };
-            alpha_sum(&gpu_render(&pyr, &s)) / truth - 1.0
-        })
+        .map(|img| alpha_sum(img) / total - 1.0)
         .collect()
 }
 
@@ -129,26 +150,18 @@ fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
     let cam = Camera::default_for(lo, hi, false, 40.0, size, size);
     let pixel =
         2.0 * (cam.eye - cam.target).length() * (cam.fov_y.to_radians() / 2.0).tan() / size as f64;
-    let pyr = gpu_pyramid(&grid);
-    let sh = Shading {
-        light: Light::default(),
-        samples: 8,
-    };
-    let truth = reference::render(mesh, &cam, &sh);
+    let levels = [Some(0), Some(1), Some(2), Some(3), Some(4), None];
+    let (truth, images) = cone_and_reference(mesh, &grid, cam, &levels, 8);
     let total = alpha_sum(&truth);
-    [Some(0), Some(1), Some(2), Some(3), Some(4), None]
+    levels
         .iter()
-        .map(|&level| {
-            let s = Settings {
-                level,
-                ..settings(cam)
-            };
-            let img = gpu_render(&pyr, &s);
+        .zip(&images)
+        .map(|(&level, img)| {
             let f = level.map_or(1.0, |k| grid.grid.h * (1u64 << k) as f64 / pixel);
             let f = (2f64.powf(f.log2().round()) as usize).clamp(1, size as usize);
             (
-                alpha_sum(&img) / total - 1.0,
-                downsampled_mae(&img, &truth, size as usize, f),
+                alpha_sum(img) / total - 1.0,
+                downsampled_mae(img, &truth, size as usize, f),
             )
         })
         .collect()
@@ -251,13 +264,7 @@ fn gratings_compose_as_their_union_at_every_level() {
         let pyr = gpu_pyramid(&grid);
         let mut row = Vec::new();
         for k in 0..=4u32 {
-            let img = gpu_render(
-                &pyr,
-                &Settings {
-                    level: Some(k),
-                    ..settings(cam)
-                },
-            );
+            let img = at_level(&pyr, cam, Some(k));
             let inset = (1u32 << k) as f64;
             // Rows whose footprint lies inside y ∈ [inset, 128 − inset] (image rows run down).
             let rows = ((top - (128.0 - inset)) / px).ceil() as u32
@@ -303,19 +310,14 @@ fn a_stand_of_thin_culms_covers_its_union() {
         let pyr = gpu_pyramid(&grid);
         let mut row = Vec::new();
         for k in 0..=4u32 {
-            let img = gpu_render(
-                &pyr,
-                &Settings {
-                    level: Some(k),
-                    ..settings(cam)
-                },
-            );
+            let img = at_level(&pyr, cam, Some(k));
             let inset = (1u32 << k) as f64;
             let (got, want) = crate::common::stand_window(&s, &img, (w, h, px, x0, top), inset);
             row.push(format!("{:+.3}", got - want));
             // The bound is 0.03; the dense stand reads 0.036–0.041 thin at levels 0–1
-            // (a beam through a voxel holding one sheet meets only that sheet, not what else
-            // lies under the beam), held at 0.045 there so that it cannot slip back.
+            // (the gather reads a neighbour's samples under the beam only where the ray's own
+            // voxel is composited, not past an empty one: composited from their own masks,
+            // thicker voxels read +0.003), held at 0.045 there so that it cannot slip back.
             let bound = if count > 300 && k <= 1 { 0.045 } else { 0.03 };
             if (got - want).abs() > bound {
                 failed.push(format!(
