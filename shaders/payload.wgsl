@@ -328,9 +328,9 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis (1: one orientation; less where the
     // voxel's surfaces face several ways and one normal would light all of them alike).
     let proj = vec3<f32>(f32(atomicLoad(&sums[s + 10u])), f32(atomicLoad(&sums[s + 11u])), f32(atomicLoad(&sums[s + 12u])));
-    let spread = select(vec3<f32>(1.0), vec3<f32>(length(nx), length(ny), length(nz)) / proj, proj > vec3<f32>(0.0));
+    let spread = resultant(nx, ny, nz, proj);
     let o = (wp.voxel_lo + v) * wp.stride;
-    store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz, min(spread, vec3<f32>(1.0))), o);
+    store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz, spread), o);
     if (wp.has_albedo != 0u) {
         let area = f32(atomicLoad(&sums[s]));
         var alb = vec3<f32>(0.8);

@@ -336,9 +336,8 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
     let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
-    let spread = select(vec3<f32>(1.0), vec3<f32>(length(nx), length(ny), length(nz)) / rsum, rsum > vec3<f32>(0.0));
     let words = encode_voxel(prho, iso, pmask, mean_normal(nx, ux0, 0u), mean_normal(ny, uy0, 1u), mean_normal(nz, uz0, 2u),
-        min(spread, vec3<f32>(1.0)));
+        resultant(nx, ny, nz, rsum));
     store_voxel(words, o);
     // The slab: each child's box ∩ slab, bounded along the parent's own stored normal.
     let np = oct_decode(normal_bits(words.b.y, words.b.z, slab_axis(decode_rho(words.a.x))));

@@ -142,6 +142,13 @@ fn decode_voxel(w0: u32, w1: u32, w2: u32, w3: u32, w4: u32, w5: u32, w6: u32) -
     return v;
 }
 
+// The spread stored for the per-axis sums nx, ny, nz of unit normals (each flipped toward +a) of
+// total weights w: their mean resultant length |n_a| / w_a, at most 1; 1 where nothing was
+// summed. Mirror: format::resultant.
+fn resultant(nx: vec3<f32>, ny: vec3<f32>, nz: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
+    return select(vec3<f32>(1.0), min(vec3<f32>(length(nx), length(ny), length(nz)) / w, vec3<f32>(1.0)), w > vec3<f32>(0.0));
+}
+
 struct Words {
     a: vec3<u32>,
     b: vec3<u32>,

@@ -188,14 +188,7 @@ fn finalize(acc: &Accum, has_albedo: bool) -> Vec<u32> {
         axis_normal([s[8], s[9], s[6]], 2),
     ];
     // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis.
-    let spread = [0, 1, 2].map(|a| {
-        let l = normals[a].iter().map(|c| c * c).sum::<f64>().sqrt();
-        if s[10 + a] > 0.0 {
-            (l / s[10 + a]).min(1.0)
-        } else {
-            1.0
-        }
-    });
+    let spread = [0, 1, 2].map(|a| format::resultant(normals[a], s[10 + a]));
     let albedo = has_albedo.then(|| {
         if s[0] > 0.0 {
             [s[1] / s[0], s[2] / s[0], s[3] / s[0]]

@@ -132,13 +132,8 @@ pub fn reduce(child: &Level, parent_grid: Grid) -> Level {
                 }
                 wsum += c.rho[a];
             }
-            let len = n.iter().map(|x| x * x).sum::<f64>().sqrt();
-            spread[a] = if wsum > 0.0 {
-                (len / wsum).min(1.0)
-            } else {
-                1.0
-            };
-            if len * len <= 1e-12 {
+            spread[a] = format::resultant(n, wsum);
+            if n.iter().map(|x| x * x).sum::<f64>() <= 1e-12 {
                 n = unit;
             }
             if n.iter().all(|&x| x == 0.0) {

@@ -153,6 +153,17 @@ pub fn decode(w: &[u32]) -> Voxel {
     }
 }
 
+/// The spread stored for `n`, a sum of unit normals (each flipped toward +a) of total weight
+/// `weight`: their mean resultant length |n| / weight, at most 1; 1 where nothing was summed.
+/// Mirror: `resultant` in format.wgsl.
+pub fn resultant(n: [f64; 3], weight: f64) -> f64 {
+    if weight > 0.0 {
+        (n.iter().map(|c| c * c).sum::<f64>().sqrt() / weight).min(1.0)
+    } else {
+        1.0
+    }
+}
+
 /// Encodes rho, masks, normals (any length: only their direction is kept) and their spreads
 /// (and albedo when given) into `stride(albedo.is_some())` words.
 pub fn encode(
