@@ -174,7 +174,8 @@ fn an_idle_viewer_uses_no_cpu() {
         return;
     }
     // Far from the numbers xvfb-run -a picks (99 and up, one per run).
-    let display = format!(":{}", 600 + std::process::id() % 300);
+    let n = 600 + std::process::id() % 300;
+    let display = format!(":{n}");
     let mut x = Command::new("Xvfb")
         .args([
             display.as_str(),
@@ -187,7 +188,14 @@ fn an_idle_viewer_uses_no_cpu() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Xvfb is up once its socket exists (a fixed wait was too short beside the other tests on
+    // a loaded machine: the viewer found no display and exited).
+    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+    let up = std::time::Instant::now();
+    while !socket.exists() && up.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let log = std::env::temp_dir().join(format!("hitex-idle-view-{}.log", std::process::id()));
     let bamboo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
     let mut v = Command::new(env!("CARGO_BIN_EXE_hitex"))
         .args([
@@ -200,7 +208,7 @@ fn an_idle_viewer_uses_no_cpu() {
         ])
         .env("DISPLAY", &display)
         .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .stderr(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
         .unwrap();
     let cpu = |pid: u32| -> f64 {
@@ -240,7 +248,12 @@ fn an_idle_viewer_uses_no_cpu() {
     let _ = v.wait();
     let _ = x.kill();
     let _ = x.wait();
-    assert!(alive, "the viewer exited on its own");
+    assert!(
+        alive,
+        "the viewer exited on its own: {}",
+        std::fs::read_to_string(&log).unwrap_or_default()
+    );
+    let _ = std::fs::remove_file(&log);
     let q = quiet.expect("the viewer never went quiet: it keeps redrawing while idle");
     eprintln!(
         "idle viewer: {q:.2} s of CPU in 2 s (quiet after {:.1} s)",
