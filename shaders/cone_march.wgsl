@@ -468,6 +468,21 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
     return out;
 }
 
+// Whether the running ray crosses the plane n·(p − centre) = `mid` (voxel-local units) of the
+// voxel at `lo`, side `s`, inside it or at most CROSS_MARGIN voxels outside: a sheet is
+// composited where its plane is crossed, once, not in every voxel a grazing ray passes whose slab
+// holds it (see model::march::CROSS_MARGIN). Mirror: crosses_near.
+fn crosses_near(lo: vec3<f32>, s: f32, n: vec3<f32>, mid: f32) -> bool {
+    let nd = dot(n, r_d);
+    if (abs(nd) <= 1.0e-6) {
+        return false;
+    }
+    let p0 = (r_o - lo) / s - vec3<f32>(0.5);
+    let tc = (mid - dot(n, p0)) / (nd / s);
+    let q = (r_o + r_d * tc - lo) / s;
+    return all(q >= vec3<f32>(-CROSS_MARGIN)) && all(q <= vec3<f32>(1.0 + CROSS_MARGIN));
+}
+
 // Whether a voxel with slab [slo, shi] and spread `spread` (u8) along its slab axis holds one
 // sheet: a thin slab (SHEET_SLAB) and normals that agree (SHEET_SPREAD). Mirror:
 // model::march::is_sheet.
@@ -589,13 +604,18 @@ fn run_step(shade: bool) -> u32 {
     var a = dom;
     // Where the ray crosses the mid plane of the voxel's layer along `dom`.
     let t_mid = ((f32(v[dom]) + 0.5) * s - r_o[dom]) / r_d[dom];
-    // A beam beside a voxel's one sheet meets nothing of it — unless it has met a surface slab
-    // before (it is among surfaces: inside a closed one, past a wall's edge) and leaves by a face
-    // the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side.
+    // A beam beside a voxel's one sheet meets nothing of it, nor does one in its slab that
+    // crosses the sheet's plane in another voxel (`crosses_near`) — unless it has met a surface
+    // slab before (it is among surfaces: inside a closed one, past a wall's edge) and leaves by a
+    // face the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side.
+    // A slab the beam is in engages it even where the plane is crossed elsewhere, as the flood
+    // of build/cull.rs assumes.
     var beside_wall = false;
+    let was_engaged = engaged;
+    engaged = engaged || band;
     if (sheet) {
-        if (!band) {
-            if (!(engaged && rhos[r_axis] >= 1.0)) {
+        if (!(band && crosses_near(lo_v, s, n_s, 0.5 * (slo + shi)))) {
+            if (!(was_engaged && rhos[r_axis] >= 1.0)) {
                 return GO;
             }
             beside_wall = true;
@@ -604,7 +624,6 @@ fn run_step(shade: bool) -> u32 {
             a = dominant_axis(n_s);
         }
     }
-    engaged = engaged || band;
     if (!sheet && (rp.flags.x | rp.flags.y) == 0u && (t_mid < t_step || t_mid >= r_t)
         && thick_at(k, r_o + r_d * t_mid, s, dims)) {
         // A thicker voxel's projection along `dom` holds its whole layer: the beam meets it in

@@ -8,7 +8,7 @@ use crate::render::march_layout::{
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{is_sheet, AUTO_LEVEL, BEAM_HALF, MAX_STEPS, T_MIN};
+use crate::model::march::{is_sheet, AUTO_LEVEL, BEAM_HALF, CROSS_MARGIN, MAX_STEPS, T_MIN};
 
 struct State {
     /// The exponential or the isotropic ablation: T from ρ alone (see `composite`).
@@ -113,6 +113,19 @@ fn thinned(x: f32, depth: f32) -> f32 {
     } else {
         1.0 - (1.0 - x).max(1.0e-30).powf(depth)
     }
+}
+
+/// Whether the ray o + t·d crosses the plane n·(p − centre) = `mid` (voxel-local units) of the
+/// voxel at `lo`, side `s`, inside it or at most `CROSS_MARGIN` voxels outside (see there).
+fn crosses_near(o: Vec3, d: Vec3, lo: Vec3, s: f32, n: Vec3, mid: f32) -> bool {
+    let nd = n.dot(d);
+    if nd.abs() <= 1.0e-6 {
+        return false;
+    }
+    let p0 = (o - lo) / s - Vec3::splat(0.5);
+    let tc = (mid - n.dot(p0)) / (nd / s);
+    let q = (o + d * tc - lo) / s;
+    (0..3).all(|i| q[i] >= -CROSS_MARGIN && q[i] <= 1.0 + CROSS_MARGIN)
 }
 
 /// Exit of the ray from the box [lo, hi]: (t, axis).
@@ -423,12 +436,16 @@ impl Ctx<'_> {
         // Where the ray crosses the mid plane of the voxel's layer along `dom`.
         let t_mid = ((v[dom as usize] as f32 + 0.5) * s - o[dom as usize]) / d[dom as usize];
         let ablation = self.rp.flags[0] | self.rp.flags[1] != 0;
-        // Beside a sheet nothing is met — unless the beam has met a slab before and leaves by a
-        // face the sheet closes (see the shader).
+        // Beside a sheet nothing is met, nor in its slab where the ray crosses its plane in
+        // another voxel — unless the beam has met a slab before and leaves by a face the sheet
+        // closes (see the shader). Being in a slab engages the beam either way.
         let mut beside_wall = false;
+        let was_engaged = r.engaged;
+        r.engaged |= band;
         if sheet {
-            if !band {
-                if !(r.engaged && rho3[ae as usize] >= 1.0) {
+            let meets = band && crosses_near(o, d, lo_v, s, n_s, 0.5 * (slo + shi));
+            if !meets {
+                if !(was_engaged && rho3[ae as usize] >= 1.0) {
                     return Step::Go;
                 }
                 beside_wall = true;
@@ -437,7 +454,6 @@ impl Ctx<'_> {
                 a = dominant_axis(n_s);
             }
         }
-        r.engaged |= band;
         if !sheet && !ablation && (t_mid < t || t_mid >= te) {
             // A thicker voxel is met once per layer, where the ray crosses the layer's mid
             // plane — unless the voxel there is not a thicker one (see the shader).

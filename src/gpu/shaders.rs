@@ -84,6 +84,7 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("MAX_STEPS", u(m::MAX_STEPS as u64)),
         ("T_MIN", f(m::T_MIN as f64)),
         ("BEAM_HALF", f(m::BEAM_HALF as f64)),
+        ("CROSS_MARGIN", f(m::CROSS_MARGIN as f64)),
         ("SHEET_SLAB", f(m::SHEET_SLAB as f64)),
         ("SHEET_SPREAD", u(m::SHEET_SPREAD as u64)),
         ("ACTIVE", u(m::ACTIVE as u64)),

@@ -18,6 +18,14 @@ pub const T_MIN: f32 = 1.0e-3;
 /// beside a sheet meets nothing of it, so a margin grows every silhouette (0.1 made the bamboo's
 /// culms 7 % too wide) and none shrinks the parts of a wide beam that do overlap the sheet.
 pub const BEAM_HALF: f32 = 0.05;
+/// How far outside its voxel, in voxels, the ray may cross a sheet's mid plane for the voxel to
+/// composite the sheet. A ray at grazing incidence passes through several voxels whose slab holds
+/// the same plane; each read the beam's samples at another place along the sheet, so their union
+/// covered a strip of it, and partly covered silhouettes seen edge-on went opaque. The plane is
+/// crossed once, so the voxel where that happens composites it; the margin keeps a curved surface
+/// (each voxel's plane only approximates it) from letting the crossing fall between two voxels,
+/// which leaves pinholes.
+pub const CROSS_MARGIN: f32 = 0.25;
 /// A voxel whose surface slab is at most this thick (voxel-local units, of 2) holds one sheet of
 /// surface: a beam that meets the slab crosses the sheet, and meets it along the sheet's normal
 /// axis. A thicker slab holds specks, folds or several sheets, a volume met along the ray's

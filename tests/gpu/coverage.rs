@@ -169,11 +169,10 @@ fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
 
 /// The targets are ±3 % of alpha sum at every level and mean |Δα| ≤ 0.02 after
 /// downsampling by the level's voxel; the alpha-sum bounds here hold what is reached, about a
-/// point above it (measured, levels 0–4 and auto: the bamboo +3.1 / +4.8 / +7.4 / +7.3 / +6.4 /
-/// +4.8 % — +6.8 / +6.1 / +4.5 % at levels 2–4 before thin culms stopped being sheets —, its
-/// leaves alone −0.4 / +0.6 / +4.9 / +6.9 / +7.5 / +0.6 %, a clump of random leaves −0.4 / −0.3 /
-/// +1.0 / +2.9 / +3.5 / −0.3 %) so that they cannot slip back; the downsampled error holds the target. Before
-/// this representation (touched / full cell masks): the bamboo +13.1 … +18.5 %.
+/// point above it (measured, levels 0–4 and auto: the bamboo +1.7 / +3.7 / +7.1 / +7.1 / +6.3 /
+/// +3.7 %, its leaves alone −1.2 / −0.2 / +4.2 / +6.4 / +7.2 / −0.2 %, a clump of random leaves
+/// −0.8 / −0.7 / +0.2 / +1.8 / +2.8 / −0.7 %) so that they cannot slip back; the downsampled
+/// error holds the target. The README has the history.
 #[test]
 fn foliage_keeps_its_coverage_at_every_level() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
@@ -182,11 +181,11 @@ fn foliage_keeps_its_coverage_at_every_level() {
     let cases = [
         (
             Mesh::load_obj(&path).unwrap(),
-            [0.045, 0.065, 0.085, 0.085, 0.075, 0.065],
+            [0.03, 0.05, 0.085, 0.085, 0.075, 0.05],
         ),
         (
             Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
-            [0.03, 0.03, 0.07, 0.085, 0.09, 0.03],
+            [0.03, 0.03, 0.055, 0.075, 0.085, 0.03],
         ),
         (
             Mesh::parse_obj("random leaves", clump.as_bytes(), None).unwrap(),
