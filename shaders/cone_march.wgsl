@@ -216,9 +216,9 @@ fn gather_row(m: u32, c: vec4<u32>, mine: vec4<bool>, cv: u32) -> u32 {
 // mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋ — in the voxel or in the
 // neighbour across a side — of the voxel along `a` that holds the plane through `pm` with depth
 // slope `slope` (a-units per lateral unit: a sheet the beam crosses continues into the voxels
-// above and below; 0 for a thick voxel). Returns the normal of what it read, weighted by
-// coverage. Mirror: Ctx::gather.
-fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>) -> vec3<f32> {
+// above and below; 0 for a thick voxel), skipping voxels of one sheet when `thick_only`.
+// Returns the normal of what it read, weighted by coverage. Mirror: Ctx::gather.
+fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>, thick_only: bool) -> vec3<f32> {
     let u = (a + 1u) % 3u;
     let wa = (a + 2u) % 3u;
     // Unit vectors of the three axes (selects, not dynamic component indexing).
@@ -264,7 +264,7 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
             continue;
         }
         let o2 = stored_at(k, v2);
-        if (o2 == EMPTY) {
+        if (o2 == EMPTY || (thick_only && !is_thick(o2))) {
             continue;
         }
         let m2 = payload_all[o2 + 1u + a];
@@ -342,6 +342,8 @@ var<private> m: March;
 var<private> steps: u32;
 // The beam has met a voxel's surface slab (this march; see run_step).
 var<private> engaged: bool;
+// The layer along the dominant axis whose thicker content was composited last: (key, index).
+var<private> layer_done: vec2<u32>;
 
 // ---- the instances being marched along the current ray ----
 var<private> n_active: u32;
@@ -437,13 +439,36 @@ fn diffuse(n: vec3<f32>, spread: f32, v: vec3<f32>, l: vec3<f32>) -> f32 {
 // in the layer, |(d ∘ ρ)| / (|d_dom| ρ_dom) ≥ 1. Isotropic content (ρ alike) gives the path
 // through the layer, 1 / |d_dom|; sheets the ray runs along (ρ ≈ 0 across the axis it also
 // travels) add nothing for it: vertical leaves seen from slightly above are not thickened.
-// Mirror: layer_path.
-fn layer_path(d: vec3<f32>, rho: vec3<f32>, dom: u32) -> f32 {
-    let r = abs(d[dom]) * rho[dom];
-    if (r <= 0.0) {
+// Where the normals behind `dom`'s visible normal agree (mean normal `nm` of resultant length R
+// near 1), the content is one sheet's orientation, which the ray meets |n̂·d| / |n̂_dom| as
+// densely as `dom` does, over the layer's path 1 / |d_dom|: the share 3R − 2 takes that ratio
+// (a flat leaf seen obliquely is not thickened), the rest the isotropic one. Mirror: layer_path.
+fn layer_path(d: vec3<f32>, rho: vec3<f32>, nm: vec3<f32>, dom: u32) -> f32 {
+    let rd = abs(d[dom]) * rho[dom];
+    if (rd <= 0.0) {
         return 1.0;
     }
-    return clamp(length(abs(d) * rho) / r, 1.0, 8.0);
+    let r = length(nm);
+    var nh = vec3<f32>(0.0);
+    if (r > 0.0) {
+        nh = nm / r;
+    }
+    let p = clamp(3.0 * r - 2.0, 0.0, 1.0);
+    let iso = 0.5 * length(abs(d) * rho) / rho[dom];
+    let num = p * abs(dot(nh, d)) + (1.0 - p) * iso;
+    let den = abs(d[dom]) * (p * abs(nh[dom]) + (1.0 - p) * 0.5);
+    return clamp(num / den, 1.0, 8.0);
+}
+
+// A 32-bit integer hash with full avalanche (lowbias32): neighbours along any diagonal differ.
+fn mix32(x0: u32) -> u32 {
+    var x = x0 * 0x9e3779b1u;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
 }
 
 // A thicker voxel's samples as met over a path of `l` layers (l ≥ 1, `layer_path`: how much more
@@ -458,7 +483,7 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
     }
     let p = (1.0 - pow(1.0 - x, l) - x) / (1.0 - x);
     let h = vec3<u32>(v);
-    let key = f32((h.x * 73856093u ^ h.y * 19349663u ^ h.z * 83492791u ^ k * 2654435761u) >> 8u) / 16777216.0;
+    let key = f32(mix32(h.x ^ mix32(h.y ^ mix32(h.z ^ mix32(k)))) >> 8u) / 16777216.0;
     var out = bits;
     for (var i = 0u; i < 32u; i++) {
         if (fract(key + f32(i) * 0.618034) < p) {
@@ -490,13 +515,8 @@ fn one_sheet(slo: f32, shi: f32, spread: u32) -> bool {
     return shi - slo <= SHEET_SLAB && spread >= SHEET_SPREAD;
 }
 
-// Whether the voxel of level k at grid point p is a stored one that holds more than one sheet
-// (see run_step's layer rule).
-fn thick_at(k: u32, p: vec3<f32>, s: f32, dims: vec3<i32>) -> bool {
-    let o = stored_at(k, voxel_of(p, s, dims));
-    if (o == EMPTY) {
-        return false;
-    }
+// Whether the stored voxel whose payload starts at o holds more than one sheet.
+fn is_thick(o: u32) -> bool {
     let w5 = payload_all[o + 5u];
     let sb = slab_axis(decode_rho(payload_all[o]));
     return !one_sheet(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u), spread_q(o, sb));
@@ -624,14 +644,18 @@ fn run_step(shade: bool) -> u32 {
             a = dominant_axis(n_s);
         }
     }
-    if (!sheet && (rp.flags.x | rp.flags.y) == 0u && (t_mid < t_step || t_mid >= r_t)
-        && thick_at(k, r_o + r_d * t_mid, s, dims)) {
-        // A thicker voxel's projection along `dom` holds its whole layer: the beam meets it in
-        // the voxel where it crosses the layer's mid plane, once per layer — an oblique ray
-        // passes through two or three voxels of a layer, each for part of its depth. Where that
-        // voxel is not a thicker one (empty, or one sheet), this one stands in for it: what the
-        // ray passes through here must not go unseen.
-        return GO;
+    // A thicker voxel's projection along `dom` holds its whole layer (one voxel deep along
+    // `dom`), and an oblique ray passes through two or three voxels of a layer, each for part of
+    // its depth: the first of them composites the layer, once, read at the point where the ray
+    // crosses the layer's mid plane (which may lie in a neighbour's column) from the thicker
+    // voxels under the beam there; the others meet nothing more of it. Sheets are met where the
+    // ray crosses them, so the layer's read skips them.
+    let here = vec2<u32>(r_key0 + k, u32(v[dom]));
+    if (!sheet && (rp.flags.x | rp.flags.y) == 0u) {
+        if (all(layer_done == here)) {
+            return GO;
+        }
+        layer_done = here;
     }
     let before = transmittance();
     let key = r_key0 + k;
@@ -646,16 +670,18 @@ fn run_step(shade: bool) -> u32 {
     } else if (rp.flags.y == 1u) {
         c_rho = dequantize_unit(w0 >> 24u);
     } else if (rp.flags.x == 0u && rhos[a] < 1.0) {
-        // The beam's samples read where the beam is — where the ray crosses the slab's mid
-        // plane (within this voxel), one cone wide, from this voxel and the neighbours across
-        // its sides — not the voxel's own cells, which would widen the beam to the voxel.
+        // The beam's samples read where the beam is — where the ray crosses the sheet's mid
+        // plane (within this voxel) or the layer's — one cone wide, from the voxels there —
+        // not the voxel's own cells, which would widen the beam to the voxel.
         var tc = t_mid;
         if (sheet && abs(nd) > 1.0e-6) {
             let mid = 0.5 * (slo + shi);
             let p0 = (r_o - lo_v) / s - vec3<f32>(0.5);
             tc = (mid - dot(n_s, p0)) / (nd / s);
         }
-        tc = clamp(tc, min(t_step, r_t), max(t_step, r_t));
+        if (sheet) {
+            tc = clamp(tc, min(t_step, r_t), max(t_step, r_t));
+        }
         let pm = (r_o + r_d * tc - lo_v) / s;
         // A sheet's plane across the beam (its depth along a per lateral unit).
         var slope = vec2<f32>(0.0);
@@ -667,12 +693,12 @@ fn run_step(shade: bool) -> u32 {
                 slope = clamp(-vec2<f32>(n_s[ua], n_s[wa]) / nsa, vec2<f32>(-2.0), vec2<f32>(2.0));
             }
         }
-        gathered = gather(v, k, a, pm, min(w, 1.0), slope);
+        gathered = gather(v, k, a, pm, min(w, 1.0), slope, !sheet);
         gathered_w = g_w;
         c_bits = g_bits;
         if (!sheet) {
             let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
-            c_bits = thickened(c_bits, own, layer_path(r_d, rhos, dom), v, k);
+            c_bits = thickened(c_bits, own, layer_path(r_d, rhos, mean_normal_at(o5, dom), dom), v, k);
         }
     } else {
         c_bits = payload_all[o5 + 1u + a];
@@ -792,6 +818,7 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     }
     closed = vec3<u32>(0u);
     engaged = false;
+    layer_done = vec2<u32>(0xffffffffu);
     cur_key = 0xffffffffu;
     steps = 0u;
     n_active = 0u;

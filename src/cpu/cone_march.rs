@@ -55,13 +55,20 @@ impl State {
 }
 
 /// The shader's `layer_path`: how much more of a thicker voxel's layer the ray along `d` meets
-/// than the projection along `dom` shows, |(d ∘ ρ)| / (|d_dom| ρ_dom), in [1, 8].
-fn layer_path(d: Vec3, rho: Vec3, dom: usize) -> f32 {
-    let r = d[dom].abs() * rho[dom];
-    if r <= 0.0 {
+/// than the projection along `dom` shows, in [1, 8]: the isotropic path |(d ∘ ρ)| / (|d_dom| ρ_dom)
+/// mixed with a sheet's |n̂·d| / (|d_dom| |n̂_dom|) by the share 3R − 2 of the mean normal `nm`
+/// (resultant length R).
+fn layer_path(d: Vec3, rho: Vec3, nm: Vec3, dom: usize) -> f32 {
+    if d[dom].abs() * rho[dom] <= 0.0 {
         return 1.0;
     }
-    ((d.abs() * rho).length() / r).clamp(1.0, 8.0)
+    let r = nm.length();
+    let nh = if r > 0.0 { nm / r } else { Vec3::ZERO };
+    let p = (3.0 * r - 2.0).clamp(0.0, 1.0);
+    let iso = 0.5 * (d.abs() * rho).length() / rho[dom];
+    let num = p * nh.dot(d).abs() + (1.0 - p) * iso;
+    let den = d[dom].abs() * (p * nh[dom].abs() + (1.0 - p) * 0.5);
+    (num / den).clamp(1.0, 8.0)
 }
 
 /// The shader's `diffuse`: the mean of max(0, n·l) over normals of mean direction `n` and
@@ -81,6 +88,18 @@ fn facing(n: Vec3, d: Vec3) -> Vec3 {
     }
 }
 
+/// The shader's `mix32`: an integer hash with full avalanche, so neighbours along a diagonal
+/// differ.
+fn mix32(x0: u32) -> u32 {
+    let mut x = x0.wrapping_mul(0x9e37_79b1);
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^= x >> 16;
+    x
+}
+
 /// The shader's `thickened`: a thicker voxel's samples as met over a path of `l` layers, its
 /// coverage x (of its own samples) grown to 1 − (1 − x)^l by closing open samples of the beam at
 /// spread thresholds.
@@ -89,12 +108,7 @@ fn thickened(bits: u32, x: f32, l: f32, v: [i32; 3], k: u32) -> u32 {
         return bits;
     }
     let p = (1.0 - (1.0 - x).powf(l) - x) / (1.0 - x);
-    let h = v.map(|c| c as u32);
-    let key = ((h[0].wrapping_mul(73_856_093)
-        ^ h[1].wrapping_mul(19_349_663)
-        ^ h[2].wrapping_mul(83_492_791)
-        ^ k.wrapping_mul(2_654_435_761))
-        >> 8) as f32
+    let key = (mix32(v[0] as u32 ^ mix32(v[1] as u32 ^ mix32(v[2] as u32 ^ mix32(k)))) >> 8) as f32
         / 16_777_216.0;
     let mut out = bits;
     for i in 0..32u32 {
@@ -201,6 +215,9 @@ struct Ray {
     d: Vec3,
     /// The beam has met a voxel's surface slab (see the shader).
     engaged: bool,
+    /// The layer along the dominant axis whose thicker content was composited last: (key,
+    /// index).
+    layer_done: Option<(u32, i32)>,
 }
 
 fn f3(n: [f64; 3]) -> Vec3 {
@@ -291,7 +308,8 @@ impl Ctx<'_> {
     /// beam's samples covered and, when it read any covered, the sum of the mean normals
     /// (normal × spread) of what was read, weighted by coverage, and that weight. Each cell
     /// reads the voxel along `a` that holds the plane through `pm` with depth slope `slope` (a
-    /// sheet continues into the voxels above and below; 0 for a thick voxel).
+    /// sheet continues into the voxels above and below; 0 for a thick voxel), skipping voxels
+    /// of one sheet when `thick_only`.
     #[allow(clippy::too_many_arguments)]
     fn gather(
         &self,
@@ -303,6 +321,7 @@ impl Ctx<'_> {
         bw: f32,
         slope: [f32; 2],
         dims: [i32; 3],
+        thick_only: bool,
     ) -> (u32, Option<(Vec3, f32)>) {
         let (u, w) = (((a + 1) % 3) as usize, ((a + 2) % 3) as usize);
         let mut bits = 0u32;
@@ -325,6 +344,9 @@ impl Ctx<'_> {
                 let Some(sv) = tx.idx[k as usize].voxel(x2) else {
                     continue;
                 };
+                if thick_only && is_sheet(&sv) {
+                    continue;
+                }
                 let m = sv.mask[a as usize];
                 let c = gu.rem_euclid(4) as u32 + 4 * gw.rem_euclid(4) as u32;
                 let to = cu + 4 * cv;
@@ -454,14 +476,13 @@ impl Ctx<'_> {
                 a = dominant_axis(n_s);
             }
         }
-        if !sheet && !ablation && (t_mid < t || t_mid >= te) {
-            // A thicker voxel is met once per layer, where the ray crosses the layer's mid
-            // plane — unless the voxel there is not a thicker one (see the shader).
-            let xm = voxel_of(o + d * t_mid, s, dims).map(|c| c as i64);
-            let thick = tx.idx[k as usize].voxel(xm).is_some_and(|m| !is_sheet(&m));
-            if thick {
+        if !sheet && !ablation {
+            // A thicker voxel's layer is met once (see the shader).
+            let here = (a_j.inst * 16 + k, v[dom as usize]);
+            if r.layer_done == Some(here) {
                 return Step::Go;
             }
+            r.layer_done = Some(here);
         }
         // The ablations' path length through the voxel (see `thinned`); a sheet is met once.
         let depth = if sheet {
@@ -479,14 +500,17 @@ impl Ctx<'_> {
             r.st.composite(vx.iso as f32, 0, a, key, depth);
         } else if !exponential && rho3[a as usize] < 1.0 {
             // The beam's samples read where the beam is (see the shader's `gather`).
-            let tc = if sheet && nd.abs() > 1.0e-6 {
+            // A sheet is read where the ray crosses its mid plane (within this voxel's segment),
+            // a thicker layer at the layer's mid-plane point (see the shader).
+            let mut tc = t_mid;
+            if sheet && nd.abs() > 1.0e-6 {
                 let mid = 0.5 * (slo + shi);
                 let p0 = (o - lo_v) / s - Vec3::splat(0.5);
-                (mid - n_s.dot(p0)) / (nd / s)
-            } else {
-                t_mid
+                tc = (mid - n_s.dot(p0)) / (nd / s);
             }
-            .clamp(t.min(te), t.max(te));
+            if sheet {
+                tc = tc.clamp(t.min(te), t.max(te));
+            }
             let pm = (o + d * tc - lo_v) / s;
             // A sheet's plane across the beam (its depth along a per lateral unit).
             let mut slope = [0.0f32; 2];
@@ -495,13 +519,18 @@ impl Ctx<'_> {
                 let (ua, wa) = ((ai + 1) % 3, (ai + 2) % 3);
                 slope = [ua, wa].map(|c| (-n_s[c] / n_s[ai]).clamp(-2.0, 2.0));
             }
-            let (mut bits, n) = self.gather(tx, k, x, a, pm, w.min(1.0), slope, dims);
+            let (mut bits, n) = self.gather(tx, k, x, a, pm, w.min(1.0), slope, dims, !sheet);
             if !sheet {
                 let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
                 bits = thickened(
                     bits,
                     own,
-                    layer_path(d, Vec3::from(rho3), dom as usize),
+                    layer_path(
+                        d,
+                        Vec3::from(rho3),
+                        vx.spread[dom as usize] as f32 * f3(vx.normal[dom as usize]),
+                        dom as usize,
+                    ),
                     v,
                     k,
                 );
@@ -612,6 +641,7 @@ impl Ctx<'_> {
             o,
             d,
             engaged: false,
+            layer_done: None,
         };
         let dims = self.rp.top_dims.map(|x| x as i32);
         let cell = v3(self.rp.top_cell);

@@ -87,8 +87,8 @@ fn excess(
 fn a_fog_keeps_its_coverage_on_every_view_and_level() {
     // Specks of edge 0.15 voxel, 6 per voxel, in [0, 32)³ of a 64³ grid: at level 3 that is 4³
     // voxels, 512 coverage samples across (a 16³ fog left 128, and ±20 % of sampling noise).
-    // Bound ±7 %: measured within ±5 % but for level 1 seen on the two diagonals (−4.6 %,
-    // −6.3 %), where the march meets each layer of specks once and thickens it by the path.
+    // Bound ±6 %: measured within ±4.6 % (the march meets each layer of specks once and thickens
+    // it by the path; a hash that repeated along diagonals left the (1, 1, 1) view −8 %).
     let mut rng = SplitMix64(11);
     let mesh = fog(32.0, 32 * 32 * 32 * 6, 0.15, &mut rng);
     let grid = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap();
@@ -108,7 +108,7 @@ fn a_fog_keeps_its_coverage_on_every_view_and_level() {
             percents(&e)
         );
         for (k, x) in e.iter().enumerate() {
-            if x.abs() > 0.07 {
+            if x.abs() > 0.06 {
                 failed.push(format!(
                     "fog from {dir} level {k}: alpha sum {:+.1}% off the reference",
                     100.0 * x
@@ -169,10 +169,10 @@ fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
 
 /// The targets are ±3 % of alpha sum at every level and mean |Δα| ≤ 0.02 after
 /// downsampling by the level's voxel; the alpha-sum bounds here hold what is reached, about a
-/// point above it (measured, levels 0–4 and auto: the bamboo +1.7 / +3.7 / +7.1 / +7.1 / +6.3 /
-/// +3.7 %, its leaves alone −1.2 / −0.2 / +4.2 / +6.4 / +7.2 / −0.2 %, a clump of random leaves
-/// −0.8 / −0.7 / +0.2 / +1.8 / +2.8 / −0.7 %) so that they cannot slip back; the downsampled
-/// error holds the target. The README has the history.
+/// point above it (measured, levels 0–4 and auto: the bamboo +1.2 / +2.0 / +4.9 / +5.2 / +2.8 /
+/// +2.0 %, its leaves alone −1.6 / −2.2 / +1.6 / +4.4 / +4.3 / −2.2 %; a clump of random leaves
+/// −0.8 / −1.3 / −0.6 / +1.1 / +2.0 / −1.3 % holds the target) so that they cannot slip back; the
+/// downsampled error holds the target. The README has the history.
 #[test]
 fn foliage_keeps_its_coverage_at_every_level() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
@@ -181,15 +181,15 @@ fn foliage_keeps_its_coverage_at_every_level() {
     let cases = [
         (
             Mesh::load_obj(&path).unwrap(),
-            [0.03, 0.05, 0.085, 0.085, 0.075, 0.05],
+            [0.03, 0.03, 0.06, 0.065, 0.04, 0.03],
         ),
         (
             Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
-            [0.03, 0.03, 0.055, 0.075, 0.085, 0.03],
+            [0.03, 0.03, 0.03, 0.055, 0.055, 0.03],
         ),
         (
             Mesh::parse_obj("random leaves", clump.as_bytes(), None).unwrap(),
-            [0.03, 0.03, 0.03, 0.045, 0.05, 0.03],
+            [0.03, 0.03, 0.03, 0.03, 0.03, 0.03],
         ),
     ];
     let names = ["bamboo", "bamboo leaves", "random leaves"];
