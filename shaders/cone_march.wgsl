@@ -460,15 +460,10 @@ fn layer_path(d: vec3<f32>, rho: vec3<f32>, nm: vec3<f32>, dom: u32) -> f32 {
     return clamp(num / den, 1.0, 8.0);
 }
 
-// A 32-bit integer hash with full avalanche (lowbias32): neighbours along any diagonal differ.
-fn mix32(x0: u32) -> u32 {
-    var x = x0 * 0x9e3779b1u;
-    x ^= x >> 16u;
-    x *= 0x7feb352du;
-    x ^= x >> 15u;
-    x *= 0x846ca68bu;
-    x ^= x >> 16u;
-    return x;
+// A hash of one coordinate with full avalanche: neighbours along any diagonal differ. Mirror:
+// mix32.
+fn mix32(x: u32) -> u32 {
+    return hash_u32(x * 0x9e3779b1u);
 }
 
 // A thicker voxel's samples as met over a path of `l` layers (l ≥ 1, `layer_path`: how much more

@@ -85,16 +85,6 @@ fn lateral_key(u: u32, v: u32, a: u32) -> u32 {
     return hash_u32(u * 0x9e3779b1u ^ hash_u32(v * 0x85ebca77u + a));
 }
 
-fn hash_u32(x0: u32) -> u32 {
-    var x = x0;
-    x ^= x >> 16u;
-    x *= 0x7feb352du;
-    x ^= x >> 15u;
-    x *= 0x846ca68bu;
-    x ^= x >> 16u;
-    return x;
-}
-
 // The pick of parent cell c (see parent_pick).
 fn pick_hash(key: u32, c: u32) -> u32 {
     return hash_u32(key + c * 0x27d4eb2fu) >> 7u;

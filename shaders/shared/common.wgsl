@@ -13,3 +13,14 @@ struct GridVertex {
 fn invocation_index(gid: vec3<u32>) -> u32 {
     return gid.x + gid.y * (ROW_GROUPS * WORKGROUP);
 }
+
+// A 32-bit integer hash with full avalanche (lowbias32). Mirror: src/cpu/reduce.rs hash_u32.
+fn hash_u32(x0: u32) -> u32 {
+    var x = x0;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
+}

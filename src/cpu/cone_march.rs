@@ -90,14 +90,8 @@ fn facing(n: Vec3, d: Vec3) -> Vec3 {
 
 /// The shader's `mix32`: an integer hash with full avalanche, so neighbours along a diagonal
 /// differ.
-fn mix32(x0: u32) -> u32 {
-    let mut x = x0.wrapping_mul(0x9e37_79b1);
-    x ^= x >> 16;
-    x = x.wrapping_mul(0x7feb_352d);
-    x ^= x >> 15;
-    x = x.wrapping_mul(0x846c_a68b);
-    x ^= x >> 16;
-    x
+fn mix32(x: u32) -> u32 {
+    crate::cpu::reduce::hash_u32(x.wrapping_mul(0x9e37_79b1))
 }
 
 /// The shader's `thickened`: a thicker voxel's samples as met over a path of `l` layers, its
