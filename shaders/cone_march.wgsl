@@ -622,7 +622,8 @@ fn run_step(shade: bool) -> u32 {
     // A beam beside a voxel's one sheet meets nothing of it, nor does one in its slab that
     // crosses the sheet's plane in another voxel (`crosses_near`) — unless it has met a surface
     // slab before (it is among surfaces: inside a closed one, past a wall's edge) and leaves by a
-    // face the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side.
+    // face the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side,
+    // and meets what the wall covers of it along that axis.
     // A slab the beam is in engages it even where the plane is crossed elsewhere, as the flood
     // of build/cull.rs assumes.
     var beside_wall = false;
@@ -660,14 +661,15 @@ fn run_step(shade: bool) -> u32 {
     // `composite` below: lavapipe pays for every inlined copy of its loops on every step.
     var c_rho = rhos[a];
     var c_bits = 0u;
-    if (beside_wall) {
+    if (beside_wall && (rp.flags.x | rp.flags.y) != 0u) {
         c_bits = 0xffffffffu;
     } else if (rp.flags.y == 1u) {
         c_rho = dequantize_unit(w0 >> 24u);
-    } else if (rp.flags.x == 0u && rhos[a] < 1.0) {
+    } else if (rp.flags.x == 0u) {
         // The beam's samples read where the beam is — where the ray crosses the sheet's mid
         // plane (within this voxel) or the layer's — one cone wide, from the voxels there —
-        // not the voxel's own cells, which would widen the beam to the voxel.
+        // not the voxel's own cells, which would widen the beam to the voxel (even where they
+        // are all covered: a thin culm's silhouette came out whole).
         var tc = t_mid;
         if (sheet && abs(nd) > 1.0e-6) {
             let mid = 0.5 * (slo + shi);
@@ -677,10 +679,15 @@ fn run_step(shade: bool) -> u32 {
         if (sheet) {
             tc = clamp(tc, min(t_step, r_t), max(t_step, r_t));
         }
+        if (beside_wall) {
+            // Into the wall from its far side: the beam's samples it covers along the axis it
+            // closes, read where the ray is in the voxel.
+            tc = 0.5 * (t_step + r_t);
+        }
         let pm = (r_o + r_d * tc - lo_v) / s;
         // A sheet's plane across the beam (its depth along a per lateral unit).
         var slope = vec2<f32>(0.0);
-        if (sheet) {
+        if (sheet && !beside_wall) {
             let ua = (a + 1u) % 3u;
             let wa = (a + 2u) % 3u;
             let nsa = n_s[a];
@@ -695,8 +702,6 @@ fn run_step(shade: bool) -> u32 {
             let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
             c_bits = thickened(c_bits, own, layer_path(r_d, rhos, mean_normal_at(o5, dom), dom), v, k);
         }
-    } else {
-        c_bits = payload_all[o5 + 1u + a];
     }
     // The ablations' path length through the voxel, in its own voxels (see `thinned`; at most
     // the voxel's diagonal); a sheet is met once.

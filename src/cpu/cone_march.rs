@@ -488,11 +488,11 @@ impl Ctx<'_> {
         let key = a_j.inst * 16 + k;
         let mut gathered: Option<(Vec3, f32)> = None;
         let exponential = self.rp.flags[0] == 1;
-        if beside_wall {
+        if beside_wall && (exponential || self.rp.flags[1] == 1) {
             r.st.composite(rho3[a as usize], u32::MAX, a, key, depth);
         } else if self.rp.flags[1] == 1 {
             r.st.composite(vx.iso as f32, 0, a, key, depth);
-        } else if !exponential && rho3[a as usize] < 1.0 {
+        } else if !exponential {
             // The beam's samples read where the beam is (see the shader's `gather`).
             // A sheet is read where the ray crosses its mid plane (within this voxel's segment),
             // a thicker layer at the layer's mid-plane point (see the shader).
@@ -505,11 +505,15 @@ impl Ctx<'_> {
             if sheet {
                 tc = tc.clamp(t.min(te), t.max(te));
             }
+            if beside_wall {
+                // Into the wall from its far side: read where the ray is (see the shader).
+                tc = 0.5 * (t + te);
+            }
             let pm = (o + d * tc - lo_v) / s;
             // A sheet's plane across the beam (its depth along a per lateral unit).
             let mut slope = [0.0f32; 2];
             let ai = a as usize;
-            if sheet && n_s[ai].abs() > 1.0e-3 {
+            if sheet && !beside_wall && n_s[ai].abs() > 1.0e-3 {
                 let (ua, wa) = ((ai + 1) % 3, (ai + 2) % 3);
                 slope = [ua, wa].map(|c| (-n_s[c] / n_s[ai]).clamp(-2.0, 2.0));
             }
@@ -532,8 +536,8 @@ impl Ctx<'_> {
             gathered = n;
             r.st.composite(rho3[a as usize], bits, a, key, depth);
         } else {
-            let m = vx.mask[a as usize];
-            r.st.composite(rho3[a as usize], m, a, key, depth);
+            // The exponential ablation: ρ alone.
+            r.st.composite(rho3[a as usize], 0, a, key, depth);
         }
         let after = r.st.transmittance();
         if shade {

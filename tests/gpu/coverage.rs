@@ -169,9 +169,9 @@ fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
 
 /// The targets are ±3 % of alpha sum at every level and mean |Δα| ≤ 0.02 after
 /// downsampling by the level's voxel; the alpha-sum bounds here hold what is reached, about a
-/// point above it (measured, levels 0–4 and auto: the bamboo +1.2 / +2.0 / +4.9 / +5.2 / +2.8 /
-/// +2.0 %, its leaves alone −1.6 / −2.2 / +1.6 / +4.4 / +4.3 / −2.2 %; a clump of random leaves
-/// −0.8 / −1.3 / −0.6 / +1.1 / +2.0 / −1.3 % holds the target) so that they cannot slip back; the
+/// point above it (measured, levels 0–4 and auto: the bamboo +0.9 / +1.7 / +4.9 / +5.2 / +2.8 /
+/// +1.7 %, its leaves alone −2.3 / −2.3 / +1.6 / +4.4 / +4.3 / −2.3 %; a clump of random leaves
+/// −1.0 / −1.5 / −0.8 / +1.0 / +2.0 / −1.5 % holds the target) so that they cannot slip back; the
 /// downsampled error holds the target. The README has the history.
 #[test]
 fn foliage_keeps_its_coverage_at_every_level() {
