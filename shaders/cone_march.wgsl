@@ -488,18 +488,18 @@ fn thickened(bits: u32, x: f32, l: f32, v: vec3<i32>, k: u32) -> u32 {
     return out;
 }
 
-// Whether the running ray crosses the plane n·(p − centre) = `mid` (voxel-local units) of the
-// voxel at `lo`, side `s`, inside it or at most CROSS_MARGIN voxels outside: a sheet is
-// composited where its plane is crossed, once, not in every voxel a grazing ray passes whose slab
-// holds it (see model::march::CROSS_MARGIN). Mirror: crosses_near.
-fn crosses_near(lo: vec3<f32>, s: f32, n: vec3<f32>, mid: f32) -> bool {
-    let nd = dot(n, r_d);
-    if (abs(nd) <= 1.0e-6) {
-        return false;
-    }
+// Where the running ray crosses the plane n·(p − centre) = `mid` (voxel-local units) of the
+// voxel at `lo`, side `s`; nd = n·d, not 0. Mirror: plane_crossing.
+fn plane_crossing(lo: vec3<f32>, s: f32, n: vec3<f32>, nd: f32, mid: f32) -> f32 {
     let p0 = (r_o - lo) / s - vec3<f32>(0.5);
-    let tc = (mid - dot(n, p0)) / (nd / s);
-    let q = (r_o + r_d * tc - lo) / s;
+    return (mid - dot(n, p0)) / (nd / s);
+}
+
+// Whether the running ray at t is inside the voxel at `lo`, side `s`, or at most CROSS_MARGIN
+// voxels outside: a sheet is composited where its plane is crossed, once, not in every voxel a
+// grazing ray passes whose slab holds it (see model::march::CROSS_MARGIN). Mirror: near_voxel.
+fn near_voxel(lo: vec3<f32>, s: f32, t: f32) -> bool {
+    let q = (r_o + r_d * t - lo) / s;
     return all(q >= vec3<f32>(-CROSS_MARGIN)) && all(q <= vec3<f32>(1.0 + CROSS_MARGIN));
 }
 
@@ -617,10 +617,16 @@ fn run_step(shade: bool) -> u32 {
     let sheet = one_sheet(slo, shi, spread_q(o5, sb));
     let dom = dominant_axis(r_d);
     var a = dom;
-    // Where the ray crosses the mid plane of the voxel's layer along `dom`.
+    // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of a
+    // sheet's slab (where it does not run along the sheet).
     let t_mid = ((f32(v[dom]) + 0.5) * s - r_o[dom]) / r_d[dom];
+    let crossed = sheet && abs(nd) > 1.0e-6;
+    var t_cross = t_mid;
+    if (crossed) {
+        t_cross = plane_crossing(lo_v, s, n_s, nd, 0.5 * (slo + shi));
+    }
     // A beam beside a voxel's one sheet meets nothing of it, nor does one in its slab that
-    // crosses the sheet's plane in another voxel (`crosses_near`) — unless it has met a surface
+    // crosses the sheet's plane in another voxel (`near_voxel`) — unless it has met a surface
     // slab before (it is among surfaces: inside a closed one, past a wall's edge) and leaves by a
     // face the sheet closes (ρ = 1 along that axis): then it ran into the wall from its far side,
     // and meets what the wall covers of it along that axis.
@@ -630,7 +636,7 @@ fn run_step(shade: bool) -> u32 {
     let was_engaged = engaged;
     engaged = engaged || band;
     if (sheet) {
-        if (!(band && crosses_near(lo_v, s, n_s, 0.5 * (slo + shi)))) {
+        if (!(band && crossed && near_voxel(lo_v, s, t_cross))) {
             if (!(was_engaged && rhos[r_axis] >= 1.0)) {
                 return GO;
             }
@@ -646,7 +652,8 @@ fn run_step(shade: bool) -> u32 {
     // crosses the layer's mid plane (which may lie in a neighbour's column) from the thicker
     // voxels under the beam there; the others meet nothing more of it. Sheets are met where the
     // ray crosses them, so the layer's read skips them.
-    let here = vec2<u32>(r_key0 + k, u32(v[dom]));
+    let key = r_key0 + k;
+    let here = vec2<u32>(key, u32(v[dom]));
     if (!sheet && (rp.flags.x | rp.flags.y) == 0u) {
         if (all(layer_done == here)) {
             return GO;
@@ -654,7 +661,6 @@ fn run_step(shade: bool) -> u32 {
         layer_done = here;
     }
     let before = transmittance();
-    let key = r_key0 + k;
     var gathered = vec3<f32>(0.0);
     var gathered_w = 0.0;
     // What to composite: the beam's samples covered (ρ in the ablations). One call of
@@ -671,13 +677,8 @@ fn run_step(shade: bool) -> u32 {
         // not the voxel's own cells, which would widen the beam to the voxel (even where they
         // are all covered: a thin culm's silhouette came out whole).
         var tc = t_mid;
-        if (sheet && abs(nd) > 1.0e-6) {
-            let mid = 0.5 * (slo + shi);
-            let p0 = (r_o - lo_v) / s - vec3<f32>(0.5);
-            tc = (mid - dot(n_s, p0)) / (nd / s);
-        }
         if (sheet) {
-            tc = clamp(tc, min(t_step, r_t), max(t_step, r_t));
+            tc = clamp(t_cross, min(t_step, r_t), max(t_step, r_t));
         }
         if (beside_wall) {
             // Into the wall from its far side: the beam's samples it covers along the axis it

@@ -123,16 +123,17 @@ fn thinned(x: f32, depth: f32) -> f32 {
     }
 }
 
-/// Whether the ray o + t·d crosses the plane n·(p − centre) = `mid` (voxel-local units) of the
-/// voxel at `lo`, side `s`, inside it or at most `CROSS_MARGIN` voxels outside (see there).
-fn crosses_near(o: Vec3, d: Vec3, lo: Vec3, s: f32, n: Vec3, mid: f32) -> bool {
-    let nd = n.dot(d);
-    if nd.abs() <= 1.0e-6 {
-        return false;
-    }
+/// The shader's `plane_crossing`: where the ray o + t·d crosses the plane n·(p − centre) = `mid`
+/// (voxel-local units) of the voxel at `lo`, side `s`; nd = n·d, not 0.
+fn plane_crossing(o: Vec3, lo: Vec3, s: f32, n: Vec3, nd: f32, mid: f32) -> f32 {
     let p0 = (o - lo) / s - Vec3::splat(0.5);
-    let tc = (mid - n.dot(p0)) / (nd / s);
-    let q = (o + d * tc - lo) / s;
+    (mid - n.dot(p0)) / (nd / s)
+}
+
+/// The shader's `near_voxel`: whether the ray at t is inside the voxel at `lo`, side `s`, or at
+/// most `CROSS_MARGIN` voxels outside (see there).
+fn near_voxel(o: Vec3, d: Vec3, lo: Vec3, s: f32, t: f32) -> bool {
+    let q = (o + d * t - lo) / s;
     (0..3).all(|i| q[i] >= -CROSS_MARGIN && q[i] <= 1.0 + CROSS_MARGIN)
 }
 
@@ -449,8 +450,15 @@ impl Ctx<'_> {
         let rho3 = vx.rho.map(|x| x as f32);
         let dom = dominant_axis(d);
         let mut a = dom;
-        // Where the ray crosses the mid plane of the voxel's layer along `dom`.
+        // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of a
+        // sheet's slab (where it does not run along the sheet).
         let t_mid = ((v[dom as usize] as f32 + 0.5) * s - o[dom as usize]) / d[dom as usize];
+        let crossed = sheet && nd.abs() > 1.0e-6;
+        let t_cross = if crossed {
+            plane_crossing(o, lo_v, s, n_s, nd, 0.5 * (slo + shi))
+        } else {
+            t_mid
+        };
         let ablation = self.rp.flags[0] | self.rp.flags[1] != 0;
         // Beside a sheet nothing is met, nor in its slab where the ray crosses its plane in
         // another voxel — unless the beam has met a slab before and leaves by a face the sheet
@@ -459,7 +467,7 @@ impl Ctx<'_> {
         let was_engaged = r.engaged;
         r.engaged |= band;
         if sheet {
-            let meets = band && crosses_near(o, d, lo_v, s, n_s, 0.5 * (slo + shi));
+            let meets = band && crossed && near_voxel(o, d, lo_v, s, t_cross);
             if !meets {
                 if !(was_engaged && rho3[ae as usize] >= 1.0) {
                     return Step::Go;
@@ -470,9 +478,10 @@ impl Ctx<'_> {
                 a = dominant_axis(n_s);
             }
         }
+        let key = a_j.inst * 16 + k;
         if !sheet && !ablation {
             // A thicker voxel's layer is met once (see the shader).
-            let here = (a_j.inst * 16 + k, v[dom as usize]);
+            let here = (key, v[dom as usize]);
             if r.layer_done == Some(here) {
                 return Step::Go;
             }
@@ -485,7 +494,6 @@ impl Ctx<'_> {
             ((te - t) / s).min(1.732_050_8)
         };
         let before = r.st.transmittance();
-        let key = a_j.inst * 16 + k;
         let mut gathered: Option<(Vec3, f32)> = None;
         let exponential = self.rp.flags[0] == 1;
         if beside_wall && (exponential || self.rp.flags[1] == 1) {
@@ -497,13 +505,8 @@ impl Ctx<'_> {
             // A sheet is read where the ray crosses its mid plane (within this voxel's segment),
             // a thicker layer at the layer's mid-plane point (see the shader).
             let mut tc = t_mid;
-            if sheet && nd.abs() > 1.0e-6 {
-                let mid = 0.5 * (slo + shi);
-                let p0 = (o - lo_v) / s - Vec3::splat(0.5);
-                tc = (mid - n_s.dot(p0)) / (nd / s);
-            }
             if sheet {
-                tc = tc.clamp(t.min(te), t.max(te));
+                tc = t_cross.clamp(t.min(te), t.max(te));
             }
             if beside_wall {
                 // Into the wall from its far side: read where the ray is (see the shader).
