@@ -211,14 +211,15 @@ fn gather_row(m: u32, c: vec4<u32>, mine: vec4<bool>, cv: u32) -> u32 {
     return countOneBits(lo) + countOneBits(hi);
 }
 
-// The beam's 4×4 cells across axis `a`, `bw` voxels wide (the cone, at most a voxel), centred
-// on `pm` (voxel-local) in voxel `v` of level k of the running texture: cell (cu, cv) reads the
-// mask cell under ⌊4·pm_u + bw·(cu − 1.5)⌋, ⌊4·pm_v + bw·(cv − 1.5)⌋ — in the voxel or in the
+// The beam's 4×4 cells across axis `a`, `bw` voxels wide along (a + 1, a + 2) (the cone, at most
+// a voxel, or its footprint on a thicker layer's plane), centred on `pm` (voxel-local) in voxel
+// `v` of level k of the running texture: cell (cu, cv) reads the mask cell under
+// ⌊4·pm_u + bw_u·(cu − 1.5)⌋, ⌊4·pm_v + bw_v·(cv − 1.5)⌋ — in the voxel or in the
 // neighbour across a side — of the voxel along `a` that holds the plane through `pm` with depth
 // slope `slope` (a-units per lateral unit: a sheet the beam crosses continues into the voxels
 // above and below; 0 for a thick voxel), skipping voxels of one sheet when `thick_only`.
 // Returns the normal of what it read, weighted by coverage. Mirror: Ctx::gather.
-fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>, thick_only: bool) -> vec3<f32> {
+fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: vec2<f32>, slope: vec2<f32>, thick_only: bool) -> vec3<f32> {
     let u = (a + 1u) % 3u;
     let wa = (a + 2u) % 3u;
     // Unit vectors of the three axes (selects, not dynamic component indexing).
@@ -228,9 +229,10 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
     let pa = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), ea));
     let pu = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), eu));
     let pw = dot(pm, select(vec3<f32>(0.0), vec3<f32>(1.0), ew));
-    let lane = vec4<f32>(-1.5, -0.5, 0.5, 1.5) * bw;
-    let gu = vec4<i32>(floor(vec4<f32>(4.0 * pu) + lane));
-    let gw = vec4<i32>(floor(vec4<f32>(4.0 * pw) + lane));
+    let lane_u = vec4<f32>(-1.5, -0.5, 0.5, 1.5) * bw.x;
+    let lane_w = vec4<f32>(-1.5, -0.5, 0.5, 1.5) * bw.y;
+    let gu = vec4<i32>(floor(vec4<f32>(4.0 * pu) + lane_u));
+    let gw = vec4<i32>(floor(vec4<f32>(4.0 * pw) + lane_w));
     // Per column / row: the neighbour it falls in (−1, 0, 1) and the cell there.
     let nu = div_floor4(gu);
     let nw = div_floor4(gw);
@@ -238,8 +240,8 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: f32, slope: vec2<f32>
     let cw = vec4<u32>(gw - 4 * nw);
     // Along a: the plane's depth under each column (add the row's share), and the range of
     // neighbours (−1, 0, 1) it reaches over the beam.
-    let da = vec4<f32>(pa) + slope.x * 0.25 * lane;
-    let dw = slope.y * 0.25 * lane;
+    let da = vec4<f32>(pa) + slope.x * 0.25 * lane_u;
+    let dw = slope.y * 0.25 * lane_w;
     let d_lo = min(min(da.x + dw.x, da.x + dw.w), min(da.w + dw.x, da.w + dw.w));
     let d_hi = max(max(da.x + dw.x, da.x + dw.w), max(da.w + dw.x, da.w + dw.w));
     let a_lo = clamp(i32(floor(d_lo)), -1, 1);
@@ -679,6 +681,12 @@ fn run_step(shade: bool) -> u32 {
         var tc = t_mid;
         if (sheet) {
             tc = clamp(t_cross, min(t_step, r_t), max(t_step, r_t));
+        } else if (abs(n_s[dom]) > LAYER_SLAB_FACING) {
+            // A thicker layer read where the ray reaches its content's depth, the slab's mid
+            // plane, within the layer (model::march::LAYER_SLAB_FACING says why).
+            let ta = (f32(v[dom]) * s - r_o[dom]) / r_d[dom];
+            let tb = ta + s / r_d[dom];
+            tc = clamp(plane_crossing(lo_v, s, n_s, nd, 0.5 * (slo + shi)), min(ta, tb), max(ta, tb));
         }
         if (beside_wall) {
             // Into the wall from its far side: the beam's samples it covers along the axis it
@@ -696,7 +704,22 @@ fn run_step(shade: bool) -> u32 {
                 slope = clamp(-vec2<f32>(n_s[ua], n_s[wa]) / nsa, vec2<f32>(-2.0), vec2<f32>(2.0));
             }
         }
-        gathered = gather(v, k, a, pm, min(w, 1.0), slope, !sheet);
+        // A thicker layer is read over the beam's footprint on the layer's plane: the cone's
+        // cross-section stretched by 1 / |d_dom| along the ray's lateral travel. One object in
+        // the layer then covers as much of the read as of the cone; `layer_path`, whose path
+        // 1 / |d_dom| assumes this footprint, adds the others a longer path meets. Mirror:
+        // footprint.
+        var bw = vec2<f32>(min(w, 1.0));
+        if (!sheet && !beside_wall) {
+            let du = r_d[(a + 1u) % 3u];
+            let dv = r_d[(a + 2u) % 3u];
+            let lat = du * du + dv * dv;
+            if (lat > 1.0e-8) {
+                let st = 1.0 / abs(r_d[a]) - 1.0;
+                bw = min(bw * (vec2<f32>(1.0) + st * vec2<f32>(du * du, dv * dv) / lat), vec2<f32>(MAX_STRETCH));
+            }
+        }
+        gathered = gather(v, k, a, pm, bw, slope, !sheet);
         gathered_w = g_w;
         c_bits = g_bits;
         if (!sheet) {

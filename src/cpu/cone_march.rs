@@ -8,7 +8,9 @@ use crate::render::march_layout::{
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
-use crate::model::march::{is_sheet, AUTO_LEVEL, BEAM_HALF, CROSS_MARGIN, MAX_STEPS, T_MIN};
+use crate::model::march::{
+    is_sheet, AUTO_LEVEL, BEAM_HALF, CROSS_MARGIN, LAYER_SLAB_FACING, MAX_STEPS, MAX_STRETCH, T_MIN,
+};
 
 struct State {
     /// The exponential or the isotropic ablation: T from ρ alone (see `composite`).
@@ -111,6 +113,19 @@ fn thickened(bits: u32, x: f32, l: f32, v: [i32; 3], k: u32) -> u32 {
         }
     }
     out
+}
+
+/// The shader's beam footprint on a thicker layer's plane across axis `a`, as widths along
+/// (a + 1, a + 2): the cone's width `w` stretched by 1 / |d_a| along the ray's lateral travel, at
+/// most `MAX_STRETCH` (the shader says why).
+fn footprint(d: Vec3, a: usize, w: f32) -> [f32; 2] {
+    let (du, dv) = (d[(a + 1) % 3], d[(a + 2) % 3]);
+    let lat = du * du + dv * dv;
+    if lat <= 1.0e-8 {
+        return [w; 2];
+    }
+    let st = 1.0 / d[a].abs() - 1.0;
+    [du, dv].map(|c| (w * (1.0 + st * c * c / lat)).min(MAX_STRETCH))
 }
 
 /// The coverage met over a path of `depth` voxels in a voxel of coverage x (measured over one):
@@ -313,7 +328,7 @@ impl Ctx<'_> {
         x: [i64; 3],
         a: u32,
         pm: Vec3,
-        bw: f32,
+        bw: [f32; 2],
         slope: [f32; 2],
         dims: [i32; 3],
         thick_only: bool,
@@ -322,13 +337,13 @@ impl Ctx<'_> {
         let mut bits = 0u32;
         let mut n = Vec3::ZERO;
         let mut wn = 0.0f32;
-        let lane = |c: u32| (c as f32 - 1.5) * bw;
+        let lane = |c: u32, b: f32| (c as f32 - 1.5) * b;
         for cv in 0..4u32 {
-            let gw = (4.0 * pm[w] + lane(cv)).floor() as i32;
-            let dw = slope[1] * 0.25 * lane(cv);
+            let gw = (4.0 * pm[w] + lane(cv, bw[1])).floor() as i32;
+            let dw = slope[1] * 0.25 * lane(cv, bw[1]);
             for cu in 0..4u32 {
-                let gu = (4.0 * pm[u] + lane(cu)).floor() as i32;
-                let da = pm[a as usize] + slope[0] * 0.25 * lane(cu);
+                let gu = (4.0 * pm[u] + lane(cu, bw[0])).floor() as i32;
+                let da = pm[a as usize] + slope[0] * 0.25 * lane(cu, bw[0]);
                 let mut x2 = x;
                 x2[u] += gu.div_euclid(4) as i64;
                 x2[w] += gw.div_euclid(4) as i64;
@@ -505,8 +520,15 @@ impl Ctx<'_> {
             // A sheet is read where the ray crosses its mid plane (within this voxel's segment),
             // a thicker layer at the layer's mid-plane point (see the shader).
             let mut tc = t_mid;
+            let di = dom as usize;
             if sheet {
                 tc = t_cross.clamp(t.min(te), t.max(te));
+            } else if n_s[di].abs() > LAYER_SLAB_FACING {
+                // At the slab's mid plane, within the layer (see LAYER_SLAB_FACING).
+                let ta = (v[di] as f32 * s - o[di]) / d[di];
+                let tb = ta + s / d[di];
+                tc = plane_crossing(o, lo_v, s, n_s, nd, 0.5 * (slo + shi))
+                    .clamp(ta.min(tb), ta.max(tb));
             }
             if beside_wall {
                 // Into the wall from its far side: read where the ray is (see the shader).
@@ -520,7 +542,12 @@ impl Ctx<'_> {
                 let (ua, wa) = ((ai + 1) % 3, (ai + 2) % 3);
                 slope = [ua, wa].map(|c| (-n_s[c] / n_s[ai]).clamp(-2.0, 2.0));
             }
-            let (mut bits, n) = self.gather(tx, k, x, a, pm, w.min(1.0), slope, dims, !sheet);
+            let bw = if sheet || beside_wall {
+                [w.min(1.0); 2]
+            } else {
+                footprint(d, a as usize, w.min(1.0))
+            };
+            let (mut bits, n) = self.gather(tx, k, x, a, pm, bw, slope, dims, !sheet);
             if !sheet {
                 let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
                 bits = thickened(

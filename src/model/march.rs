@@ -26,6 +26,16 @@ pub const BEAM_HALF: f32 = 0.05;
 /// (each voxel's plane only approximates it) from letting the crossing fall between two voxels,
 /// which leaves pinholes.
 pub const CROSS_MARGIN: f32 = 0.25;
+/// How closely a thicker voxel's slab must face the ray's dominant axis (|n̂_dom| at least this)
+/// for its layer to be read where the ray reaches the slab's mid plane instead of the layer's.
+/// The layer's projection keeps no depth: a culm split between two layers was read at two mid
+/// planes a layer's lateral travel apart, and their union widened it by that travel. The slab
+/// tells how deep the content lies only along its own normal (at 0.5 the culms read 0.5 points
+/// wider at levels 2–3; with every slab, 5 points wider at level 3).
+pub const LAYER_SLAB_FACING: f32 = 0.7;
+/// The widest a thicker layer's read may stretch along the ray's lateral travel, in voxels: the
+/// beam's four lanes then still fall in at most two voxels across each axis (`gather`).
+pub const MAX_STRETCH: f32 = 1.33;
 /// A voxel whose surface slab is at most this thick (voxel-local units, of 2) holds one sheet of
 /// surface: a beam that meets the slab crosses the sheet, and meets it along the sheet's normal
 /// axis. A thicker slab holds specks, folds or several sheets, a volume met along the ray's

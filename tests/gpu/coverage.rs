@@ -181,7 +181,7 @@ fn foliage_keeps_its_coverage_at_every_level() {
     let cases = [
         (
             Mesh::load_obj(&path).unwrap(),
-            [0.03, 0.03, 0.06, 0.065, 0.04, 0.03],
+            [0.03, 0.03, 0.045, 0.05, 0.04, 0.03],
         ),
         (
             Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
