@@ -125,7 +125,7 @@ fn footprint(d: Vec3, a: usize, w: f32) -> [f32; 2] {
         return [w; 2];
     }
     let st = 1.0 / d[a].abs() - 1.0;
-    [du, dv].map(|c| (w * (1.0 + st * c * c / lat)).min(MAX_STRETCH))
+    [du, dv].map(|c| (w * (1.0 + st * (c * c) / lat)).min(MAX_STRETCH))
 }
 
 /// The coverage met over a path of `depth` voxels in a voxel of coverage x (measured over one):
