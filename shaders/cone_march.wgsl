@@ -619,12 +619,13 @@ fn run_step(shade: bool) -> u32 {
     let sheet = one_sheet(slo, shi, spread_q(o5, sb));
     let dom = dominant_axis(r_d);
     var a = dom;
-    // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of a
-    // sheet's slab (where it does not run along the sheet).
+    // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of the
+    // voxel's slab (where it does not run along the slab).
     let t_mid = ((f32(v[dom]) + 0.5) * s - r_o[dom]) / r_d[dom];
-    let crossed = sheet && abs(nd) > 1.0e-6;
+    let slab_crossed = abs(nd) > 1.0e-6;
+    let crossed = sheet && slab_crossed;
     var t_cross = t_mid;
-    if (crossed) {
+    if (slab_crossed) {
         t_cross = plane_crossing(lo_v, s, n_s, nd, 0.5 * (slo + shi));
     }
     // A beam beside a voxel's one sheet meets nothing of it, nor does one in its slab that
@@ -650,10 +651,10 @@ fn run_step(shade: bool) -> u32 {
     }
     // A thicker voxel's projection along `dom` holds its whole layer (one voxel deep along
     // `dom`), and an oblique ray passes through two or three voxels of a layer, each for part of
-    // its depth: the first of them composites the layer, once, read at the point where the ray
-    // crosses the layer's mid plane (which may lie in a neighbour's column) from the thicker
-    // voxels under the beam there; the others meet nothing more of it. Sheets are met where the
-    // ray crosses them, so the layer's read skips them.
+    // its depth: the first of them composites the layer, once, read where the ray reaches the
+    // layer's content (below; the point may lie in a neighbour's column) from the thicker voxels
+    // under the beam there; the others meet nothing more of it. Sheets are met where the ray
+    // crosses them, so the layer's read skips them.
     let key = r_key0 + k;
     let here = vec2<u32>(key, u32(v[dom]));
     if (!sheet && (rp.flags.x | rp.flags.y) == 0u) {
@@ -681,12 +682,12 @@ fn run_step(shade: bool) -> u32 {
         var tc = t_mid;
         if (sheet) {
             tc = clamp(t_cross, min(t_step, r_t), max(t_step, r_t));
-        } else if (abs(n_s[dom]) > LAYER_SLAB_FACING) {
+        } else if (slab_crossed && abs(n_s[dom]) > LAYER_SLAB_FACING) {
             // A thicker layer read where the ray reaches its content's depth, the slab's mid
             // plane, within the layer (model::march::LAYER_SLAB_FACING says why).
             let ta = (f32(v[dom]) * s - r_o[dom]) / r_d[dom];
             let tb = ta + s / r_d[dom];
-            tc = clamp(plane_crossing(lo_v, s, n_s, nd, 0.5 * (slo + shi)), min(ta, tb), max(ta, tb));
+            tc = clamp(t_cross, min(ta, tb), max(ta, tb));
         }
         if (beside_wall) {
             // Into the wall from its far side: the beam's samples it covers along the axis it

@@ -465,11 +465,12 @@ impl Ctx<'_> {
         let rho3 = vx.rho.map(|x| x as f32);
         let dom = dominant_axis(d);
         let mut a = dom;
-        // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of a
-        // sheet's slab (where it does not run along the sheet).
+        // Where the ray crosses the mid plane of the voxel's layer along `dom`, and that of the
+        // voxel's slab (where it does not run along the slab).
         let t_mid = ((v[dom as usize] as f32 + 0.5) * s - o[dom as usize]) / d[dom as usize];
-        let crossed = sheet && nd.abs() > 1.0e-6;
-        let t_cross = if crossed {
+        let slab_crossed = nd.abs() > 1.0e-6;
+        let crossed = sheet && slab_crossed;
+        let t_cross = if slab_crossed {
             plane_crossing(o, lo_v, s, n_s, nd, 0.5 * (slo + shi))
         } else {
             t_mid
@@ -518,17 +519,16 @@ impl Ctx<'_> {
         } else if !exponential {
             // The beam's samples read where the beam is (see the shader's `gather`).
             // A sheet is read where the ray crosses its mid plane (within this voxel's segment),
-            // a thicker layer at the layer's mid-plane point (see the shader).
+            // a thicker layer where the ray reaches its content (see the shader).
             let mut tc = t_mid;
             let di = dom as usize;
             if sheet {
                 tc = t_cross.clamp(t.min(te), t.max(te));
-            } else if n_s[di].abs() > LAYER_SLAB_FACING {
+            } else if slab_crossed && n_s[di].abs() > LAYER_SLAB_FACING {
                 // At the slab's mid plane, within the layer (see LAYER_SLAB_FACING).
                 let ta = (v[di] as f32 * s - o[di]) / d[di];
                 let tb = ta + s / d[di];
-                tc = plane_crossing(o, lo_v, s, n_s, nd, 0.5 * (slo + shi))
-                    .clamp(ta.min(tb), ta.max(tb));
+                tc = t_cross.clamp(ta.min(tb), ta.max(tb));
             }
             if beside_wall {
                 // Into the wall from its far side: read where the ray is (see the shader).
