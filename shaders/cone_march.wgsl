@@ -519,6 +519,50 @@ fn is_thick(o: u32) -> bool {
     return !one_sheet(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u), spread_q(o, sb));
 }
 
+// A thicker voxel beside the empty voxel v (level k, side s) whose layer the beam meets here.
+// Where the ray crosses v's layer's mid plane inside v, the beam (one cone wide) reaches across
+// v's sides into the neighbours it overlaps; the ray never steps into them in this layer, so
+// without this their cells under the beam are never read and a dense stand of thin culms seen
+// from the side comes out thin. The thicker neighbour then composites its layer from here (read
+// under the beam as always, but not thickened: the ray's path does not cross it). Returns its
+// payload offset (its coordinates in `nb_v`), or EMPTY. Mirror: Ctx::beam_neighbour.
+var<private> nb_v: vec3<i32>;
+fn beam_neighbour(v: vec3<i32>, k: u32, s: f32) -> u32 {
+    let dn = dominant_axis(r_d);
+    let tm = ((f32(v[dn]) + 0.5) * s - r_o[dn]) / r_d[dn];
+    let pm = (r_o + r_d * tm) / s - vec3<f32>(v);
+    if (any(pm < vec3<f32>(0.0)) || any(pm > vec3<f32>(1.0))) {
+        return EMPTY;
+    }
+    var wb = 1.0;
+    if (r_fixed == AUTO_LEVEL) {
+        wb = tm * rp.eye.w / s;
+    }
+    let h = 0.5 * min(wb, 1.0);
+    let side = select(select(vec3<i32>(0), vec3<i32>(1), pm + vec3<f32>(h) > vec3<f32>(1.0)), vec3<i32>(-1), pm - vec3<f32>(h) < vec3<f32>(0.0));
+    let ed = vec3<bool>(dn == 0u, dn == 1u, dn == 2u);
+    let su = select(side, vec3<i32>(0), ed);
+    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    // The neighbour across the lateral side the beam reaches farthest past (one candidate: a
+    // loop here would cost every step, found or not, on lavapipe).
+    let over = max(vec3<f32>(h) - pm, pm + vec3<f32>(h) - vec3<f32>(1.0));
+    let eu = vec3<bool>(dn == 2u, dn == 0u, dn == 1u);
+    let eq = !(ed | eu);
+    let ou = dot(select(vec3<f32>(0.0), over, eu), vec3<f32>(1.0));
+    let oq = dot(select(vec3<f32>(0.0), over, eq), vec3<f32>(1.0));
+    let off = select(su, vec3<i32>(0), select(eq, eu, oq > ou));
+    let vn = v + off;
+    if (all(off == vec3<i32>(0)) || any(vn < vec3<i32>(0)) || any(vn >= dims)) {
+        return EMPTY;
+    }
+    let on = stored_at(k, vn);
+    if (on != EMPTY && is_thick(on)) {
+        nb_v = vn;
+        return on;
+    }
+    return EMPTY;
+}
+
 // One step of the run: GO, WAIT (stopped before a voxel past the limit) or OPAQUE.
 fn run_step(shade: bool) -> u32 {
     steps++;
@@ -533,15 +577,16 @@ fn run_step(shade: bool) -> u32 {
     // f32's step at t, and the march would stall on one face.
     let nudge = max(1.0e-4 * s, r_t * 4.0e-6);
     let p = r_o + r_d * (r_t + nudge);
-    let v = voxel_of(p, s, dims);
-    let gslot = slot_of(r_tx, k, v);
-    var lo = vec3<f32>(v) * s;
+    let v0 = voxel_of(p, s, dims);
+    let gslot = slot_of(r_tx, k, v0);
+    var nb = EMPTY;
+    var lo = vec3<f32>(v0) * s;
     var hi = lo + vec3<f32>(s);
     if (gslot == EMPTY) {
         // An empty brick: skip it whole — or the largest empty brick above it (each level up
         // doubles its side).
         var bs = s * f32(BRICK);
-        var b = vec3<f32>(v / i32(BRICK)) * bs;
+        var b = vec3<f32>(v0 / i32(BRICK)) * bs;
         for (var k2 = k + 1u; k2 < r_levels; k2++) {
             let s2 = f32(1u << k2);
             let v2 = voxel_of(p, s2, vec3<i32>(rp.textures[r_tx].levels[k2].dims.xyz));
@@ -553,11 +598,14 @@ fn run_step(shade: bool) -> u32 {
         }
         lo = b;
         hi = b + vec3<f32>(bs);
-    } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v) >> 5u)], bit_of(v))) {
+    } else if (!has_bit(masks_all[gslot * BRICK_WORDS + (bit_of(v0) >> 5u)], bit_of(v0))) {
         // An empty voxel in an occupied brick: skip the empty voxel one or two levels up (2 or
         // 4 voxels a side) where that one is empty too — the walk spends most of its steps
-        // here otherwise.
-        for (var up = 1u; up <= 2u; up++) {
+        // here otherwise — unless the beam meets a neighbour's layer here (`beam_neighbour`).
+        if ((rp.flags.x | rp.flags.y) == 0u) {
+            nb = beam_neighbour(v0, k, s);
+        }
+        for (var up = 1u; up <= 2u && nb == EMPTY; up++) {
             let kj = k + up;
             if (kj >= r_levels) {
                 break;
@@ -572,8 +620,8 @@ fn run_step(shade: bool) -> u32 {
             hi = lo + vec3<f32>(sj);
         }
     }
-    let bit = bit_of(v);
-    let kept = gslot != EMPTY && has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit);
+    let bit = bit_of(v0);
+    let kept = (gslot != EMPTY && has_bit(kept_all[gslot * BRICK_WORDS + (bit >> 5u)], bit)) || nb != EMPTY;
     // Empty space is crossed past the limit; a voxel to composite there waits for its turn
     // (what another instance has in front must go first) — except on the run's first step: the
     // run is the nearest, so a tie (two instances at one distance, as shadow rays starting inside
@@ -589,7 +637,12 @@ fn run_step(shade: bool) -> u32 {
     if (!kept) {
         return GO;
     }
-    let o5 = payload_base(r_tx, gslot, bit);
+    var o5_at = nb;
+    if (nb == EMPTY) {
+        o5_at = payload_base(r_tx, gslot, bit);
+    }
+    let o5 = o5_at;
+    let v = select(v0, nb_v, nb != EMPTY);
     // Only what this step uses is decoded (format.wgsl has the layout).
     let w0 = payload_all[o5];
     let rhos = decode_rho(w0);
@@ -723,7 +776,8 @@ fn run_step(shade: bool) -> u32 {
         gathered = gather(v, k, a, pm, bw, slope, !sheet);
         gathered_w = g_w;
         c_bits = g_bits;
-        if (!sheet) {
+        // A neighbour read from beside it (`beam_neighbour`) is not thickened.
+        if (!sheet && nb == EMPTY) {
             let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
             c_bits = thickened(c_bits, own, layer_path(r_d, rhos, mean_normal_at(o5, dom), dom), v, k);
         }

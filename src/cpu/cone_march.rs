@@ -5,6 +5,7 @@ use crate::render::march_layout::Settings;
 use crate::render::march_layout::{
     params, records, texture_table, top_grid, InstanceGpu, Instanced, RenderParams,
 };
+use crate::texture::format::Voxel;
 use crate::texture::pyramid::{LevelIndex, Pyramid};
 use glam::Vec3;
 
@@ -369,6 +370,65 @@ impl Ctx<'_> {
         (bits, (wn > 0.0).then_some((n, wn)))
     }
 
+    /// The shader's `beam_neighbour`: a thicker voxel beside the empty voxel `v` (level k,
+    /// side s) whose layer the beam meets where the ray crosses v's layer's mid plane inside v.
+    #[allow(clippy::too_many_arguments)]
+    fn beam_neighbour(
+        &self,
+        tx: &Texture,
+        k: u32,
+        v: [i32; 3],
+        s: f32,
+        o: Vec3,
+        d: Vec3,
+        dims: [i32; 3],
+        fixed: u32,
+    ) -> Option<([i32; 3], Voxel)> {
+        let dn = dominant_axis(d) as usize;
+        let tm = ((v[dn] as f32 + 0.5) * s - o[dn]) / d[dn];
+        let vf = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+        let pm = (o + d * tm) / s - vf;
+        if (0..3).any(|i| pm[i] < 0.0 || pm[i] > 1.0) {
+            return None;
+        }
+        let wb = if fixed == AUTO_LEVEL {
+            tm * self.rp.eye[3] / s
+        } else {
+            1.0
+        };
+        let h = 0.5 * wb.min(1.0);
+        let su: [i32; 3] = [0, 1, 2].map(|i| {
+            if i == dn {
+                0
+            } else if pm[i] - h < 0.0 {
+                -1
+            } else if pm[i] + h > 1.0 {
+                1
+            } else {
+                0
+            }
+        });
+        // The side the beam reaches farthest past (the shader's one candidate).
+        let (u, q) = ((dn + 1) % 3, (dn + 2) % 3);
+        let over = |i: usize| (h - pm[i]).max(pm[i] + h - 1.0);
+        let mut off = [0i32; 3];
+        if over(q) > over(u) {
+            off[q] = su[q];
+        } else {
+            off[u] = su[u];
+        }
+        let vn = [0, 1, 2].map(|i| v[i] + off[i]);
+        if off == [0; 3] || (0..3).any(|i| vn[i] < 0 || vn[i] >= dims[i]) {
+            return None;
+        }
+        if let Some(nv) = tx.idx[k as usize].voxel(vn.map(|c| c as i64)) {
+            if !is_sheet(&nv) {
+                return Some((vn, nv));
+            }
+        }
+        None
+    }
+
     fn sh(&self, inst: u32) -> f32 {
         self.inst[inst as usize].rot0[3]
     }
@@ -397,6 +457,7 @@ impl Ctx<'_> {
         let (mut lo, mut hi) = (vv * s, vv * s + Vec3::splat(s));
         let x = v.map(|c| c as i64);
         let allocated = brick_allocated(lv, x);
+        let mut nb: Option<([i32; 3], Voxel)> = None;
         if !allocated {
             let mut bs = s * 8.0;
             let mut b = Vec3::new((v[0] / 8) as f32, (v[1] / 8) as f32, (v[2] / 8) as f32) * bs;
@@ -415,10 +476,14 @@ impl Ctx<'_> {
             hi = b + Vec3::splat(bs);
         } else if !lv.occupied(x) {
             // An empty voxel in an occupied brick: skip the empty voxel one or two levels up
-            // where that one is empty too (see the shader).
+            // where that one is empty too (see the shader) — unless the beam meets a
+            // neighbour's layer here.
+            if self.rp.flags[0] | self.rp.flags[1] == 0 {
+                nb = self.beam_neighbour(tx, k, v, s, o, d, dims, a_j.level);
+            }
             for up in 1..=2u32 {
                 let kj = k + up;
-                if kj >= levels {
+                if kj >= levels || nb.is_some() {
                     break;
                 }
                 let sj = (1u32 << kj) as f32;
@@ -431,7 +496,19 @@ impl Ctx<'_> {
                 hi = lo + Vec3::splat(sj);
             }
         }
-        let vx = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten();
+        let mut vx = allocated.then(|| tx.idx[k as usize].voxel(x)).flatten();
+        // The neighbour whose layer the beam meets here stands in for the empty voxel.
+        let (v, vv, x) = match nb {
+            Some((n, nv)) => {
+                vx = Some(nv);
+                (
+                    n,
+                    Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32),
+                    n.map(|c| c as i64),
+                )
+            }
+            None => (v, vv, x),
+        };
         // A voxel to composite at or past `limit` waits for its turn, but never on a run's
         // first step (see the shader).
         if vx.is_some() && !first && t * sh >= limit {
@@ -548,7 +625,8 @@ impl Ctx<'_> {
                 footprint(d, a as usize, w.min(1.0))
             };
             let (mut bits, n) = self.gather(tx, k, x, a, pm, bw, slope, dims, !sheet);
-            if !sheet {
+            // A neighbour read from beside it is not thickened (see the shader).
+            if !sheet && nb.is_none() {
                 let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
                 bits = thickened(
                     bits,

@@ -313,11 +313,7 @@ fn a_stand_of_thin_culms_covers_its_union() {
             let inset = (1u32 << k) as f64;
             let (got, want) = crate::common::stand_window(&s, &img, (w, h, px, x0, top), inset);
             row.push(format!("{:+.3}", got - want));
-            // The bound is 0.03; the dense stand reads 0.036–0.041 thin at levels 0–1
-            // (the gather reads a neighbour's samples under the beam only where the ray's own
-            // voxel is composited, not past an empty one: composited from their own masks,
-            // thicker voxels read +0.003), held at 0.045 there so that it cannot slip back.
-            let bound = if count > 300 && k <= 1 { 0.045 } else { 0.03 };
+            let bound = 0.03;
             if (got - want).abs() > bound {
                 failed.push(format!(
                     "{count} culms level {k}: {got:.4} against {want:.4} (bound {bound})"
