@@ -31,7 +31,7 @@ pub enum Error {
         missing: Vec<String>,
     },
     /// An array would exceed the device's storage-binding size.
-    #[error("{what} needs {} MiB in one storage binding, over this device's limit of {} MiB", .bytes.div_ceil(1 << 20), .limit >> 20)]
+    #[error("{what} needs {} in one storage binding, over this device's limit of {}", size(*.bytes, true), size(*.limit, false))]
     BindingTooLarge {
         /// The array, in words a user knows ("the scene's payload").
         what: String,
@@ -39,6 +39,28 @@ pub enum Error {
         bytes: u64,
         /// The device's limit.
         limit: u64,
+    },
+    /// A pyramid at this resolution would not fit the device: counted from its occupancy before
+    /// any payload work.
+    #[error("{}{what} would need {} in one storage binding, over this device's limit of {}{}",
+        .resolution.map(|n| format!("at resolution {n}, ")).unwrap_or_default(),
+        size(*.bytes, true), size(*.limit, false),
+        match .largest {
+            Some(Some(m)) => format!("; the largest resolution that fits is {m}"),
+            Some(None) => "; no resolution of 8 or more fits".to_string(),
+            None => String::new(),
+        })]
+    DoesNotFit {
+        /// The array, in words a user knows ("the pyramid's payload").
+        what: String,
+        /// Its size.
+        bytes: u64,
+        /// The device's limit.
+        limit: u64,
+        /// The resolution asked for, when the caller knows it.
+        resolution: Option<u32>,
+        /// The largest resolution that fits, when it was searched for (`Some(None)`: none does).
+        largest: Option<Option<u32>>,
     },
     /// The GPU reported a validation error, ran out of memory or was lost.
     #[error("GPU {kind} in {what}: {message}")]
@@ -110,6 +132,22 @@ impl From<anyhow::Error> for Error {
             Err(e) => Error::Input(one_line(&format!("{e:#}"))),
         }
     }
+}
+
+/// Bytes in MiB (KiB below one MiB, so a small limit does not read 0), rounded up for what is
+/// needed and down for a limit, so the two never print equal.
+pub fn size(bytes: u64, up: bool) -> String {
+    let (unit, name) = if bytes >= 1 << 20 {
+        (1u64 << 20, "MiB")
+    } else {
+        (1 << 10, "KiB")
+    };
+    let n = if up {
+        bytes.div_ceil(unit)
+    } else {
+        bytes / unit
+    };
+    format!("{n} {name}")
 }
 
 /// Collapses a message (wgpu's span multi-line errors) onto one line: the CLI's error contract.

@@ -13,7 +13,6 @@ use crate::render::camera::Camera;
 use crate::render::cone_march::{GpuScene, Renderer};
 use crate::render::march_layout::Settings;
 use crate::render::textures::{BuildOptions, CullPolicy, Textures};
-use crate::texture::grid::GridMesh;
 use crate::texture::pyramid::GpuPyramid;
 use anyhow::anyhow;
 use glam::DVec3;
@@ -349,10 +348,8 @@ impl App {
         let (tx, rx) = channel();
         let window = g.window.clone();
         std::thread::spawn(move || {
-            let r = (|| {
-                let gm = GridMesh::fit(&mesh, res)?;
-                crate::texture::pyramid::build(&ctx, &pipes, &gm)
-            })();
+            let r = crate::texture::footprint::build_fitting(&ctx, &pipes, &mesh, res, false)
+                .map(|f| f.pyramid);
             let _ = tx.send(r);
             window.request_redraw();
         });

@@ -890,3 +890,68 @@ fn every_flag_has_a_help_line() {
         assert!(text.contains(kind), "render --help lacks {kind}");
     }
 }
+
+/// A capped binding (`HITEX_MAX_BINDING`) stands in for a device too small for the grid: an
+/// explicit resolution that does not fit is one line naming the largest that does, before any
+/// payload work and with no file; `auto` lowers itself to it and says so; a bad cap is one line.
+#[test]
+fn what_does_not_fit_is_counted_before_the_payload() {
+    let d = tmpdir("fit");
+    let out = d.join("fit.png");
+    let _ = std::fs::remove_file(&out);
+    let run = |cap: &str, args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_hitex"))
+            .args(args)
+            .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+            .env("HITEX_MAX_BINDING", cap)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let o = out.to_str().unwrap();
+    let render = ["render", "assets/bamboo.obj", "--size", "96x96", "-o", o];
+    let explicit = [&render[..], &["--resolution", "384"]].concat();
+    let (code, err) = run("2400000", &explicit);
+    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let m: u32 = err
+        .split("the largest resolution that fits is ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no largest resolution in: {err}"))
+        .trim()
+        .parse()
+        .unwrap();
+    assert!((192..384).contains(&m), "{err}");
+    assert!(err.contains("at resolution 384, the pyramid's"), "{err}");
+    assert!(!out.exists(), "a refused build wrote {o}");
+    // That resolution builds and renders under the same cap.
+    let ms = m.to_string();
+    let at_m = [&render[..], &["--resolution", &ms]].concat();
+    let (code, err) = run("2400000", &at_m);
+    assert_eq!(code, Some(0), "{err}");
+    // Auto at a camera that asks for more lowers itself to m.
+    let auto = [
+        &render[..],
+        &["--resolution", "auto", "--max-resolution", "384"],
+    ]
+    .concat();
+    let auto: Vec<&str> = auto
+        .iter()
+        .map(|s| if *s == "96x96" { "512x512" } else { s })
+        .collect();
+    let (code, err) = run("2400000", &auto);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains(&format!("--resolution auto chose {m} ")) && err.contains("384 would suit"),
+        "{err}"
+    );
+    for bad in ["12", "4097", "lots"] {
+        let (code, err) = run(bad, &explicit);
+        assert_eq!(code, Some(2), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("HITEX_MAX_BINDING"), "{err}");
+    }
+}

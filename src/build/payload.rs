@@ -7,7 +7,6 @@ use crate::build::voxelize::Voxelized;
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
-use crate::texture::grid::GridMesh;
 
 /// Uniform block of `payload.wgsl` (`PayloadParams`).
 #[repr(C)]
@@ -36,7 +35,6 @@ pub struct PayloadParams {
 pub fn compute(
     ctx: &GpuContext,
     pipes: &Pipelines,
-    mesh: &GridMesh,
     vox: &mut Voxelized,
     albedo: Option<&[u32]>,
     prof: &mut Profiler,
@@ -47,14 +45,16 @@ pub fn compute(
     level.stride = stride;
     let voxels = level.voxels as u64;
     let bytes = voxels * stride as u64 * 4;
+    // `pyramid::build` counted the footprint of every level before this; a caller building level
+    // 0 alone still gets the typed error.
     if bytes > ctx.max_binding() {
-        crate::bail_input!(
-            "the level-0 payload needs {} MiB, over the device's {} MiB storage binding limit; \
-             the largest resolution that fits is about {}",
-            bytes >> 20,
-            ctx.max_binding() >> 20,
-            crate::build::pool::largest_fitting(mesh.grid, bytes, ctx.max_binding(), 2.0)
-        );
+        return Err(crate::error::Error::DoesNotFit {
+            what: "the level-0 payload".to_string(),
+            bytes,
+            limit: ctx.max_binding(),
+            resolution: None,
+            largest: None,
+        });
     }
     Ok(ctx.scoped("voxel payload", || -> anyhow::Result<()> {
         let payload = ctx.storage("payload", voxels * stride as u64 * 4);

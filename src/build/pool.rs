@@ -102,13 +102,13 @@ pub fn allocate(
     let limit = ctx.max_binding();
     let mask_bytes = bricks as u64 * BRICK_WORDS as u64 * 4;
     if mask_bytes > limit {
-        crate::bail_input!(
-            "the brick pool needs {} MiB, over the device's {} MiB storage binding limit; \
-             the largest resolution that fits is about {}",
-            mask_bytes >> 20,
-            limit >> 20,
-            largest_fitting(grid, mask_bytes, limit, 2.0)
-        );
+        return Err(crate::error::Error::DoesNotFit {
+            what: format!("the level's brick masks ({bricks} bricks)"),
+            bytes: mask_bytes,
+            limit,
+            resolution: None,
+            largest: None,
+        });
     }
     let masks = ctx.storage("brick masks", mask_bytes);
     let slot_brick = ctx.storage("slot brick", bricks as u64 * 4);
@@ -151,10 +151,4 @@ pub fn allocate(
         payload: ctx.storage("payload (none yet)", 4),
     };
     Ok((level, flagged.flags))
-}
-
-/// Largest resolution whose buffer of `bytes` (growing as n^exponent) fits `limit`.
-pub fn largest_fitting(grid: Grid, bytes: u64, limit: u64, exponent: f64) -> u32 {
-    let longest = *grid.dims.iter().max().unwrap_or(&1) as f64;
-    (longest * (limit as f64 / bytes as f64).powf(1.0 / exponent)).floor() as u32
 }

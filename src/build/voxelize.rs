@@ -8,7 +8,7 @@
 //! the brick flags in brick order, so the pool is byte-identical run to run.
 
 use crate::build::pipelines::Pipelines;
-use crate::build::pool::{allocate, largest_fitting, scan_flags, GpuLevel};
+use crate::build::pool::{allocate, scan_flags, GpuLevel};
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::grid::GridMesh;
@@ -64,14 +64,13 @@ pub fn voxelize(
     let nb = grid.brick_count();
     let limit = ctx.max_binding();
     if nb * 4 > limit {
-        crate::bail_input!(
-            "the brick index of a {:?} grid needs {} MiB, over the device's {} MiB storage binding \
-             limit; the largest resolution that fits is about {}",
-            grid.dims,
-            (nb * 4) >> 20,
-            limit >> 20,
-            largest_fitting(grid, nb * 4, limit, 3.0)
-        );
+        return Err(crate::error::Error::DoesNotFit {
+            what: format!("the brick index of a {:?} grid", grid.dims),
+            bytes: nb * 4,
+            limit,
+            resolution: None,
+            largest: None,
+        });
     }
     let pairs: u64 = pair_counts(mesh).iter().sum();
     if pairs >= MAX_PAIRS {

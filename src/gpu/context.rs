@@ -26,6 +26,9 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// Timestamp queries are optional: without them stage timings are simply absent.
     pub timestamps: bool,
+    /// A storage-binding size below the device's, so that what does not fit a large device can
+    /// be exercised on a small grid (`HITEX_MAX_BINDING`, bytes); None: the device's own.
+    pub binding_cap: Option<u64>,
     /// Errors that escaped every error scope (the default handler would panic instead); only on
     /// a device this context made, since the handler belongs to whoever made the device.
     uncaptured: Arc<Mutex<Vec<String>>>,
@@ -101,6 +104,24 @@ pub fn missing_limits(have: &wgpu::Limits) -> Vec<String> {
     out
 }
 
+/// The environment variable that caps the storage-binding size (tests of what does not fit).
+pub const BINDING_CAP_VAR: &str = "HITEX_MAX_BINDING";
+/// The smallest cap accepted: one brick's masks and a few hundred voxels' payload.
+pub const MIN_BINDING_CAP: u64 = 4096;
+
+/// `HITEX_MAX_BINDING` as bytes (a multiple of 4, at least `MIN_BINDING_CAP`), None when unset.
+pub fn binding_cap_from_env() -> Result<Option<u64>, Error> {
+    let Ok(v) = std::env::var(BINDING_CAP_VAR) else {
+        return Ok(None);
+    };
+    match v.trim().parse::<u64>() {
+        Ok(b) if b >= MIN_BINDING_CAP && b % 4 == 0 => Ok(Some(b)),
+        _ => Err(Error::Input(format!(
+            "{BINDING_CAP_VAR}={v}: expected a byte count, a multiple of 4 and at least {MIN_BINDING_CAP}"
+        ))),
+    }
+}
+
 impl GpuContext {
     /// Creates its own headless device. Vulkan first (lavapipe in CI), then whatever else wgpu
     /// offers; `WGPU_BACKEND` narrows the search.
@@ -141,6 +162,7 @@ impl GpuContext {
             info: None,
             timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
             limits,
+            binding_cap: binding_cap_from_env()?,
             uncaptured: Arc::new(Mutex::new(Vec::new())),
             lost: Arc::new(Mutex::new(None)),
         })
@@ -202,6 +224,7 @@ impl GpuContext {
             info: Some(info),
             limits,
             timestamps,
+            binding_cap: binding_cap_from_env()?,
             uncaptured,
             lost,
         })
@@ -215,11 +238,12 @@ impl GpuContext {
         }
     }
 
-    /// Largest buffer that can be bound as one storage binding.
+    /// Largest buffer that can be bound as one storage binding (or the cap, when lower).
     pub fn max_binding(&self) -> u64 {
         self.limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size)
+            .min(self.binding_cap.unwrap_or(u64::MAX))
     }
 
     /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.

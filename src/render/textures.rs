@@ -13,7 +13,7 @@ use crate::render::camera::Camera;
 use crate::render::cone_march::{GpuScene, Renderer};
 use crate::render::march_layout::{grid_box, Instanced};
 use crate::render::scene::{auto_resolution, Instance, SceneFile, Source};
-use crate::texture::grid::{check_resolution, GridMesh};
+use crate::texture::grid::check_resolution;
 use crate::texture::mesh::Mesh;
 use crate::texture::pyramid::{GpuPyramid, Pyramid};
 use glam::DVec3;
@@ -161,6 +161,8 @@ pub struct TextureReport {
     pub resolution: Option<u32>,
     /// When the resolution was chosen from the camera: the world distance of the nearest point.
     pub auto_distance: Option<f64>,
+    /// When `auto`'s resolution did not fit the device and a lower one was built: why.
+    pub lowered: Option<String>,
     /// Degenerate triangles dropped.
     pub degenerate: usize,
     /// Triangles left after dropping them.
@@ -336,10 +338,12 @@ impl Textures {
                     (AutoOr::Auto, None, None) => DEFAULT_RESOLUTION,
                 };
                 check_resolution(res)?;
-                let gm = GridMesh::fit(mesh, res)?;
+                let auto = opts.resolution == AutoOr::Auto && t.resolution.is_none();
+                let fitted = crate::texture::footprint::build_fitting(ctx, pipes, mesh, res, auto)?;
+                let (gm, gp, res) = (fitted.mesh, fitted.pyramid, fitted.resolution);
+                report.lowered = fitted.lowered;
                 report.degenerate = gm.degenerate;
                 report.triangles = gm.triangles.len();
-                let gp = crate::texture::pyramid::build(ctx, pipes, &gm)?;
                 report.resolution = Some(res);
                 report.wall_ms = gp.wall_ms.clone();
                 report.gpu_ms = gp.gpu_ms.clone();

@@ -6,6 +6,7 @@ use crate::build::pool::GpuLevel;
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::texture::brick_pool::BrickPool;
+use crate::texture::footprint::Footprint;
 use crate::texture::grid::{Grid, GridMesh, BRICK};
 use std::time::Instant;
 
@@ -142,11 +143,12 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     prof.scope = "L0/".into();
     let t = Instant::now();
     let mut vox = crate::build::voxelize::voxelize(ctx, pipes, mesh, &mut prof)?;
-    ctx.wait()?;
+    let albedo = triangle_albedo(mesh);
+    let stride = crate::texture::format::stride(albedo.is_some());
+    Footprint::of(&vox.level.download_pool(ctx)?, stride).check(ctx.max_binding())?;
     wall.push(("voxelize".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
-    let albedo = triangle_albedo(mesh);
-    crate::build::payload::compute(ctx, pipes, mesh, &mut vox, albedo.as_deref(), &mut prof)?;
+    crate::build::payload::compute(ctx, pipes, &mut vox, albedo.as_deref(), &mut prof)?;
     ctx.wait()?;
     wall.push(("payload".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
@@ -182,24 +184,25 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
 }
 
 impl GpuLevel {
-    /// The level read back to the CPU.
-    pub fn download(&self, ctx: &GpuContext) -> Result<Level> {
+    /// The level's occupancy (index and masks) read back to the CPU.
+    pub fn download_pool(&self, ctx: &GpuContext) -> Result<BrickPool> {
         let index = ctx.read_u32s(&self.index, 0, self.grid.brick_count())?;
         let masks = ctx.read_u32s(
             &self.masks,
             0,
             self.bricks as u64 * crate::texture::grid::BRICK_WORDS as u64,
         )?;
+        Ok(BrickPool {
+            grid: self.grid,
+            index,
+            masks,
+        })
+    }
+
+    /// The level read back to the CPU.
+    pub fn download(&self, ctx: &GpuContext) -> Result<Level> {
         let payload = ctx.read_u32s(&self.payload, 0, self.voxels as u64 * self.stride as u64)?;
-        Ok(Level::new(
-            BrickPool {
-                grid: self.grid,
-                index,
-                masks,
-            },
-            self.stride,
-            payload,
-        ))
+        Ok(Level::new(self.download_pool(ctx)?, self.stride, payload))
     }
 }
 

@@ -8,6 +8,7 @@ mod accuracy;
 mod beams;
 mod coverage;
 mod cull;
+mod fit;
 mod hard;
 mod instances;
 mod library;

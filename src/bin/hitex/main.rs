@@ -188,10 +188,18 @@ fn gpu() -> Result<(GpuContext, Pipelines)> {
 fn report_builds(reports: &[hitex::render::textures::TextureReport], max: u32) {
     for r in reports {
         if let (Some(n), Some(d)) = (r.resolution, r.auto_distance) {
-            eprintln!(
-                "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max})",
-                r.name
-            );
+            match &r.lowered {
+                None => eprintln!(
+                    "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max})",
+                    r.name
+                ),
+                Some(why) => eprintln!(
+                    "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max}): {why}",
+                    r.name
+                ),
+            }
+        } else if let (Some(n), Some(why)) = (r.resolution, &r.lowered) {
+            eprintln!("hitex: {}: --resolution auto chose {n}: {why}", r.name);
         }
         if r.degenerate > 0 {
             eprintln!(
