@@ -72,7 +72,7 @@ struct RenderParams {
 @group(0) @binding(3) var<storage, read> kept_all: array<u32>;
 // Per slot and mask word: the texture-local voxel number of the word's first set bit.
 @group(0) @binding(4) var<storage, read> ranks_all: array<u32>;
-@group(0) @binding(5) var<storage, read> payload_all: array<u32>;
+//@paged payload_all read 5 0
 @group(0) @binding(6) var<storage, read> instances: array<Instance>;
 // The top grid's cells: cell c lists cells[cells[c]] .. cells[cells[c + 1]] (instance numbers).
 @group(0) @binding(7) var<storage, read> cells: array<u32>;
@@ -168,13 +168,13 @@ fn voxel_of(p: vec3<f32>, s: f32, dims: vec3<i32>) -> vec3<i32> {
 
 // The visible normal facing +a of the voxel whose payload starts at o5.
 fn normal_at(o5: u32, a: u32) -> vec3<f32> {
-    return oct_decode(normal_bits(payload_all[o5 + 4u], payload_all[o5 + 5u], a));
+    return oct_decode(normal_bits(payload_all_load(o5 + 4u), payload_all_load(o5 + 5u), a));
 }
 
 // Axis a's normal spread (the mean resultant length of the normals behind its visible normal),
 // u8 steps of 1/255.
 fn spread_q(o5: u32, a: u32) -> u32 {
-    return (payload_all[o5 + 6u] >> (8u * a)) & 255u;
+    return (payload_all_load(o5 + 6u) >> (8u * a)) & 255u;
 }
 
 // Axis a's mean normal: the visible normal scaled by its spread.
@@ -269,7 +269,7 @@ fn gather(v: vec3<i32>, k: u32, a: u32, pm: vec3<f32>, bw: vec2<f32>, slope: vec
         if (o2 == EMPTY || (thick_only && !is_thick(o2))) {
             continue;
         }
-        let m2 = payload_all[o2 + 1u + a];
+        let m2 = payload_all_load(o2 + 1u + a);
         var cover = 0u;
         for (var row = 0u; row < 4u; row++) {
             let na = clamp(vec4<i32>(floor(da + vec4<f32>(dw[row]))), vec4<i32>(-1), vec4<i32>(1));
@@ -514,8 +514,8 @@ fn one_sheet(slo: f32, shi: f32, spread: u32) -> bool {
 
 // Whether the stored voxel whose payload starts at o holds more than one sheet.
 fn is_thick(o: u32) -> bool {
-    let w5 = payload_all[o + 5u];
-    let sb = slab_axis(decode_rho(payload_all[o]));
+    let w5 = payload_all_load(o + 5u);
+    let sb = slab_axis(decode_rho(payload_all_load(o)));
     return !one_sheet(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u), spread_q(o, sb));
 }
 
@@ -644,7 +644,7 @@ fn run_step(shade: bool) -> u32 {
     let o5 = o5_at;
     let v = select(v0, nb_v, nb != EMPTY);
     // Only what this step uses is decoded (format.wgsl has the layout).
-    let w0 = payload_all[o5];
+    let w0 = payload_all_load(o5);
     let rhos = decode_rho(w0);
     // Which axis's samples to composite. The masks are projections along the axes; the one
     // along the ray's dominant axis is the nearest to its own — except in a voxel holding one
@@ -653,7 +653,7 @@ fn run_step(shade: bool) -> u32 {
     // normal axis tells (a wall the ray runs along stays opaque); a beam beside the slab meets
     // nothing there (a grazing ray does not grow a silhouette).
     let sb = slab_axis(rhos);
-    let w5 = payload_all[o5 + 5u];
+    let w5 = payload_all_load(o5 + 5u);
     let n_s = normal_at(o5, sb);
     let lo_v = vec3<f32>(v) * s;
     let ca = (r_o + r_d * t_step - lo_v) / s - vec3<f32>(0.5);
@@ -778,7 +778,7 @@ fn run_step(shade: bool) -> u32 {
         c_bits = g_bits;
         // A neighbour read from beside it (`beam_neighbour`) is not thickened.
         if (!sheet && nb == EMPTY) {
-            let own = f32(countOneBits(payload_all[o5 + 1u + a])) / 32.0;
+            let own = f32(countOneBits(payload_all_load(o5 + 1u + a))) / 32.0;
             c_bits = thickened(c_bits, own, layer_path(r_d, rhos, mean_normal_at(o5, dom), dom), v, k);
         }
     }
@@ -828,7 +828,7 @@ fn run_step(shade: bool) -> u32 {
         n = ins.rot0.xyz * n.x + ins.rot1.xyz * n.y + ins.rot2.xyz * n.z;
         var alb = rp.textures[r_tx].albedo.xyz;
         if (r_stride > PAYLOAD_WORDS) {
-            alb = unpack_rgb8(payload_all[o5 + PAYLOAD_WORDS]);
+            alb = unpack_rgb8(payload_all_load(o5 + PAYLOAD_WORDS));
         }
         alb *= ins.tint.xyz;
         m.sun += alpha * alb * rp.sun.w * diffuse(n, spread, -ray_d, rp.sun.xyz);

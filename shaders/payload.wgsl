@@ -25,7 +25,7 @@ struct PayloadParams {
 @group(0) @binding(7) var<storage, read_write> coverage: array<atomic<u32>>;
 @group(0) @binding(8) var<storage, read_write> sums: array<atomic<i32>>;
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
-@group(0) @binding(10) var<storage, read_write> payload_out: array<u32>;
+//@paged payload_out read_write 10 0
 @group(0) @binding(11) var<uniform> wp: PayloadParams;
 // [0]: hit count; then 3 words per hit: triangle, voxel (in the window), slot << 9 | bit.
 @group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
@@ -337,7 +337,7 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (area > 0.0) {
             alb = vec3<f32>(f32(atomicLoad(&sums[s + 1u])), f32(atomicLoad(&sums[s + 2u])), f32(atomicLoad(&sums[s + 3u]))) / area;
         }
-        payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb);
+        payload_out_store(o + PAYLOAD_WORDS, pack_rgba8(alb));
     }
     // The sums are spent: their first two words gather the slab next (payload_slab).
     atomicStore(&sums[s], 0x7fffffff);
@@ -396,8 +396,8 @@ fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
     let hit = hit_at(h);
     let vi = hit.vi;
     let o = (wp.voxel_lo + vi) * wp.stride;
-    let ax = slab_axis(decode_rho(payload_out[o]));
-    let n = oct_decode(normal_bits(payload_out[o + 4u], payload_out[o + 5u], ax));
+    let ax = slab_axis(decode_rho(payload_out_load(o)));
+    let n = oct_decode(normal_bits(payload_out_load(o + 4u), payload_out_load(o + 5u), ax));
     let e = clipped_extent(hit.r[0] - hit.lf, hit.r[1] - hit.lf, hit.r[2] - hit.lf, n);
     if (e.x > e.y) {
         return;
@@ -423,5 +423,5 @@ fn payload_slab_pack(@builtin(global_invocation_id) gid: vec3<u32>) {
         e = vec2<f32>(f32(lo), f32(hi)) / FIX;
     }
     let o = (wp.voxel_lo + v) * wp.stride + 5u;
-    payload_out[o] = (payload_out[o] & 0xffffu) | (slab_bits(e) << 16u);
+    payload_out_store(o, (payload_out_load(o) & 0xffffu) | (slab_bits(e) << 16u));
 }

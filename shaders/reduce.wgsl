@@ -24,13 +24,13 @@ struct ReduceParams {
 @group(0) @binding(2) var<storage, read> child_masks: array<u32>;
 @group(0) @binding(3) var<storage, read> child_slot_brick: array<u32>;
 @group(0) @binding(4) var<storage, read> child_offsets: array<u32>;
-@group(0) @binding(5) var<storage, read> child_payload: array<u32>;
+//@paged child_payload read 5 0
 @group(0) @binding(6) var<storage, read_write> parent_flags: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> parent_index: array<u32>;
 @group(0) @binding(8) var<storage, read_write> parent_masks: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read> parent_slot_brick: array<u32>;
 @group(0) @binding(10) var<storage, read> parent_offsets: array<u32>;
-@group(0) @binding(11) var<storage, read_write> payload_out: array<u32>;
+//@paged payload_out read_write 11 1
 
 fn brick_coords(b: u32, bd: vec3<u32>) -> vec3<u32> {
     return vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
@@ -281,7 +281,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (o == EMPTY) {
             continue;
         }
-        let v = decode_voxel(child_payload[o], child_payload[o + 1u], child_payload[o + 2u], child_payload[o + 3u], child_payload[o + 4u], child_payload[o + 5u], child_payload[o + 6u]);
+        let v = decode_voxel(child_payload_load(o), child_payload_load(o + 1u), child_payload_load(o + 2u), child_payload_load(o + 3u), child_payload_load(o + 4u), child_payload_load(o + 5u), child_payload_load(o + 6u));
         let qx = d.y + 2u * d.z;
         let qy = d.z + 2u * d.x;
         let qz = d.x + 2u * d.y;
@@ -316,7 +316,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         rsum += v.rho;
         if (rp.flags.x != 0u) {
             let wt = v.rho.x + v.rho.y + v.rho.z + 1.0e-3;
-            alb += wt * unpack_rgb8(child_payload[o + PAYLOAD_WORDS]);
+            alb += wt * unpack_rgb8(child_payload_load(o + PAYLOAD_WORDS));
             wsum += wt;
         }
     }
@@ -338,14 +338,14 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (co == EMPTY) {
             continue;
         }
-        let cax = slab_axis(decode_rho(child_payload[co]));
-        let w5 = child_payload[co + 5u];
-        let nc = oct_decode(normal_bits(child_payload[co + 4u], w5, cax));
+        let cax = slab_axis(decode_rho(child_payload_load(co)));
+        let w5 = child_payload_load(co + 5u);
+        let nc = oct_decode(normal_bits(child_payload_load(co + 4u), w5, cax));
         let ce = child_extent(nc, vec2<f32>(slab_dequantize(w5 >> 16u), slab_dequantize(w5 >> 24u)), vec3<f32>(d), np);
         e = vec2<f32>(min(e.x, ce.x), max(e.y, ce.y));
     }
-    payload_out[o + 5u] = (words.b.z & 0xffffu) | (slab_bits(e) << 16u);
+    payload_out_store(o + 5u, (words.b.z & 0xffffu) | (slab_bits(e) << 16u));
     if (rp.flags.x != 0u) {
-        payload_out[o + PAYLOAD_WORDS] = pack_rgba8(alb / wsum);
+        payload_out_store(o + PAYLOAD_WORDS, pack_rgba8(alb / wsum));
     }
 }

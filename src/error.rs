@@ -42,7 +42,7 @@ pub enum Error {
     },
     /// A pyramid at this resolution would not fit the device: counted from its occupancy before
     /// any payload work.
-    #[error("{}{what} would need {} in one storage binding, over this device's limit of {}{}",
+    #[error("{}{what} would need {}, over this device's limit of {}{}",
         .resolution.map(|n| format!("at resolution {n}, ")).unwrap_or_default(),
         size(*.bytes, true), size(*.limit, false),
         match .largest {

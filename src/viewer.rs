@@ -116,7 +116,6 @@ struct Gfx {
     ctx: Arc<GpuContext>,
     pipes: Arc<crate::build::pipelines::Pipelines>,
     renderer: Renderer,
-    display: wgpu::RenderPipeline,
     scene: GpuScene,
     egui: egui::Context,
     egui_state: egui_winit::State,
@@ -277,7 +276,6 @@ impl App {
         surface.configure(&ctx.device, &config);
         let pipes = Arc::new(crate::build::pipelines::Pipelines::new(&ctx)?);
         let renderer = Renderer::new(&ctx)?;
-        let display = renderer.display_pipeline(&ctx, format);
         // Resolution auto: from the view the window opens with. The viewer never culls: its
         // camera can go anywhere.
         let (lo, hi) = self.opts.textures.world_box();
@@ -317,7 +315,6 @@ impl App {
             ctx,
             pipes,
             renderer,
-            display,
             scene,
             egui,
             egui_state,
@@ -348,7 +345,7 @@ impl App {
         let (tx, rx) = channel();
         let window = g.window.clone();
         std::thread::spawn(move || {
-            let r = crate::texture::footprint::build_fitting(&ctx, &pipes, &mesh, res, false)
+            let r = crate::texture::fit::build_fitting(&ctx, &pipes, &mesh, res, false)
                 .map(|f| f.pyramid);
             let _ = tx.send(r);
             window.request_redraw();
@@ -429,7 +426,10 @@ impl App {
             }
         };
         let view = frame.texture.create_view(&Default::default());
-        let (_bufs, bg) = g.renderer.bind(&g.ctx, &g.scene, &s);
+        let (_bufs, bg) = g.renderer.bind(&g.ctx, &g.scene, &s)?;
+        let display = g
+            .renderer
+            .display_pipeline(&g.ctx, g.config.format, &g.scene)?;
         let mut prof = crate::gpu::context::Profiler::new(&g.ctx, 1);
         let mut enc = g.ctx.device.create_command_encoder(&Default::default());
         let extra =
@@ -452,7 +452,7 @@ impl App {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&g.display);
+            pass.set_pipeline(&display);
             pass.set_bind_group(0, &bg, &[]);
             pass.draw(0..3, 0..1);
         }

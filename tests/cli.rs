@@ -891,19 +891,20 @@ fn every_flag_has_a_help_line() {
     }
 }
 
-/// A capped binding (`HITEX_MAX_BINDING`) stands in for a device too small for the grid: an
-/// explicit resolution that does not fit is one line naming the largest that does, before any
-/// payload work and with no file; `auto` lowers itself to it and says so; a bad cap is one line.
+/// Small pages (`HITEX_PAGE_BYTES`) stand in for a device too small for the grid: its payload
+/// may span at most `pages::MAX_PAGES` of them. An explicit resolution that does not fit is one
+/// line naming the largest that does, before any payload work and with no file; `auto` lowers
+/// itself to it and says so; a bad page size or binding cap is one line.
 #[test]
 fn what_does_not_fit_is_counted_before_the_payload() {
     let d = tmpdir("fit");
     let out = d.join("fit.png");
     let _ = std::fs::remove_file(&out);
-    let run = |cap: &str, args: &[&str]| {
+    let run = |page: &str, args: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_hitex"))
             .args(args)
             .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-            .env("HITEX_MAX_BINDING", cap)
+            .env("HITEX_PAGE_BYTES", page)
             .output()
             .unwrap();
         (
@@ -914,7 +915,7 @@ fn what_does_not_fit_is_counted_before_the_payload() {
     let o = out.to_str().unwrap();
     let render = ["render", "assets/bamboo.obj", "--size", "96x96", "-o", o];
     let explicit = [&render[..], &["--resolution", "384"]].concat();
-    let (code, err) = run("2400000", &explicit);
+    let (code, err) = run("262144", &explicit);
     assert_eq!(code, Some(2), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
     let m: u32 = err
@@ -930,7 +931,7 @@ fn what_does_not_fit_is_counted_before_the_payload() {
     // That resolution builds and renders under the same cap.
     let ms = m.to_string();
     let at_m = [&render[..], &["--resolution", &ms]].concat();
-    let (code, err) = run("2400000", &at_m);
+    let (code, err) = run("262144", &at_m);
     assert_eq!(code, Some(0), "{err}");
     // Auto at a camera that asks for more lowers itself to m.
     let auto = [
@@ -942,15 +943,27 @@ fn what_does_not_fit_is_counted_before_the_payload() {
         .iter()
         .map(|s| if *s == "96x96" { "512x512" } else { s })
         .collect();
-    let (code, err) = run("2400000", &auto);
+    let (code, err) = run("262144", &auto);
     assert_eq!(code, Some(0), "{err}");
     assert!(
         err.contains(&format!("--resolution auto chose {m} ")) && err.contains("384 would suit"),
         "{err}"
     );
-    for bad in ["12", "4097", "lots"] {
+    for bad in ["12", "5000", "lots"] {
         let (code, err) = run(bad, &explicit);
         assert_eq!(code, Some(2), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("HITEX_PAGE_BYTES"), "{err}");
+    }
+    for bad in ["12", "4097", "lots"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_hitex"))
+            .args(&explicit)
+            .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+            .env("HITEX_MAX_BINDING", bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
         assert_eq!(err.lines().count(), 1, "{err}");
         assert!(err.contains("HITEX_MAX_BINDING"), "{err}");
     }

@@ -329,3 +329,63 @@ fn bind_group_layouts_match_naga_reflection() {
         &["vs_main", "fs_main"],
     );
 }
+
+/// The paged stages compiled for several pages: naga validates them, their bindings are the
+/// Rust layout plus each paged array's further pages, and `pages::PAGED_STAGES` (what bounds the
+/// page count on a device) counts the storage buffers each binds besides its paged arrays.
+#[test]
+fn paged_stages_match_their_layouts() {
+    use hitex::gpu::context::{layout_entries, Bind};
+    use hitex::gpu::shaders::source_paged;
+    let stages: [(&str, &[Bind], &[(u32, Bind)]); 3] = [
+        (
+            "payload",
+            hitex::build::pipelines::LAYOUTS[2].1,
+            hitex::build::pipelines::PAYLOAD_PAGED,
+        ),
+        (
+            "reduce",
+            hitex::build::pipelines::LAYOUTS[3].1,
+            hitex::build::pipelines::REDUCE_PAGED,
+        ),
+        (
+            "cone_march",
+            hitex::render::cone_march::MARCH_BINDS,
+            hitex::render::cone_march::MARCH_PAGED,
+        ),
+    ];
+    for ((stage, binds, paged), (name, fixed, n)) in
+        stages.iter().zip(hitex::gpu::pages::PAGED_STAGES)
+    {
+        assert_eq!(*stage, name);
+        let storage = binds.iter().filter(|b| **b != Bind::Uniform).count() as u32;
+        assert_eq!(
+            (fixed, n),
+            (storage - paged.len() as u32, paged.len() as u32),
+            "{stage}"
+        );
+        for pages in [1, 3, hitex::gpu::pages::MAX_PAGES] {
+            let src = source_paged(stage, pages, 12);
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("{stage} ×{pages}: {}", e.emit_to_string(&src)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{stage} ×{pages}: {e:?}"));
+            let mut got: Vec<u32> = module
+                .global_variables
+                .iter()
+                .filter_map(|(_, g)| g.binding.as_ref().map(|b| b.binding))
+                .collect();
+            got.sort();
+            let mut want: Vec<u32> = layout_entries(binds, paged, pages)
+                .iter()
+                .map(|e| e.0)
+                .collect();
+            want.sort();
+            assert_eq!(got, want, "{stage} ×{pages}: bindings");
+        }
+    }
+}

@@ -6,6 +6,7 @@ use crate::build::pipelines::Pipelines;
 use crate::build::voxelize::Voxelized;
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
+use crate::gpu::paged::Paged;
 use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
 
 /// Uniform block of `payload.wgsl` (`PayloadParams`).
@@ -47,17 +48,19 @@ pub fn compute(
     let bytes = voxels * stride as u64 * 4;
     // `pyramid::build` counted the footprint of every level before this; a caller building level
     // 0 alone still gets the typed error.
-    if bytes > ctx.max_binding() {
+    if bytes > ctx.paged_limit() {
         return Err(crate::error::Error::DoesNotFit {
             what: "the level-0 payload".to_string(),
             bytes,
-            limit: ctx.max_binding(),
+            limit: ctx.paged_limit(),
             resolution: None,
             largest: None,
         });
     }
-    Ok(ctx.scoped("voxel payload", || -> anyhow::Result<()> {
-        let payload = ctx.storage("payload", voxels * stride as u64 * 4);
+    let pages = ctx.pages_for(voxels * stride as u64);
+    pipes.with_pages(ctx, pages, |stage, _| {
+    ctx.scoped("voxel payload", || -> anyhow::Result<()> {
+        let payload = Paged::new(ctx, "payload", voxels * stride as u64, ctx.page_shift());
         let tri_albedo = ctx.storage_init(
             "triangle albedo",
             bytemuck::cast_slice(albedo.unwrap_or(&[])),
@@ -105,28 +108,31 @@ pub fn compute(
                 _pad: 0,
             };
             let wbuf = ctx.uniform("payload window", &wp);
-            let bg = pipes.payload.bind(
+            let bg = stage.bind_paged(
                 ctx,
                 &[
                     &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
-                    &level.offsets, &coverage, &sums, &tri_albedo, &payload, &wbuf, &hits,
+                    &level.offsets, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
                     &level.slot_brick,
                 ],
+                &[&payload.bound(stage.pages)],
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             enc.clear_buffer(&coverage, 0, None);
             enc.clear_buffer(&sums, 0, None);
             enc.clear_buffer(&hits, 0, Some(4));
-            pipes.payload.dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
-            pipes.payload.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
-            pipes.payload.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
-            pipes.payload.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);
-            pipes.payload.dispatch(&mut enc, prof, "payload_slab_pack", &bg, count);
+            stage.dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
+            stage.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
+            stage.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
+            stage.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);
+            stage.dispatch(&mut enc, prof, "payload_slab_pack", &bg, count);
             ctx.queue.submit([enc.finish()]);
         }
         level.payload = payload;
         Ok(())
-    })?)
+    })
+    })??;
+    Ok(())
 }
 
 const BRICK_VOXELS: u64 = crate::texture::grid::BRICK_VOXELS as u64;

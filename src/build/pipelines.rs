@@ -4,6 +4,8 @@
 use crate::build::scan::ScanPipelines;
 use crate::error::Result;
 use crate::gpu::context::{Bind, GpuContext, Stage};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// (stage, its bindings in order, its entry points).
 pub type Layout = (&'static str, &'static [Bind], &'static [&'static str]);
@@ -51,6 +53,19 @@ pub const LAYOUTS: [Layout; 4] = [
     ),
 ];
 
+/// The paged arrays of the payload stage (page 0's binding and access): the level-0 payload.
+pub const PAYLOAD_PAGED: &[(u32, Bind)] = &[(10, ReadWrite)];
+/// The paged arrays of the reduction: the child level's payload, the parent's.
+pub const REDUCE_PAGED: &[(u32, Bind)] = &[(5, Read), (11, ReadWrite)];
+
+/// The payload and reduction stages compiled for one page count.
+pub struct PagedStages {
+    /// The level-0 payload.
+    pub payload: Stage,
+    /// One level from the one below.
+    pub reduce: Stage,
+}
+
 /// All compiled pipelines, built once per device (lavapipe compiles slowly).
 pub struct Pipelines {
     /// The prefix sum.
@@ -63,6 +78,9 @@ pub struct Pipelines {
     pub payload: Stage,
     /// One level from the one below.
     pub reduce: Stage,
+    /// The payload and reduction stages for more than one page, compiled on first use:
+    /// (pages, page shift) → stages.
+    paged: Mutex<HashMap<(u32, u32), Arc<PagedStages>>>,
 }
 
 impl Pipelines {
@@ -79,7 +97,43 @@ impl Pipelines {
                 voxelize: stage(1),
                 payload: stage(2),
                 reduce: stage(3),
+                paged: Mutex::new(HashMap::new()),
             })
         })
+    }
+
+    /// Runs `f` with the payload and reduction stages that bind `pages` pages of the device's
+    /// page size (the one-page stages for 1).
+    pub fn with_pages<R>(
+        &self,
+        ctx: &GpuContext,
+        pages: u32,
+        f: impl FnOnce(&Stage, &Stage) -> R,
+    ) -> Result<R> {
+        if pages <= 1 {
+            return Ok(f(&self.payload, &self.reduce));
+        }
+        let key = (pages, ctx.page_shift());
+        let stages = {
+            let mut m = self.paged.lock().unwrap_or_else(|p| p.into_inner());
+            match m.get(&key) {
+                Some(s) => s.clone(),
+                None => {
+                    let s = ctx.scoped("compiling paged shaders", || {
+                        let make = |i: usize, paged| {
+                            let (name, binds, entries) = LAYOUTS[i];
+                            Stage::new_paged(ctx, name, binds, entries, paged, key.0, key.1)
+                        };
+                        Ok::<_, crate::error::Error>(Arc::new(PagedStages {
+                            payload: make(2, PAYLOAD_PAGED),
+                            reduce: make(3, REDUCE_PAGED),
+                        }))
+                    })?;
+                    m.insert(key, s.clone());
+                    s
+                }
+            }
+        };
+        Ok(f(&stages.payload, &stages.reduce))
     }
 }

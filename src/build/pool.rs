@@ -33,8 +33,8 @@ pub struct GpuLevel {
     pub slot_brick: wgpu::Buffer,
     /// First compact-list entry of each slot.
     pub offsets: wgpu::Buffer,
-    /// `stride` words per stored voxel, in slot then bit order.
-    pub payload: wgpu::Buffer,
+    /// `stride` words per stored voxel, in slot then bit order, in pages.
+    pub payload: crate::gpu::paged::Paged,
 }
 
 impl GpuLevel {
@@ -148,7 +148,7 @@ pub fn allocate(
         masks,
         slot_brick,
         offsets,
-        payload: ctx.storage("payload (none yet)", 4),
+        payload: crate::gpu::paged::Paged::new(ctx, "payload (none yet)", 1, ctx.page_shift()),
     };
     Ok((level, flagged.flags))
 }

@@ -5,6 +5,7 @@ use crate::build::pipelines::Pipelines;
 use crate::build::pool::{allocate, scan_flags, GpuLevel};
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
+use crate::gpu::paged::Paged;
 
 /// Uniform block of `reduce.wgsl` (`ReduceParams`).
 #[repr(C)]
@@ -31,92 +32,94 @@ pub fn reduce(
 ) -> Result<GpuLevel> {
     let pgrid = level0.level(k1);
     let has_albedo = child.stride > crate::texture::format::PAYLOAD_WORDS;
-    ctx.scoped(&format!("reducing to level {k1}"), || {
-        let cb = child.grid.brick_dims();
-        let pb = pgrid.brick_dims();
-        let mut params = ReduceParams {
-            child_bricks: [cb[0], cb[1], cb[2], child.bricks],
-            parent_bricks: [pb[0], pb[1], pb[2], 0],
-            child_dims: [
-                child.grid.dims[0],
-                child.grid.dims[1],
-                child.grid.dims[2],
-                child.stride,
-            ],
-            flags: [has_albedo as u32, 0, 0, 0],
-        };
-        let nb = pgrid.brick_count();
-        let flags = ctx.storage("parent flags", nb * 4);
-        // Unused bindings get placeholders; read and read-write ones must be distinct buffers.
-        let none_r = ctx.storage("none (read)", 64);
-        let none_w = ctx.storage("none (write)", 64);
-        let pbuf = ctx.uniform("reduce params", &params);
-        let bind = |p: &wgpu::Buffer, l: [&wgpu::Buffer; 5]| {
-            pipes.reduce.bind(
-                ctx,
-                &[
-                    p,
-                    &child.index,
-                    &child.masks,
-                    &child.slot_brick,
-                    &child.offsets,
-                    &child.payload,
-                    &flags,
-                    l[0],
-                    l[1],
-                    l[2],
-                    l[3],
-                    l[4],
+    // A parent level has no more voxels than its child, so the child's page count serves both.
+    let pages = child.payload.pages.len() as u32;
+    let shift = child.payload.shift;
+    pipes.with_pages(ctx, pages, |_, stage| {
+        ctx.scoped(&format!("reducing to level {k1}"), || {
+            let cb = child.grid.brick_dims();
+            let pb = pgrid.brick_dims();
+            let mut params = ReduceParams {
+                child_bricks: [cb[0], cb[1], cb[2], child.bricks],
+                parent_bricks: [pb[0], pb[1], pb[2], 0],
+                child_dims: [
+                    child.grid.dims[0],
+                    child.grid.dims[1],
+                    child.grid.dims[2],
+                    child.stride,
                 ],
-            )
-        };
-        let bg = bind(&pbuf, [&none_r, &none_w, &none_r, &none_r, &none_w]);
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&flags, 0, None);
-        pipes
-            .reduce
-            .dispatch(&mut enc, prof, "reduce_mark", &bg, child.bricks as u64);
-        let flagged = scan_flags(ctx, &pipes.scan, &mut enc, prof, &pgrid, flags.clone());
-        ctx.queue.submit([enc.finish()]);
-        let pindex = flagged.index.clone();
-        let (mut level, _) = allocate(
-            ctx,
-            &pipes.pool,
-            &pipes.scan,
-            prof,
-            pgrid,
-            flagged,
-            |enc, prof, masks, _| {
-                let bg = bind(&pbuf, [&pindex, masks, &none_r, &none_r, &none_w]);
-                pipes
-                    .reduce
-                    .dispatch(enc, prof, "reduce_occupancy", &bg, child.bricks as u64);
-            },
-        )?;
-        ctx.check_binding(
-            &format!("the level-{k1} payload"),
-            level.voxels as u64 * child.stride as u64 * 4,
-        )?;
-        level.stride = child.stride;
-        level.payload = ctx.storage("payload", level.voxels as u64 * child.stride as u64 * 4);
-        params.parent_bricks[3] = level.bricks;
-        let pbuf = ctx.uniform("reduce params", &params);
-        let bg = bind(
-            &pbuf,
-            [
-                &level.index,
-                &level.masks,
-                &level.slot_brick,
-                &level.offsets,
+                flags: [has_albedo as u32, 0, 0, 0],
+            };
+            let nb = pgrid.brick_count();
+            let flags = ctx.storage("parent flags", nb * 4);
+            // Unused bindings get placeholders; read and read-write ones must be distinct buffers.
+            let none_r = ctx.storage("none (read)", 64);
+            let none_w = ctx.storage("none (write)", 64);
+            let none_paged = Paged::new(ctx, "none (write)", 16, shift);
+            let pbuf = ctx.uniform("reduce params", &params);
+            let bind = |p: &wgpu::Buffer, l: [&wgpu::Buffer; 4], out: &Paged| {
+                stage.bind_paged(
+                    ctx,
+                    &[
+                        p,
+                        &child.index,
+                        &child.masks,
+                        &child.slot_brick,
+                        &child.offsets,
+                        child.payload.page(0),
+                        &flags,
+                        l[0],
+                        l[1],
+                        l[2],
+                        l[3],
+                        out.page(0),
+                    ],
+                    &[&child.payload.bound(stage.pages), &out.bound(stage.pages)],
+                )
+            };
+            let bg = bind(&pbuf, [&none_r, &none_w, &none_r, &none_r], &none_paged);
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            enc.clear_buffer(&flags, 0, None);
+            stage.dispatch(&mut enc, prof, "reduce_mark", &bg, child.bricks as u64);
+            let flagged = scan_flags(ctx, &pipes.scan, &mut enc, prof, &pgrid, flags.clone());
+            ctx.queue.submit([enc.finish()]);
+            let pindex = flagged.index.clone();
+            let (mut level, _) = allocate(
+                ctx,
+                &pipes.pool,
+                &pipes.scan,
+                prof,
+                pgrid,
+                flagged,
+                |enc, prof, masks, _| {
+                    let bg = bind(&pbuf, [&pindex, masks, &none_r, &none_r], &none_paged);
+                    stage.dispatch(enc, prof, "reduce_occupancy", &bg, child.bricks as u64);
+                },
+            )?;
+            level.stride = child.stride;
+            level.payload = Paged::new(
+                ctx,
+                "payload",
+                level.voxels as u64 * child.stride as u64,
+                shift,
+            );
+            params.parent_bricks[3] = level.bricks;
+            let pbuf = ctx.uniform("reduce params", &params);
+            let bg = bind(
+                &pbuf,
+                [
+                    &level.index,
+                    &level.masks,
+                    &level.slot_brick,
+                    &level.offsets,
+                ],
                 &level.payload,
-            ],
-        );
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let n = level.bricks as u64 * crate::texture::grid::BRICK_VOXELS as u64;
-        pipes
-            .reduce
-            .dispatch(&mut enc, prof, "reduce_payload", &bg, n);
-        ctx.queue.submit([enc.finish()]);
-        Ok(level)
-    })
+            );
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            let n = level.bricks as u64 * crate::texture::grid::BRICK_VOXELS as u64;
+            stage.dispatch(&mut enc, prof, "reduce_payload", &bg, n);
+            ctx.queue.submit([enc.finish()]);
+            Ok(level)
+        })
+    })?
 }

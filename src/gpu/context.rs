@@ -29,6 +29,9 @@ pub struct GpuContext {
     /// A storage-binding size below the device's, so that what does not fit a large device can
     /// be exercised on a small grid (`HITEX_MAX_BINDING`, bytes); None: the device's own.
     pub binding_cap: Option<u64>,
+    /// The page size of arrays split over several bindings (bytes, a power of two;
+    /// `HITEX_PAGE_BYTES`); None: the largest power of two one binding holds.
+    pub page_bytes: Option<u64>,
     /// Errors that escaped every error scope (the default handler would panic instead); only on
     /// a device this context made, since the handler belongs to whoever made the device.
     uncaptured: Arc<Mutex<Vec<String>>>,
@@ -163,6 +166,7 @@ impl GpuContext {
             timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
             limits,
             binding_cap: binding_cap_from_env()?,
+            page_bytes: crate::gpu::pages::page_bytes_from_env()?,
             uncaptured: Arc::new(Mutex::new(Vec::new())),
             lost: Arc::new(Mutex::new(None)),
         })
@@ -225,6 +229,7 @@ impl GpuContext {
             limits,
             timestamps,
             binding_cap: binding_cap_from_env()?,
+            page_bytes: crate::gpu::pages::page_bytes_from_env()?,
             uncaptured,
             lost,
         })
@@ -246,6 +251,33 @@ impl GpuContext {
             .min(self.binding_cap.unwrap_or(u64::MAX))
     }
 
+    /// log2 of the words per page of a paged array: the page size asked for, at most what one
+    /// binding holds.
+    pub fn page_shift(&self) -> u32 {
+        let bytes = self.page_bytes.unwrap_or(u64::MAX).min(self.max_binding());
+        (bytes / 4).max(1).ilog2()
+    }
+
+    /// Bytes per page.
+    pub fn page_size(&self) -> u64 {
+        4 << self.page_shift()
+    }
+
+    /// Pages of one array every paged stage can bind (`pages::max_pages`).
+    pub fn max_pages(&self) -> u32 {
+        crate::gpu::pages::max_pages(&self.limits)
+    }
+
+    /// The largest paged array (the payload) in bytes: pages × page size.
+    pub fn paged_limit(&self) -> u64 {
+        self.max_pages() as u64 * self.page_size()
+    }
+
+    /// Pages an array of `words` needs here.
+    pub fn pages_for(&self, words: u64) -> u32 {
+        words.div_ceil(1 << self.page_shift()).max(1) as u32
+    }
+
     /// Fails with a clear message when `bytes` cannot be bound as one storage buffer.
     pub fn check_binding(&self, what: &str, bytes: u64) -> Result<()> {
         if bytes > self.max_binding() {
@@ -253,6 +285,22 @@ impl GpuContext {
                 what: what.to_string(),
                 bytes,
                 limit: self.max_binding(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Fails with a clear message when `bytes` cannot be bound as one paged array.
+    pub fn check_paged(&self, what: &str, bytes: u64) -> Result<()> {
+        if bytes > self.paged_limit() {
+            return Err(Error::BindingTooLarge {
+                what: format!(
+                    "{what} (in up to {} pages of {})",
+                    self.max_pages(),
+                    crate::error::size(self.page_size(), false)
+                ),
+                bytes,
+                limit: self.paged_limit(),
             });
         }
         Ok(())
@@ -539,11 +587,38 @@ pub fn buffer_layout(
     binds: &[Bind],
     visibility: wgpu::ShaderStages,
 ) -> wgpu::BindGroupLayout {
-    let entries: Vec<_> = binds
+    paged_layout(ctx, label, binds, &[], 1, visibility)
+}
+
+/// Every binding of a stage: `binds` (binding 0 first), then pages 1.. of each paged array
+/// (`paged`: page 0's binding and access, in role order) at `pages::page_binding`.
+pub fn layout_entries(binds: &[Bind], paged: &[(u32, Bind)], pages: u32) -> Vec<(u32, Bind)> {
+    let mut all: Vec<(u32, Bind)> = binds
         .iter()
         .enumerate()
+        .map(|(i, b)| (i as u32, *b))
+        .collect();
+    for (role, &(first, b)) in paged.iter().enumerate() {
+        for p in 1..pages {
+            all.push((crate::gpu::pages::page_binding(first, role as u32, p), b));
+        }
+    }
+    all
+}
+
+/// The bind-group layout of `layout_entries`.
+pub fn paged_layout(
+    ctx: &GpuContext,
+    label: &str,
+    binds: &[Bind],
+    paged: &[(u32, Bind)],
+    pages: u32,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayout {
+    let entries: Vec<_> = layout_entries(binds, paged, pages)
+        .into_iter()
         .map(|(i, b)| wgpu::BindGroupLayoutEntry {
-            binding: i as u32,
+            binding: i,
             visibility,
             ty: wgpu::BindingType::Buffer {
                 ty: b.buffer_type(),
@@ -565,18 +640,36 @@ pub struct Stage {
     /// The stage's bind-group layout.
     pub layout: wgpu::BindGroupLayout,
     pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+    /// Its paged arrays (page 0's binding and access), in role order.
+    paged: Vec<(u32, Bind)>,
+    /// Pages it binds of each.
+    pub pages: u32,
 }
 
 impl Stage {
     /// Compiles `entries` of the composed WGSL `stage` against one layout of `binds`.
     pub fn new(ctx: &GpuContext, stage: &str, binds: &[Bind], entries: &[&'static str]) -> Self {
+        Self::new_paged(ctx, stage, binds, entries, &[], 1, 31)
+    }
+
+    /// The same with its paged arrays (`paged`) in `pages` pages of 2^shift words.
+    pub fn new_paged(
+        ctx: &GpuContext,
+        stage: &str,
+        binds: &[Bind],
+        entries: &[&'static str],
+        paged: &[(u32, Bind)],
+        pages: u32,
+        shift: u32,
+    ) -> Self {
+        let src = crate::gpu::shaders::source_paged(stage, pages, shift);
         let module = ctx
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(stage),
-                source: wgpu::ShaderSource::Wgsl(crate::gpu::shaders::source(stage).into()),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
             });
-        let layout = buffer_layout(ctx, stage, binds, wgpu::ShaderStages::COMPUTE);
+        let layout = paged_layout(ctx, stage, binds, paged, pages, wgpu::ShaderStages::COMPUTE);
         let pl = ctx
             .device
             .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -600,12 +693,29 @@ impl Stage {
                 (name, p)
             })
             .collect();
-        Self { layout, pipelines }
+        Self {
+            layout,
+            pipelines,
+            paged: paged.to_vec(),
+            pages,
+        }
     }
 
     /// A bind group of `buffers`, binding 0 first.
     pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<_> = buffers
+        self.bind_paged(ctx, buffers, &[])
+    }
+
+    /// A bind group of `buffers` (binding 0 first; a paged array's place holds its page 0) and
+    /// the further pages of `paged` (`Paged::bound`), in role order.
+    pub fn bind_paged(
+        &self,
+        ctx: &GpuContext,
+        buffers: &[&wgpu::Buffer],
+        paged: &[&[&wgpu::Buffer]],
+    ) -> wgpu::BindGroup {
+        debug_assert!(self.pages == 1 || paged.len() == self.paged.len());
+        let mut entries: Vec<_> = buffers
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry {
@@ -613,6 +723,14 @@ impl Stage {
                 resource: b.as_entire_binding(),
             })
             .collect();
+        for (role, (&(first, _), arr)) in self.paged.iter().zip(paged).enumerate() {
+            for p in 1..self.pages {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: crate::gpu::pages::page_binding(first, role as u32, p),
+                    resource: arr[p as usize].as_entire_binding(),
+                });
+            }
+        }
         ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout: &self.layout,

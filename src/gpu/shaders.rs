@@ -107,8 +107,85 @@ pub fn prelude() -> String {
     s
 }
 
-/// The composed source of `stage`: the prelude, common, its includes, then its own file.
+/// The composed source of `stage` with every paged array in one page.
 pub fn source(stage: &str) -> String {
+    source_paged(stage, 1, 31)
+}
+
+/// A paged array's declaration marker: `//@paged NAME ACCESS BINDING ROLE` on a line of its
+/// own, where ACCESS is `read` or `read_write`, BINDING the array's (page 0's) binding and ROLE
+/// numbers the stage's paged arrays (their further pages take `pages::page_binding`).
+const PAGED: &str = "//@paged ";
+
+/// The declarations and accessors a marker stands for: `pages` bindings `NAME_p0 …` and
+/// `NAME_load(i)` (plus `NAME_store(i, v)` when writable), which pick page `i >> shift`. One
+/// page is the plain array; more are one switch per access, so only a scene that needs them
+/// pays for them.
+pub fn expand_paged(line: &str, pages: u32, shift: u32) -> String {
+    let f: Vec<&str> = line.trim_start_matches(PAGED).split_whitespace().collect();
+    let [name, access, binding, role] = f[..] else {
+        panic!("bad paged marker: {line}")
+    };
+    let binding: u32 = binding.parse().expect("paged binding");
+    let role: u32 = role.parse().expect("paged role");
+    let mut s = String::new();
+    for p in 0..pages {
+        let b = crate::gpu::pages::page_binding(binding, role, p);
+        s.push_str(&format!(
+            "@group(0) @binding({b}) var<storage, {access}> {name}_p{p}: array<u32>;\n"
+        ));
+    }
+    let mask = format!("0x{:x}u", ((1u64 << shift) - 1) as u32);
+    let body = |op: &dyn Fn(&str) -> String| -> String {
+        if pages == 1 {
+            return format!("    {}\n", op("i"));
+        }
+        let mut b = format!("    let o = i & {mask};\n    switch (i >> {shift}u) {{\n");
+        for p in 1..pages {
+            b.push_str(&format!(
+                "        case {p}u: {{ {} }}\n",
+                op_page(op, name, p)
+            ));
+        }
+        b.push_str(&format!(
+            "        default: {{ {} }}\n    }}\n",
+            op_page(op, name, 0)
+        ));
+        b
+    };
+    s.push_str(&format!("fn {name}_load(i: u32) -> u32 {{\n"));
+    s.push_str(&body(&|at: &str| format!("return {name}_p0[{at}];")));
+    s.push_str("}\n");
+    if access == "read_write" {
+        s.push_str(&format!("fn {name}_store(i: u32, v: u32) {{\n"));
+        s.push_str(&body(&|at: &str| format!("{name}_p0[{at}] = v;")));
+        s.push_str("}\n");
+    }
+    s
+}
+
+/// `op` (written for page 0 at index `i`) for page `p` at the page-local index `o`.
+fn op_page(op: &dyn Fn(&str) -> String, name: &str, p: u32) -> String {
+    op("o").replace(&format!("{name}_p0["), &format!("{name}_p{p}["))
+}
+
+/// Replaces each paged marker of `src` by its expansion.
+fn expand_all(src: &str, pages: u32, shift: u32) -> String {
+    let mut out = String::with_capacity(src.len());
+    for line in src.lines() {
+        if line.trim_start().starts_with(PAGED) {
+            out.push_str(&expand_paged(line.trim_start(), pages, shift));
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The composed source of `stage` with its paged arrays in `pages` pages of 2^shift words:
+/// the prelude, common, its includes, then its own file.
+pub fn source_paged(stage: &str, pages: u32, shift: u32) -> String {
     let (_, includes, body) = STAGES
         .iter()
         .find(|(n, _, _)| *n == stage)
@@ -121,7 +198,7 @@ pub fn source(stage: &str) -> String {
     }
     s.push('\n');
     s.push_str(body);
-    s
+    expand_all(&s, pages, shift)
 }
 
 /// Parses and validates a composed stage with naga, without a device.

@@ -7,6 +7,7 @@
 use crate::build::pipelines::Layout;
 use crate::error::Result;
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::gpu::paged::Paged;
 use crate::render::march_layout::{
     params, records, scene_arrays, texture_table, top_grid, top_grid_over, InstanceGpu, Instanced,
     LevelShape, Settings, TextureInfo, TextureShape, TopGrid,
@@ -17,13 +18,16 @@ use crate::texture::pyramid::GpuPyramid;
 use crate::texture::pyramid::Pyramid;
 use glam::DVec3;
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 /// The pyramids and the top grid resident on the GPU, with what each frame's instance records
 /// are made from.
 pub struct GpuScene {
-    buffers: [wgpu::Buffer; 6],
+    /// Brick index, occupancy masks, payload masks, ranks, top grid.
+    buffers: [wgpu::Buffer; 5],
+    /// The payload, in pages.
+    payload: Paged,
     textures: Vec<TextureInfo>,
     /// Bytes resident on the GPU for the scene.
     pub bytes: u64,
@@ -35,16 +39,84 @@ pub struct GpuScene {
     pub instances: Vec<Instance>,
 }
 
+impl GpuScene {
+    /// Pages the scene's payload spans (one on a device whose binding holds it).
+    pub fn payload_pages(&self) -> usize {
+        self.payload.pages.len()
+    }
+}
+
 /// The cone march's pipelines on one device: one render pipeline per target format (made on
 /// first use), and the small compute pass that places GPU-built pyramids into a scene.
 pub struct Renderer {
+    /// The march over a one-page payload.
+    one: Arc<March>,
+    /// The march over more pages, compiled on first use: (pages, page shift) → march.
+    paged: Mutex<HashMap<(u32, u32), Arc<March>>>,
+    ranks: Stage,
+}
+
+/// The cone march compiled for one page count of the payload.
+struct March {
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::RenderPipeline,
     module: wgpu::ShaderModule,
     pl: wgpu::PipelineLayout,
-    /// Pipelines for the caller's target formats.
-    targets: Mutex<HashMap<wgpu::TextureFormat, wgpu::RenderPipeline>>,
-    ranks: Stage,
+    /// Pipelines for the caller's target formats: (format, blended over the target) → pipeline.
+    targets: Mutex<HashMap<(wgpu::TextureFormat, bool), wgpu::RenderPipeline>>,
+}
+
+impl March {
+    fn new(ctx: &GpuContext, pages: u32, shift: u32) -> Self {
+        let module = ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("cone_march"),
+                source: wgpu::ShaderSource::Wgsl(
+                    crate::gpu::shaders::source_paged("cone_march", pages, shift).into(),
+                ),
+            });
+        let layout = crate::gpu::context::paged_layout(
+            ctx,
+            "cone_march",
+            MARCH_BINDS,
+            MARCH_PAGED,
+            pages,
+            wgpu::ShaderStages::FRAGMENT,
+        );
+        let pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("cone_march"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipeline = make_pipeline(ctx, &module, &pl, FORMAT, None);
+        Self {
+            layout,
+            pipeline,
+            module,
+            pl,
+            targets: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// The pipeline for `format`, writing (or, `blended`, compositing over) the target.
+    fn target(
+        &self,
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+        blended: bool,
+    ) -> wgpu::RenderPipeline {
+        if format == FORMAT && !blended {
+            return self.pipeline.clone();
+        }
+        let blend = blended.then_some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING);
+        let mut t = self.targets.lock().unwrap_or_else(|p| p.into_inner());
+        t.entry((format, blended))
+            .or_insert_with(|| make_pipeline(ctx, &self.module, &self.pl, format, blend))
+            .clone()
+    }
 }
 
 /// The format `render` reads back (full precision; the image writers quantize).
@@ -69,6 +141,9 @@ pub const MARCH_BINDS: &[Bind] = &[
     Bind::Read,
     Bind::Read,
 ];
+
+/// The paged arrays of the cone march (page 0's binding and access): the scene's payload.
+pub const MARCH_PAGED: &[(u32, Bind)] = &[(5, Bind::Read)];
 
 /// Bindings of `shaders/ranks.wgsl`.
 pub const RANKS_LAYOUT: Layout = (
@@ -160,20 +235,33 @@ fn make_pipeline(
 }
 
 impl Renderer {
-    /// A pipeline drawing into a window's `format`: the premultiplied image over what the pass
-    /// cleared to (an sRGB surface format encodes the linear colour).
+    /// The march compiled for `scene`'s page count.
+    fn march(&self, ctx: &GpuContext, scene: &GpuScene) -> Result<Arc<March>> {
+        let pages = scene.payload.pages.len() as u32;
+        if pages <= 1 {
+            return Ok(self.one.clone());
+        }
+        let key = (pages, scene.payload.shift);
+        let mut m = self.paged.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(march) = m.get(&key) {
+            return Ok(march.clone());
+        }
+        let march = ctx.scoped("compiling the paged cone march", || {
+            Ok::<_, crate::error::Error>(Arc::new(March::new(ctx, key.0, key.1)))
+        })?;
+        m.insert(key, march.clone());
+        Ok(march)
+    }
+
+    /// A pipeline drawing `scene` into a window's `format`: the premultiplied image over what
+    /// the pass cleared to (an sRGB surface format encodes the linear colour).
     pub fn display_pipeline(
         &self,
         ctx: &GpuContext,
         format: wgpu::TextureFormat,
-    ) -> wgpu::RenderPipeline {
-        make_pipeline(
-            ctx,
-            &self.module,
-            &self.pl,
-            format,
-            Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
-        )
+        scene: &GpuScene,
+    ) -> Result<wgpu::RenderPipeline> {
+        Ok(self.march(ctx, scene)?.target(ctx, format, true))
     }
 
     /// The per-frame buffers and bind group (the caller draws a fullscreen triangle).
@@ -182,7 +270,8 @@ impl Renderer {
         ctx: &GpuContext,
         scene: &GpuScene,
         s: &Settings,
-    ) -> (Vec<wgpu::Buffer>, wgpu::BindGroup) {
+    ) -> Result<(Vec<wgpu::Buffer>, wgpu::BindGroup)> {
+        let march = self.march(ctx, scene)?;
         let uni = ctx
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -206,9 +295,9 @@ impl Renderer {
             &scene.buffers[1],
             &scene.buffers[2],
             &scene.buffers[3],
-            &scene.buffers[4],
+            scene.payload.page(0),
             &inst,
-            &scene.buffers[5],
+            &scene.buffers[4],
         ];
         for (i, b) in bufs.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry {
@@ -216,46 +305,28 @@ impl Renderer {
                 resource: b.as_entire_binding(),
             });
         }
+        for p in 1..scene.payload.pages.len() as u32 {
+            entries.push(wgpu::BindGroupEntry {
+                binding: crate::gpu::pages::page_binding(MARCH_PAGED[0].0, 0, p),
+                resource: scene.payload.page(p as usize).as_entire_binding(),
+            });
+        }
         let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("cone_march"),
-            layout: &self.layout,
+            layout: &march.layout,
             entries: &entries,
         });
-        (vec![uni, inst], bg)
+        Ok((vec![uni, inst], bg))
     }
 
-    /// Compiles the cone march and the ranks pass.
+    /// Compiles the cone march (over a one-page payload; more pages on first use) and the
+    /// ranks pass.
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         ctx.scoped("compiling the cone march", || {
-            let module = ctx
-                .device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("cone_march"),
-                    source: wgpu::ShaderSource::Wgsl(
-                        crate::gpu::shaders::source("cone_march").into(),
-                    ),
-                });
-            let layout = crate::gpu::context::buffer_layout(
-                ctx,
-                "cone_march",
-                MARCH_BINDS,
-                wgpu::ShaderStages::FRAGMENT,
-            );
-            let pl = ctx
-                .device
-                .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                    label: Some("cone_march"),
-                    bind_group_layouts: &[Some(&layout)],
-                    immediate_size: 0,
-                });
-            let pipeline = make_pipeline(ctx, &module, &pl, FORMAT, None);
             let (name, binds, entries) = RANKS_LAYOUT;
             Ok(Self {
-                layout,
-                pipeline,
-                module,
-                pl,
-                targets: Mutex::new(HashMap::new()),
+                one: Arc::new(March::new(ctx, 1, 31)),
+                paged: Mutex::new(HashMap::new()),
                 ranks: Stage::new(ctx, name, binds, entries),
             })
         })
@@ -270,12 +341,11 @@ impl Renderer {
     pub fn upload_instanced(&self, ctx: &GpuContext, s: &Instanced) -> Result<GpuScene> {
         let a = scene_arrays(s)?;
         let top = top_grid(s);
-        let arrays: [(&str, &[u8]); 6] = [
+        let arrays: [(&str, &[u8]); 5] = [
             ("brick index", bytemuck::cast_slice(&a.index)),
             ("occupancy masks", bytemuck::cast_slice(&a.masks)),
             ("payload masks", bytemuck::cast_slice(&a.kept)),
             ("payload ranks", bytemuck::cast_slice(&a.ranks)),
-            ("payload", bytemuck::cast_slice(&a.payload)),
             ("top grid", bytemuck::cast_slice(&top.cells)),
         ];
         let records = (s.instances.len() * std::mem::size_of::<InstanceGpu>()) as u64;
@@ -285,9 +355,12 @@ impl Renderer {
             ctx.check_binding(&format!("the scene's {what}"), v.len() as u64)?;
             bytes += v.len() as u64;
         }
+        ctx.check_paged("the scene's payload", a.payload.len() as u64 * 4)?;
+        bytes += a.payload.len() as u64 * 4;
         let buffers = arrays.map(|(what, v)| ctx.storage_init(what, v));
         Ok(GpuScene {
             buffers,
+            payload: Paged::init(ctx, "payload", &a.payload, ctx.page_shift()),
             textures: a.textures.clone(),
             bytes,
             top,
@@ -326,11 +399,16 @@ impl Renderer {
             ("top grid", top_bytes),
         ];
         for (what, b) in sizes {
-            ctx.check_binding(&format!("the scene's {what}"), b)?;
+            if what == "payload" {
+                ctx.check_paged("the scene's payload", b)?;
+            } else {
+                ctx.check_binding(&format!("the scene's {what}"), b)?;
+            }
         }
         ctx.scoped("placing the pyramids", || {
-            let [index, masks, kept, ranks, payload] =
-                [0, 1, 2, 3, 4].map(|i| ctx.storage(sizes[i].0, sizes[i].1));
+            let [index, masks, kept, ranks] =
+                [0, 1, 2, 3].map(|i| ctx.storage(sizes[i].0, sizes[i].1));
+            let payload = Paged::new(ctx, "payload", payload_bytes / 4, ctx.page_shift());
             let top_buf = ctx.storage_init("top grid", bytemuck::cast_slice(&top.cells));
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             let mut prof = Profiler::new(ctx, 0);
@@ -347,12 +425,12 @@ impl Renderer {
                     copy(&mut enc, &l.index, &index, at_index, l.index_bytes());
                     copy(&mut enc, &l.masks, &masks, at_masks, l.mask_bytes());
                     copy(&mut enc, &l.masks, &kept, at_masks, l.mask_bytes());
-                    copy(
+                    payload.copy_from(
                         &mut enc,
                         &l.payload,
-                        &payload,
-                        at_payload,
-                        l.payload_bytes(),
+                        0,
+                        at_payload / 4,
+                        l.payload_bytes() / 4,
                     );
                     let rp = RankParams {
                         slots: l.bricks,
@@ -374,7 +452,8 @@ impl Renderer {
             ctx.queue.submit([enc.finish()]);
             ctx.wait()?;
             Ok(GpuScene {
-                buffers: [index, masks, kept, ranks, payload, top_buf],
+                buffers: [index, masks, kept, ranks, top_buf],
+                payload,
                 textures,
                 bytes: sizes.iter().map(|(_, b)| b).sum(),
                 top,
@@ -383,18 +462,6 @@ impl Renderer {
                 instances,
             })
         })
-    }
-
-    /// The render pipeline for a caller's target `format` (premultiplied colour written as is).
-    fn target_pipeline(
-        &self,
-        ctx: &GpuContext,
-        format: wgpu::TextureFormat,
-    ) -> wgpu::RenderPipeline {
-        let mut t = self.targets.lock().unwrap_or_else(|p| p.into_inner());
-        t.entry(format)
-            .or_insert_with(|| make_pipeline(ctx, &self.module, &self.pl, format, None))
-            .clone()
     }
 
     /// Records the cone march of `scene` into `target` (a view of a `format` texture with
@@ -412,12 +479,8 @@ impl Renderer {
         format: wgpu::TextureFormat,
         timer: Option<&RenderTimer>,
     ) -> Result<()> {
-        let pipeline = if format == FORMAT {
-            self.pipeline.clone()
-        } else {
-            self.target_pipeline(ctx, format)
-        };
-        let (_bufs, bg) = self.bind(ctx, scene, s);
+        let pipeline = self.march(ctx, scene)?.target(ctx, format, false);
+        let (_bufs, bg) = self.bind(ctx, scene, s)?;
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("cone_march"),

@@ -339,7 +339,7 @@ impl Textures {
                 };
                 check_resolution(res)?;
                 let auto = opts.resolution == AutoOr::Auto && t.resolution.is_none();
-                let fitted = crate::texture::footprint::build_fitting(ctx, pipes, mesh, res, auto)?;
+                let fitted = crate::texture::fit::build_fitting(ctx, pipes, mesh, res, auto)?;
                 let (gm, gp, res) = (fitted.mesh, fitted.pyramid, fitted.resolution);
                 report.lowered = fitted.lowered;
                 report.degenerate = gm.degenerate;

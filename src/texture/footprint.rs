@@ -5,13 +5,20 @@
 //! build, so a resolution that cannot run is refused (or, for `auto`, lowered) before the
 //! payload, the reduction and the render are paid for.
 
-use crate::build::pipelines::Pipelines;
 use crate::error::{Error, Result};
-use crate::gpu::context::{GpuContext, Profiler};
+use crate::gpu::context::GpuContext;
 use crate::texture::brick_pool::{BrickPool, EMPTY};
-use crate::texture::grid::{Grid, GridMesh, BRICK, BRICK_WORDS};
-use crate::texture::mesh::Mesh;
+use crate::texture::grid::{Grid, BRICK, BRICK_WORDS};
 use std::collections::HashMap;
+
+/// Number of levels for a level-0 grid: until one brick holds everything.
+pub fn level_count(grid: Grid) -> u32 {
+    let mut k = 0;
+    while grid.level(k).brick_count() > 1 {
+        k += 1;
+    }
+    k + 1
+}
 
 /// One level's counts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,7 +70,7 @@ impl Footprint {
                 voxels,
             }
         };
-        let n = crate::texture::pyramid::level_count(grid0);
+        let n = level_count(grid0);
         let mut levels = vec![count(grid0, &bricks)];
         for k in 1..n {
             let mut parent: HashMap<[u32; 3], [u32; BRICK_WORDS as usize]> = HashMap::new();
@@ -119,150 +126,38 @@ impl Footprint {
         ]
     }
 
-    /// The first array over `limit` bytes, if any: (what, bytes).
-    pub fn over(&self, limit: u64) -> Option<(&'static str, u64)> {
-        self.arrays().into_iter().find(|&(_, b)| b > limit)
+    /// The first array over its limit on `ctx`, if any: (what, bytes, limit). The payload may
+    /// span pages (`GpuContext::paged_limit`); every other array is one binding.
+    pub fn over(&self, ctx: &GpuContext) -> Option<(&'static str, u64, u64)> {
+        self.arrays().into_iter().find_map(|(what, b)| {
+            let limit = if what == "payload" {
+                ctx.paged_limit()
+            } else {
+                ctx.max_binding()
+            };
+            (b > limit).then_some((what, b, limit))
+        })
     }
 
-    /// The typed error for a footprint over `limit` (None when it fits).
-    pub fn check(&self, limit: u64) -> Result<()> {
-        match self.over(limit) {
+    /// `Error::DoesNotFit` for the first array over its limit on `ctx`.
+    pub fn check(&self, ctx: &GpuContext) -> Result<()> {
+        match self.over(ctx) {
             None => Ok(()),
-            Some((what, bytes)) => Err(Error::DoesNotFit {
-                what: format!("the pyramid's {what}"),
+            Some((what, bytes, limit)) => Err(Error::DoesNotFit {
+                what: if what == "payload" {
+                    format!(
+                        "the pyramid's payload (in at most {} pages of {})",
+                        ctx.max_pages(),
+                        crate::error::size(ctx.page_size(), false)
+                    )
+                } else {
+                    format!("the pyramid's {what} (in one storage binding)")
+                },
                 bytes,
                 limit,
                 resolution: None,
                 largest: None,
             }),
         }
-    }
-}
-
-/// Whether an error says the grid is too large for this device (so a smaller one may fit).
-pub fn is_too_large(e: &Error) -> bool {
-    matches!(e, Error::DoesNotFit { .. } | Error::GridTooLarge(_))
-}
-
-/// Counts the pyramid of `mesh` at resolution `n`: fit, voxelize, count (no payload work).
-pub fn probe(ctx: &GpuContext, pipes: &Pipelines, mesh: &Mesh, n: u32) -> Result<Footprint> {
-    let gm = GridMesh::fit(mesh, n)?;
-    let stride =
-        crate::texture::format::stride(crate::texture::pyramid::triangle_albedo(&gm).is_some());
-    let mut prof = Profiler::new(ctx, 0);
-    let vox = crate::build::voxelize::voxelize(ctx, pipes, &gm, &mut prof)?;
-    let pool = vox.level.download_pool(ctx)?;
-    Ok(Footprint::of(&pool, stride))
-}
-
-/// The largest resolution below `n` (which does not fit) whose pyramid fits `ctx`, found by
-/// counting: a first guess from how the failing array grows (as n², surfaces), then bisection
-/// between a resolution that fits and one that does not. `bytes` is what the failing array of
-/// `n` needed. None when not even resolution 8 fits.
-pub fn largest_fitting(
-    ctx: &GpuContext,
-    pipes: &Pipelines,
-    mesh: &Mesh,
-    n: u32,
-    bytes: u64,
-) -> Result<Option<u32>> {
-    let limit = ctx.max_binding();
-    let fits = |m: u32| -> Result<std::result::Result<(), u64>> {
-        match probe(ctx, pipes, mesh, m) {
-            Ok(f) => Ok(f.over(limit).map_or(Ok(()), |(_, b)| Err(b))),
-            Err(Error::DoesNotFit { bytes, .. }) => Ok(Err(bytes)),
-            Err(e) if is_too_large(&e) => Ok(Err(u64::MAX)),
-            Err(e) => Err(e),
-        }
-    };
-    let guess = |m: u32, b: u64| -> u32 {
-        let g = (m as f64 * (limit as f64 / b as f64).sqrt() * 0.99).floor() as u32;
-        g.clamp(1, m.saturating_sub(1).max(1))
-    };
-    // Down from n until something fits.
-    let (mut hi, mut lo) = (n, guess(n, bytes));
-    loop {
-        if lo < 8 {
-            return Ok(None);
-        }
-        match fits(lo)? {
-            Ok(()) => break,
-            Err(b) => {
-                hi = lo;
-                lo = if b == u64::MAX { lo / 2 } else { guess(lo, b) };
-            }
-        }
-    }
-    while hi - lo > 1 {
-        let mid = lo + (hi - lo) / 2;
-        match fits(mid)? {
-            Ok(()) => lo = mid,
-            Err(_) => hi = mid,
-        }
-    }
-    Ok(Some(lo))
-}
-
-/// A pyramid built at a resolution that fits the device.
-pub struct Fitted {
-    /// The pyramid, resident on the GPU.
-    pub pyramid: crate::texture::pyramid::GpuPyramid,
-    /// The mesh in the grid it was built on.
-    pub mesh: GridMesh,
-    /// The resolution it was built at.
-    pub resolution: u32,
-    /// When `n` did not fit and a lower resolution was taken: why ("{n} would suit, but …").
-    pub lowered: Option<String>,
-}
-
-/// Builds the pyramid of `mesh` at resolution `n` where it fits the device. Where it does not
-/// (counted before any payload work), `lower` takes the largest resolution below `n` that fits
-/// (what `auto` does) and otherwise fails with `Error::DoesNotFit` naming that resolution.
-pub fn build_fitting(
-    ctx: &GpuContext,
-    pipes: &Pipelines,
-    mesh: &Mesh,
-    n: u32,
-    lower: bool,
-) -> Result<Fitted> {
-    let gm = GridMesh::fit(mesh, n)?;
-    let (what, bytes, limit) = match crate::texture::pyramid::build(ctx, pipes, &gm) {
-        Ok(pyramid) => {
-            return Ok(Fitted {
-                pyramid,
-                mesh: gm,
-                resolution: n,
-                lowered: None,
-            })
-        }
-        Err(Error::DoesNotFit {
-            what, bytes, limit, ..
-        }) => (what, bytes, limit),
-        Err(e) => return Err(e),
-    };
-    let largest = largest_fitting(ctx, pipes, mesh, n, bytes)?;
-    match (lower, largest) {
-        (true, Some(m)) => {
-            let gm = GridMesh::fit(mesh, m)?;
-            let pyramid = crate::texture::pyramid::build(ctx, pipes, &gm)?;
-            Ok(Fitted {
-                pyramid,
-                mesh: gm,
-                resolution: m,
-                lowered: Some(format!(
-                    "{n} would suit, but there {what} would need {} in one storage \
-                     binding, over this device's {}; {m} is the largest resolution that fits",
-                    crate::error::size(bytes, true),
-                    crate::error::size(limit, false)
-                )),
-            })
-        }
-        _ => Err(Error::DoesNotFit {
-            what,
-            bytes,
-            limit,
-            resolution: Some(n),
-            largest: Some(largest),
-        }),
     }
 }

@@ -116,14 +116,7 @@ pub struct GpuPyramid {
     pub wall_ms: Vec<(String, f64)>,
 }
 
-/// Number of levels for a level-0 grid: until one brick holds everything.
-pub fn level_count(grid: Grid) -> u32 {
-    let mut k = 0;
-    while grid.level(k).brick_count() > 1 {
-        k += 1;
-    }
-    k + 1
-}
+pub use crate::texture::footprint::level_count;
 
 /// Per-triangle RGBA8 albedo, or None when it is uniform (no albedo channel is then stored).
 pub fn triangle_albedo(mesh: &GridMesh) -> Option<Vec<u32>> {
@@ -145,7 +138,7 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     let mut vox = crate::build::voxelize::voxelize(ctx, pipes, mesh, &mut prof)?;
     let albedo = triangle_albedo(mesh);
     let stride = crate::texture::format::stride(albedo.is_some());
-    Footprint::of(&vox.level.download_pool(ctx)?, stride).check(ctx.max_binding())?;
+    Footprint::of(&vox.level.download_pool(ctx)?, stride).check(ctx)?;
     wall.push(("voxelize".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
     crate::build::payload::compute(ctx, pipes, &mut vox, albedo.as_deref(), &mut prof)?;
@@ -201,7 +194,9 @@ impl GpuLevel {
 
     /// The level read back to the CPU.
     pub fn download(&self, ctx: &GpuContext) -> Result<Level> {
-        let payload = ctx.read_u32s(&self.payload, 0, self.voxels as u64 * self.stride as u64)?;
+        let payload = self
+            .payload
+            .read(ctx, 0, self.voxels as u64 * self.stride as u64)?;
         Ok(Level::new(self.download_pool(ctx)?, self.stride, payload))
     }
 }
@@ -248,12 +243,8 @@ impl Level {
     /// The level on the GPU.
     pub fn upload(&self, ctx: &GpuContext) -> Result<GpuLevel> {
         let (slot_brick, offsets) = self.tables();
-        for (what, words) in [
-            ("brick index", self.pool.index.len()),
-            ("payload", self.payload.len()),
-        ] {
-            ctx.check_binding(&format!("the {what}"), words as u64 * 4)?;
-        }
+        ctx.check_binding("the brick index", self.pool.index.len() as u64 * 4)?;
+        ctx.check_paged("the payload", self.payload.len() as u64 * 4)?;
         Ok(GpuLevel {
             grid: self.grid(),
             bricks: self.pool.bricks() as u32,
@@ -263,7 +254,12 @@ impl Level {
             masks: ctx.storage_init("brick masks", bytemuck::cast_slice(&self.pool.masks)),
             slot_brick: ctx.storage_init("slot brick", bytemuck::cast_slice(&slot_brick)),
             offsets: ctx.storage_init("voxel offsets", bytemuck::cast_slice(&offsets)),
-            payload: ctx.storage_init("payload", bytemuck::cast_slice(&self.payload)),
+            payload: crate::gpu::paged::Paged::init(
+                ctx,
+                "payload",
+                &self.payload,
+                ctx.page_shift(),
+            ),
         })
     }
 }

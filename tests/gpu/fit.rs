@@ -1,7 +1,8 @@
 //! What fits the device is counted, not guessed: the footprint from level 0's occupancy equals
 //! what the built pyramid holds; `auto` lowers a resolution that does not fit to the largest that
 //! does and that pyramid renders; an explicit one fails before any payload work, naming it.
-//! The device's binding limit is capped (`GpuContext::binding_cap`) so small grids exercise it.
+//! The device's binding limit is capped (`GpuContext::binding_cap`) and its storage buffers per
+//! stage lowered to what one page of payload needs, so small grids exercise it.
 
 use crate::gpu;
 use hitex::auto::AutoOr;
@@ -10,18 +11,20 @@ use hitex::render::camera::Camera;
 use hitex::render::cone_march::Renderer;
 use hitex::render::march_layout::Settings;
 use hitex::render::textures::{BuildOptions, Texture, Textures};
-use hitex::texture::footprint::{build_fitting, probe, Footprint};
+use hitex::texture::fit::{build_fitting, probe};
+use hitex::texture::footprint::Footprint;
 use std::path::Path;
 
 fn bamboo() -> hitex::texture::mesh::Mesh {
     hitex::texture::mesh::Mesh::load_obj(Path::new("assets/bamboo.obj")).unwrap()
 }
 
-/// Restores the shared device's cap when a test ends, also by panic.
-struct Cap<'a>(&'a mut hitex::gpu::context::GpuContext);
+/// Restores the shared device's cap and limits when a test ends, also by panic.
+struct Cap<'a>(&'a mut hitex::gpu::context::GpuContext, wgpu::Limits);
 impl Drop for Cap<'_> {
     fn drop(&mut self) {
         self.0.binding_cap = None;
+        self.0.limits = self.1.clone();
     }
 }
 
@@ -62,8 +65,12 @@ fn auto_lowers_to_the_largest_resolution_that_fits_and_renders_it() {
     let cap = (need * 6 / 10) & !3;
     let g = &mut *g;
     let pipes = &g.pipes;
-    let guard = Cap(&mut g.ctx);
+    let limits = g.ctx.limits.clone();
+    let guard = Cap(&mut g.ctx, limits);
     guard.0.binding_cap = Some(cap);
+    guard.0.limits.max_storage_buffers_per_shader_stage =
+        hitex::gpu::context::STORAGE_BUFFERS_NEEDED;
+    assert_eq!(guard.0.max_pages(), 1);
     let ctx = &*guard.0;
     // Explicit: refused before the payload (the footprint's error, not a stage's), naming m.
     let gm = hitex::texture::grid::GridMesh::fit(&mesh, n).unwrap();
@@ -93,7 +100,7 @@ fn auto_lowers_to_the_largest_resolution_that_fits_and_renders_it() {
     assert!((n / 2..n).contains(&m), "largest {m}");
     // Exact: m fits, m + 1 does not.
     let fits = |k: u32| match probe(ctx, pipes, &mesh, k) {
-        Ok(f) => f.over(cap).is_none(),
+        Ok(f) => f.over(ctx).is_none(),
         Err(Error::DoesNotFit { .. }) => false,
         Err(e) => panic!("probe {k}: {e}"),
     };

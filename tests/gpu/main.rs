@@ -12,6 +12,7 @@ mod fit;
 mod hard;
 mod instances;
 mod library;
+mod pages;
 mod pyramid;
 mod raster;
 mod render;

@@ -232,12 +232,16 @@ fn grid_over_device_limits_is_a_clear_error() {
     let mut prof = hitex::gpu::context::Profiler::new(&g.ctx, 0);
     let err = match hitex::build::voxelize::voxelize(&g.ctx, &g.pipes, &m, &mut prof) {
         Ok(_) => panic!("an 8192³ grid must exceed lavapipe's 128 MiB binding"),
-        Err(e) => format!("{e:#}"),
+        Err(e @ hitex::error::Error::DoesNotFit { .. }) => e.to_string(),
+        Err(e) => panic!("wrong error: {e}"),
     };
     assert!(
-        err.contains("limit") && err.contains("largest resolution"),
+        err.contains("the brick index of a [8192, 8192, 8192] grid")
+            && err.contains("4096 MiB")
+            && err.contains("limit of 128 MiB"),
         "{err}"
     );
+    // From a mesh and a resolution, the largest that fits is named (`tests/gpu/fit.rs`, `cli.rs`).
 }
 
 /// Offset and scale invariance (issue "Numerical stability"): Zürich as it comes (447 km from the
