@@ -337,7 +337,8 @@ fn bind_group_layouts_match_naga_reflection() {
 fn paged_stages_match_their_layouts() {
     use hitex::gpu::context::{layout_entries, Bind};
     use hitex::gpu::shaders::source_paged;
-    let stages: [(&str, &[Bind], &[(u32, Bind)]); 3] = [
+    type Paged<'a> = (&'a str, &'a [Bind], &'a [(u32, Bind)]);
+    let stages: [Paged; 3] = [
         (
             "payload",
             hitex::build::pipelines::LAYOUTS[2].1,

@@ -1,6 +1,7 @@
-//! Procedural test assets: the bamboo (whole or its leaves), a clump of random leaves, the grove of
+//! Procedural test assets: the arcade (a building interior), the bamboo (whole or its leaves), a clump of random leaves, the grove of
 //! bamboo instances, gratings, a stand of thin culms and their seeded random numbers.
 
+pub mod arcade;
 pub mod bamboo;
 pub mod clump;
 pub mod grating;

@@ -13,9 +13,10 @@ use crate::error::{Error, Result};
 pub const PAGE_BYTES_VAR: &str = "HITEX_PAGE_BYTES";
 /// The smallest page accepted (bytes): a few hundred voxels' payload.
 pub const MIN_PAGE_BYTES: u64 = 4096;
-/// Most pages any stage binds of one array: the accessor's switch stays small, and the largest
-/// stage (the reduction: child and parent payload) stays within 32 storage buffers.
-pub const MAX_PAGES: u32 = 8;
+/// Most pages any stage binds of one array, so the accessor's switch stays small; the device's
+/// storage buffers per stage usually bound it first (lavapipe's 32 allow 11: the reduction binds
+/// the child's pages and the parent's).
+pub const MAX_PAGES: u32 = 16;
 /// First binding number of a paged array's pages after its first (role r: 16·(r + 1) + page).
 pub const PAGE_BINDING_BASE: u32 = 16;
 

@@ -97,6 +97,11 @@ pub fn report(
         "voxels": all_voxels,
         "bytes": all_bytes,
         "bytes_per_voxel": if all_voxels > 0 { round3(all_bytes as f64 / all_voxels as f64) } else { 0.0 },
+        "pages": {
+            "page_bytes": ctx.page_size(),
+            "max_pages": ctx.max_pages(),
+            "scene_payload": ctx.pages_for(pyr.levels.iter().map(|l| l.payload_bytes() / 4).sum()),
+        },
         "gpu_ms": gpu_ms,
         "gpu_total_ms": round3(pyr.gpu_ms.iter().map(|(_, m)| m).sum()),
         "stage_wall_ms": wall,
@@ -146,8 +151,13 @@ pub fn format_text(j: &Value) -> String {
         );
     }
     s += &format!(
-        "all levels {} voxels, {} bytes, {} B/voxel\ngpu ms    ",
+        "all levels {} voxels, {} bytes, {} B/voxel",
         j["voxels"], j["bytes"], j["bytes_per_voxel"]
+    );
+    let p = &j["pages"];
+    s += &format!(
+        "\npages      the scene's payload in {} of {} bytes (this device binds up to {})\ngpu ms    ",
+        p["scene_payload"], p["page_bytes"], p["max_pages"]
     );
     for (k, v) in j["gpu_ms"].as_object().into_iter().flatten() {
         s += &format!(" {k} {v}");

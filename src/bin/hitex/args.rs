@@ -258,6 +258,12 @@ value_enums! {
 
 #[derive(Subcommand)]
 pub enum GenCmd {
+    /// A building interior: two storeys of arches around a court, thin walls, a roof (metres); prints the inside view's --eye and --target.
+    Arcade {
+        /// The mesh to write (.obj).
+        #[arg(short = 'o', long)]
+        out: PathBuf,
+    },
     /// A bamboo clump (≥ 40K triangles), with its .mtl beside it.
     Bamboo {
         /// Random seed.

@@ -144,6 +144,26 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Gen {
+            what: GenCmd::Arcade { out },
+        } => {
+            let n = hitex::gen::arcade::write(&out)?;
+            let [e, t] = [
+                hitex::gen::arcade::INSIDE_EYE,
+                hitex::gen::arcade::INSIDE_TARGET,
+            ];
+            eprintln!(
+                "hitex: wrote {} ({n} triangles); inside view: --eye {},{},{} --target {},{},{}",
+                out.display(),
+                e[0],
+                e[1],
+                e[2],
+                t[0],
+                t[1],
+                t[2]
+            );
+            Ok(())
+        }
+        Cmd::Gen {
             what: GenCmd::Stand { count, seed, out },
         } => {
             let s = hitex::gen::stand::Stand::new(count, seed);
