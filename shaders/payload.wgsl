@@ -344,43 +344,49 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     atomicStore(&sums[s + 1u], -0x7fffffff);
 }
 
-// Triangle p0 p1 p2 (voxel-local) clipped to the unit box (Sutherland–Hodgman, ≤ 9 vertices):
-// the extreme values of n·(p − ½) over what is left; x > y when nothing is.
+// Triangle p0 p1 p2 (voxel-local) clipped to the unit box: the extreme values of n·(p − ½) over
+// what is left; x > y when nothing is. Mirror: `model::slab::clipped_extent` (the polygon's
+// vertices are the triangle's vertices in the box, its edges' crossings of the box faces and the
+// box edges' crossings of the triangle: no clipped polygon is kept).
 fn clipped_extent(p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
-    var poly: array<vec3<f32>, 9>;
-    var next: array<vec3<f32>, 9>;
-    poly[0] = p0;
-    poly[1] = p1;
-    poly[2] = p2;
-    var count = 3u;
-    for (var plane = 0u; plane < 6u; plane++) {
-        let a = plane / 2u;
-        let side = f32(plane & 1u);
-        var m = 0u;
-        for (var i = 0u; i < count; i++) {
-            let p = poly[i];
-            let q = poly[(i + 1u) % count];
-            let pin = select(p[a] <= 1.0, p[a] >= 0.0, side == 0.0);
-            let qin = select(q[a] <= 1.0, q[a] >= 0.0, side == 0.0);
-            if (pin && m < 9u) {
-                next[m] = p;
-                m++;
-            }
-            if (pin != qin && m < 9u) {
-                let t = (side - p[a]) / (q[a] - p[a]);
-                next[m] = p + t * (q - p);
-                m++;
-            }
+    let eps = SLAB_EPS;
+    var e = vec2<f32>(1.0e30, -1.0e30);
+    for (var i = 0u; i < 3u; i++) {
+        let p = select(select(p2, p1, i == 1u), p0, i == 0u);
+        let q = select(select(p0, p2, i == 1u), p1, i == 0u);
+        if (all(p >= vec3<f32>(-eps)) && all(p <= vec3<f32>(1.0 + eps))) {
+            let d = dot(n, p - vec3<f32>(0.5));
+            e = vec2<f32>(min(e.x, d), max(e.y, d));
         }
-        count = m;
-        for (var i = 0u; i < count; i++) {
-            poly[i] = next[i];
+        let dq = q - p;
+        for (var k = 0u; k < 6u; k++) {
+            let a = k >> 1u;
+            let t = (f32(k & 1u) - p[a]) / dq[a];
+            let x = p + t * dq;
+            if (dq[a] != 0.0 && t >= 0.0 && t <= 1.0 && all(x >= vec3<f32>(-eps)) && all(x <= vec3<f32>(1.0 + eps))) {
+                let d = dot(n, x - vec3<f32>(0.5));
+                e = vec2<f32>(min(e.x, d), max(e.y, d));
+            }
         }
     }
-    var e = vec2<f32>(1.0e30, -1.0e30);
-    for (var i = 0u; i < count; i++) {
-        let d = dot(n, poly[i] - vec3<f32>(0.5));
-        e = vec2<f32>(min(e.x, d), max(e.y, d));
+    let nt = cross(p1 - p0, p2 - p0);
+    let nn = dot(nt, nt);
+    for (var k = 0u; k < 12u; k++) {
+        let a = k >> 2u;
+        let b = (a + 1u) % 3u;
+        let c = (a + 2u) % 3u;
+        var x = vec3<f32>(0.0);
+        x[b] = f32(k & 1u);
+        x[c] = f32((k >> 1u) & 1u);
+        let t = dot(nt, p0 - x) / nt[a];
+        x[a] = t;
+        let on = dot(cross(p1 - p0, x - p0), nt) >= -eps * nn
+            && dot(cross(p2 - p1, x - p1), nt) >= -eps * nn
+            && dot(cross(p0 - p2, x - p2), nt) >= -eps * nn;
+        if (nt[a] * nt[a] > 1.0e-12 * nn && t >= -eps && t <= 1.0 + eps && on) {
+            let d = dot(n, x - vec3<f32>(0.5));
+            e = vec2<f32>(min(e.x, d), max(e.y, d));
+        }
     }
     return e;
 }

@@ -86,6 +86,7 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("BEAM_HALF", f(m::BEAM_HALF as f64)),
         ("CROSS_MARGIN", f(m::CROSS_MARGIN as f64)),
         ("SHEET_SLAB", f(m::SHEET_SLAB as f64)),
+        ("SLAB_EPS", f(crate::model::slab::SLAB_EPS)),
         ("LAYER_SLAB_FACING", f(m::LAYER_SLAB_FACING as f64)),
         ("MAX_STRETCH", f(m::MAX_STRETCH as f64)),
         ("SHEET_SPREAD", u(m::SHEET_SPREAD as u64)),

@@ -5,9 +5,84 @@
 //! `shaders/payload.wgsl` (level 0) and `shaders/reduce.wgsl` (coarser levels).
 
 /// Triangle `tri` (voxel-local coordinates) clipped to the unit box: the extreme values of
-/// n·(p − ½) over the clipped polygon, or None when nothing is left.
+/// n·(p − ½) over the clipped polygon, or None when nothing is left. A linear function takes its
+/// extremes over a convex polygon at its vertices, and the vertices of triangle ∩ box are the
+/// triangle's vertices inside the box, its edges' crossings of the box faces inside the box and
+/// the box edges' crossings of the triangle: a fixed set of 3 + 18 + 12 candidates, no clipped
+/// polygon to keep (the shader's private arrays were its slowest part).
 pub fn clipped_extent(tri: [[f64; 3]; 3], n: [f64; 3]) -> Option<[f64; 2]> {
-    // Sutherland–Hodgman against the six faces; a triangle cut by six planes has ≤ 9 vertices.
+    let inside = |p: [f64; 3]| p.iter().all(|&c| (-SLAB_EPS..=1.0 + SLAB_EPS).contains(&c));
+    let mut pts = Vec::new();
+    for v in tri {
+        if inside(v) {
+            pts.push(v);
+        }
+    }
+    for i in 0..3 {
+        let (p, q) = (tri[i], tri[(i + 1) % 3]);
+        for a in 0..3 {
+            let d = q[a] - p[a];
+            if d == 0.0 {
+                continue;
+            }
+            for side in [0.0, 1.0] {
+                let t = (side - p[a]) / d;
+                if (0.0..=1.0).contains(&t) {
+                    let x = [0, 1, 2].map(|c| p[c] + t * (q[c] - p[c]));
+                    if inside(x) {
+                        pts.push(x);
+                    }
+                }
+            }
+        }
+    }
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let nt = cross(sub(tri[1], tri[0]), sub(tri[2], tri[0]));
+    let nn = dot(nt, nt);
+    for a in 0..3 {
+        if nt[a] * nt[a] <= 1e-12 * nn || nn == 0.0 {
+            continue;
+        }
+        for corner in 0..4 {
+            let mut x = [0.0; 3];
+            x[(a + 1) % 3] = (corner & 1) as f64;
+            x[(a + 2) % 3] = (corner >> 1) as f64;
+            let t = dot(nt, sub(tri[0], x)) / nt[a];
+            if !(-SLAB_EPS..=1.0 + SLAB_EPS).contains(&t) {
+                continue;
+            }
+            x[a] = t;
+            let on = (0..3).all(|i| {
+                let (p, q) = (tri[i], tri[(i + 1) % 3]);
+                dot(cross(sub(q, p), sub(x, p)), nt) >= -SLAB_EPS * nn
+            });
+            if on {
+                pts.push(x);
+            }
+        }
+    }
+    extent(
+        pts.iter()
+            .map(|p| dot(n, [p[0] - 0.5, p[1] - 0.5, p[2] - 0.5])),
+    )
+}
+
+/// How far outside the box (voxel units) a candidate vertex may lie and still count: boundary
+/// points computed in floating point (f32 in the shader) land on either side. Below one step of
+/// the slab's fixed point (1/65536 ≈ 1.5·10⁻⁵), so the extent moves by at most a step.
+pub const SLAB_EPS: f64 = 1e-5;
+
+/// The same extent by Sutherland–Hodgman clipping: the definition `clipped_extent` is tested
+/// against.
+pub fn clipped_extent_by_clipping(tri: [[f64; 3]; 3], n: [f64; 3]) -> Option<[f64; 2]> {
+    // A triangle cut by six planes has ≤ 9 vertices.
     let mut poly: Vec<[f64; 3]> = tri.to_vec();
     for a in 0..3 {
         for side in [0.0, 1.0] {
@@ -122,6 +197,42 @@ mod tests {
         // A triangle outside the box leaves nothing.
         let far = [[2.0, 2.0, 2.0], [3.0, 2.0, 2.0], [2.0, 3.0, 2.0]];
         assert!(clipped_extent(far, [0.0, 0.0, 1.0]).is_none());
+    }
+
+    #[test]
+    fn the_candidate_vertices_give_the_clipped_polygons_extent() {
+        let mut rng = crate::gen::rng::SplitMix64(7);
+        let (mut both, mut checked) = (0, 0);
+        for k in 0..20000 {
+            // Triangles around the box at every scale, some far smaller than a voxel.
+            let scale = [0.05, 0.5, 3.0][k % 3];
+            let c = [0, 1, 2].map(|_| rng.range(-0.5, 1.5));
+            let tri = [0, 1, 2].map(|_| [0, 1, 2].map(|a| c[a] + scale * rng.range(-1.0, 1.0)));
+            let n = {
+                let v = [0, 1, 2].map(|_| rng.range(-1.0, 1.0));
+                let l = dot(v, v).sqrt();
+                v.map(|x| x / l)
+            };
+            let (a, b) = (clipped_extent(tri, n), clipped_extent_by_clipping(tri, n));
+            match (a, b) {
+                (Some(a), Some(b)) => {
+                    both += 1;
+                    assert!(
+                        (a[0] - b[0]).abs() < 4.0 * SLAB_EPS
+                            && (a[1] - b[1]).abs() < 4.0 * SLAB_EPS,
+                        "{tri:?} {n:?}: {a:?} vs {b:?}"
+                    );
+                }
+                (None, None) => {}
+                // Only a triangle touching the box within the tolerance may differ.
+                (a, b) => {
+                    let e = a.or(b).unwrap();
+                    assert!(e[1] - e[0] < 10.0 * SLAB_EPS, "{tri:?}: {a:?} vs {b:?}");
+                }
+            }
+            checked += 1;
+        }
+        assert!(both > checked / 4, "{both} of {checked} overlap the box");
     }
 
     #[test]
