@@ -15,7 +15,7 @@ struct ReduceParams {
     parent_bricks: vec4<u32>,
     // xyz: child-level voxel dims; w: payload stride (words)
     child_dims: vec4<u32>,
-    // x: has albedo
+    // x: has albedo; y: the parent level's voxels (reduce_payload's invocations)
     flags: vec4<u32>,
 }
 
@@ -155,15 +155,6 @@ fn child_rank(cs: u32, bit: u32) -> u32 {
     return r + countOneBits(child_masks[cs * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
 }
 
-fn parent_rank(ps: u32, bit: u32) -> u32 {
-    var r = 0u;
-    let words = bit >> 5u;
-    for (var i = 0u; i < words; i++) {
-        r += countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + i]));
-    }
-    return r + countOneBits(atomicLoad(&parent_masks[ps * BRICK_WORDS + words]) & ((1u << (bit & 31u)) - 1u));
-}
-
 // Payload offset of child j (= dx + 2dy + 4dz) of parent voxel pv, or EMPTY when it has none.
 fn child_payload_offset(pv: vec3<u32>, j: u32) -> u32 {
     let c = pv * 2u + vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
@@ -233,20 +224,64 @@ fn child_extent(nc: vec3<f32>, slab: vec2<f32>, off: vec3<f32>, np: vec3<f32>) -
     return e;
 }
 
-// One invocation per (parent slot, voxel bit). Children j = dx + 2dy + 4dz; along axis a a child
+// Bit `r` of the set bits of `m` (counted from the lowest): halving the window five times.
+fn select_bit(m: u32, r: u32) -> u32 {
+    var w = m;
+    var rr = r;
+    var base = 0u;
+    for (var width = 16u; width > 0u; width = width >> 1u) {
+        let c = countOneBits(w & ((1u << width) - 1u));
+        if (rr >= c) {
+            rr -= c;
+            w = w >> width;
+            base += width;
+        }
+    }
+    return base;
+}
+
+// (slot, bit) of the parent level's voxel number v (slot order, then bit order): the slot by a
+// binary search over the voxel offsets, the bit by selecting among its mask's set bits.
+fn parent_voxel(v: u32) -> vec2<u32> {
+    var lo = 0u;
+    var hi = rp.parent_bricks.w;
+    while (hi - lo > 1u) {
+        let mid = (lo + hi) / 2u;
+        if (parent_offsets[mid] <= v) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    var r = v - parent_offsets[lo];
+    var bit = 0u;
+    var found = false;
+    for (var w = 0u; w < BRICK_WORDS; w++) {
+        let m = atomicLoad(&parent_masks[lo * BRICK_WORDS + w]);
+        let c = countOneBits(m);
+        if (!found && r < c) {
+            bit = w * 32u + select_bit(m, r);
+            found = true;
+        } else if (!found) {
+            r -= c;
+        }
+    }
+    return vec2<u32>(lo, bit);
+}
+
+// One invocation per parent voxel (a dispatch over every slot's 512 bits left most of them
+// idle, and llvmpipe runs a loop's body for a group of lanes even where none of them enters it). Children j = dx + 2dy + 4dz; along axis a a child
 // lies in layer d_a of quadrant q = d_u + 2·d_v, (u, v) = (a+1, a+2). Quadrant values live in
 // vec4 lanes rather than private arrays (which llvmpipe spills to memory).
 @compute @workgroup_size(WORKGROUP)
 fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation_index(gid);
-    let ps = i / BRICK_VOXELS;
-    let pbit = i % BRICK_VOXELS;
-    if (ps >= rp.parent_bricks.w) {
+    if (i >= rp.flags.y) {
         return;
     }
-    if ((atomicLoad(&parent_masks[ps * BRICK_WORDS + (pbit >> 5u)]) & (1u << (pbit & 31u))) == 0u) {
-        return;
-    }
+    let sb = parent_voxel(i);
+    let ps = sb.x;
+    let pbit = sb.y;
     let pb = brick_coords(parent_slot_brick[ps], rp.parent_bricks.xyz);
     let pv = pb * BRICK + vec3<u32>(pbit % BRICK, (pbit / BRICK) % BRICK, pbit / (BRICK * BRICK));
     let stride = rp.child_dims.w;
@@ -275,11 +310,19 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     var alb = vec3<f32>(0.0);
     var wsum = 0.0;
     var iso = 0.0;
+    // The children's payload offsets, for the slab's second pass over them.
+    var co_lo = vec4<u32>(EMPTY);
+    var co_hi = vec4<u32>(EMPTY);
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
         let o = child_payload_offset(pv, j);
         if (o == EMPTY) {
             continue;
+        }
+        if (j < 4u) {
+            co_lo[j] = o;
+        } else {
+            co_hi[j & 3u] = o;
         }
         let v = decode_voxel(child_payload_load(o), child_payload_load(o + 1u), child_payload_load(o + 2u), child_payload_load(o + 3u), child_payload_load(o + 4u), child_payload_load(o + 5u), child_payload_load(o + 6u));
         let qx = d.y + 2u * d.z;
@@ -325,7 +368,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     let uz = axis_union(rz0, mz0, rz1, mz1, lateral_key(pv.x, pv.y, 2u));
     let prho = vec3<f32>(ux.rho, uy.rho, uz.rho);
     let pmask = vec3<u32>(ux.mask, uy.mask, uz.mask);
-    let o = (parent_offsets[ps] + parent_rank(ps, pbit)) * stride;
+    let o = i * stride;
     let words = encode_voxel(prho, iso, pmask, mean_normal(nx, ux0, 0u), mean_normal(ny, uy0, 1u), mean_normal(nz, uz0, 2u),
         resultant(nx, ny, nz, rsum));
     store_voxel(words, o);
@@ -334,7 +377,7 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     var e = vec2<f32>(1.0e30, -1.0e30);
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
-        let co = child_payload_offset(pv, j);
+        let co = select(co_hi[j & 3u], co_lo[j & 3u], j < 4u);
         if (co == EMPTY) {
             continue;
         }

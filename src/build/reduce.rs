@@ -17,7 +17,7 @@ pub struct ReduceParams {
     pub parent_bricks: [u32; 4],
     /// xyz: the child level's voxel dims; w: payload stride.
     pub child_dims: [u32; 4],
-    /// x: 1 when albedo is carried.
+    /// x: 1 when albedo is carried; y: the parent level's voxels.
     pub flags: [u32; 4],
 }
 
@@ -104,6 +104,7 @@ pub fn reduce(
                 shift,
             );
             params.parent_bricks[3] = level.bricks;
+            params.flags[1] = level.voxels;
             let pbuf = ctx.uniform("reduce params", &params);
             let bg = bind(
                 &pbuf,
@@ -116,8 +117,7 @@ pub fn reduce(
                 &level.payload,
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
-            let n = level.bricks as u64 * crate::texture::grid::BRICK_VOXELS as u64;
-            stage.dispatch(&mut enc, prof, "reduce_payload", &bg, n);
+            stage.dispatch(&mut enc, prof, "reduce_payload", &bg, level.voxels as u64);
             ctx.queue.submit([enc.finish()]);
             Ok(level)
         })
