@@ -293,12 +293,16 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
     var rho = vec3<f32>(0.0);
     var mask = vec3<u32>(0u);
     for (var a = 0u; a < 3u; a++) {
-        var count = 0u;
-        var m = 0u;
-        for (var i = 0u; i < 8u; i++) {
-            let w = atomicLoad(&coverage[cb + 8u * a + i]);
-            count += countOneBits(w);
+        // The axis's 8 coverage words (two 16-sample rows each), read once into vec4 lanes.
+        var lo = vec4<u32>(0u);
+        var hi = vec4<u32>(0u);
+        for (var i = 0u; i < 4u; i++) {
+            lo[i] = atomicLoad(&coverage[cb + 8u * a + i]);
+            hi[i] = atomicLoad(&coverage[cb + 8u * a + 4u + i]);
         }
+        let ones = countOneBits(lo) + countOneBits(hi);
+        let count = ones.x + ones.y + ones.z + ones.w;
+        var m = 0u;
         // Each mask cell keeps two of its 4×4 samples (level0_sample): the mask is binary, and
         // identical geometry gives identical bits at any depth.
         for (var c = 0u; c < 32u; c++) {
@@ -307,7 +311,8 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
             let q = level0_sample(cu, cv, c >> 4u);
             let row = 4u * cv + q.y;
             let col = 4u * cu + q.x;
-            let w = atomicLoad(&coverage[cb + 8u * a + row / 2u]);
+            let wi = row / 2u;
+            let w = select(hi[wi & 3u], lo[wi & 3u], wi < 4u);
             if (((w >> (16u * (row & 1u) + col)) & 1u) != 0u) {
                 m |= 1u << c;
             }
