@@ -16,7 +16,12 @@ struct PayloadParams {
     stride: u32,
     has_albedo: u32,
     hit_capacity: u32,
-    _pad: u32,
+    // pairs of this window in pair_list from list_lo (0: walk every pair, as the only window)
+    listed: u32,
+    list_lo: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(4) var<storage, read> brick_index: array<u32>;
@@ -30,6 +35,8 @@ struct PayloadParams {
 // [0]: hit count; then 3 words per hit: triangle, voxel (in the window), slot << 9 | bit.
 @group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
 @group(0) @binding(13) var<storage, read> slot_brick: array<u32>;
+// Per window, the pairs whose brick lies in it (see `listed`).
+@group(0) @binding(14) var<storage, read> pair_list: array<u32>;
 
 
 var<private> slot: u32;
@@ -268,9 +275,13 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 @compute @workgroup_size(WORKGROUP)
 fn payload_pairs(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let p = invocation_index(gid);
-    if (p < params.brick_dims.w) {
-        visit_pair(p);
+    let i = invocation_index(gid);
+    if (wp.listed != 0u) {
+        if (i < wp.listed) {
+            visit_pair(pair_list[wp.list_lo + i]);
+        }
+    } else if (i < params.brick_dims.w) {
+        visit_pair(i);
     }
 }
 

@@ -24,7 +24,7 @@ pub enum Error {
     #[error("creating the GPU device: {0}")]
     DeviceRequest(String),
     /// The caller's device lacks features or limits the pipelines need; each entry names one
-    /// (`max_storage_buffers_per_shader_stage: 8 < 12`).
+    /// (`max_storage_buffers_per_shader_stage: 8 < 13`).
     #[error("the GPU device lacks what hitex needs: {}", .missing.join(", "))]
     Unsupported {
         /// One line per shortfall.

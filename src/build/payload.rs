@@ -8,6 +8,7 @@ use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::gpu::paged::Paged;
 use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
+use crate::texture::grid::GridMesh;
 
 /// Uniform block of `payload.wgsl` (`PayloadParams`).
 #[repr(C)]
@@ -27,8 +28,12 @@ pub struct PayloadParams {
     pub has_albedo: u32,
     /// Capacity of the triangle×voxel hit list.
     pub hit_capacity: u32,
+    /// Pairs of this window in the pair list (from `list_lo`); 0: walk every pair.
+    pub listed: u32,
+    /// This window's first entry in the pair list.
+    pub list_lo: u32,
     /// Padding to 16-byte rows.
-    pub _pad: u32,
+    pub _pad: [u32; 3],
 }
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
@@ -36,6 +41,7 @@ pub struct PayloadParams {
 pub fn compute(
     ctx: &GpuContext,
     pipes: &Pipelines,
+    mesh: &GridMesh,
     vox: &mut Voxelized,
     albedo: Option<&[u32]>,
     prof: &mut Profiler,
@@ -96,7 +102,19 @@ pub fn compute(
         let sums = ctx.storage("sum scratch", max_v * SUM_WORDS * 4);
         let hits = ctx.storage("hit list", (1 + 3 * max_h) * 4);
         let i = &vox.inputs;
-        for (slot_lo, slot_hi, voxel_lo, count, nhits) in windows {
+        // With more than one window, each walks only the pairs of its own bricks.
+        let lists = if windows.len() > 1 && i.pairs * 4 <= ctx.max_binding() {
+            let index = ctx.read_u32s(&level.index, 0, level.grid.brick_count())?;
+            Some(window_pairs(mesh, &index, &windows, i.pairs))
+        } else {
+            None
+        };
+        let list_buf = match &lists {
+            Some((list, _)) => ctx.storage_init("window pairs", bytemuck::cast_slice(list)),
+            None => ctx.storage("no window pairs", 4),
+        };
+        for (w, (slot_lo, slot_hi, voxel_lo, count, nhits)) in windows.into_iter().enumerate() {
+            let (list_lo, listed) = lists.as_ref().map_or((0, 0), |l| l.1[w]);
             let wp = PayloadParams {
                 slot_lo,
                 slot_hi,
@@ -105,7 +123,9 @@ pub fn compute(
                 stride,
                 has_albedo: has_albedo as u32,
                 hit_capacity: nhits as u32,
-                _pad: 0,
+                listed,
+                list_lo,
+                _pad: [0; 3],
             };
             let wbuf = ctx.uniform("payload window", &wp);
             let bg = stage.bind_paged(
@@ -113,7 +133,7 @@ pub fn compute(
                 &[
                     &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
                     &level.offsets, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
-                    &level.slot_brick,
+                    &level.slot_brick, &list_buf,
                 ],
                 &[&payload.bound(stage.pages)],
             );
@@ -121,7 +141,8 @@ pub fn compute(
             enc.clear_buffer(&coverage, 0, None);
             enc.clear_buffer(&sums, 0, None);
             enc.clear_buffer(&hits, 0, Some(4));
-            stage.dispatch(&mut enc, prof, "payload_pairs", &bg, i.pairs);
+            let walked = if lists.is_some() { listed as u64 } else { i.pairs };
+            stage.dispatch(&mut enc, prof, "payload_pairs", &bg, walked);
             stage.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
             stage.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
             stage.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);
@@ -136,3 +157,53 @@ pub fn compute(
 }
 
 const BRICK_VOXELS: u64 = crate::texture::grid::BRICK_VOXELS as u64;
+
+/// The pairs of each window (slot ranges `windows`), in the walk's numbering and order, all
+/// windows' lists concatenated, with each window's (start, count). A pair belongs to the window
+/// of its brick's slot; a pair whose brick holds no slot belongs to none. Walking every pair in
+/// every window made the payload pass grow with windows × pairs.
+fn window_pairs(
+    mesh: &GridMesh,
+    index: &[u32],
+    windows: &[(u32, u32, u64, u64, u64)],
+    pairs: u64,
+) -> (Vec<u32>, Vec<(u32, u32)>) {
+    use crate::texture::pairs::{triangle_voxel_range, verts};
+    let slots = windows.last().map_or(0, |w| w.1) as usize;
+    let mut window_of = vec![0u32; slots];
+    for (w, win) in windows.iter().enumerate() {
+        window_of[win.0 as usize..win.1 as usize].fill(w as u32);
+    }
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); windows.len()];
+    let (dims, bd) = (mesh.grid.dims, mesh.grid.brick_dims());
+    let b = crate::texture::grid::BRICK as i64;
+    let mut p = 0u64;
+    for t in 0..mesh.triangles.len() {
+        let v = verts(mesh, t);
+        let Some((lo, hi)) = triangle_voxel_range(v, dims) else {
+            continue;
+        };
+        let (blo, bhi) = (lo.map(|c| c / b), hi.map(|c| c / b));
+        for z in blo[2]..=bhi[2] {
+            for y in blo[1]..=bhi[1] {
+                for x in blo[0]..=bhi[0] {
+                    let brick =
+                        x as usize + bd[0] as usize * (y as usize + bd[1] as usize * z as usize);
+                    let slot = index[brick];
+                    if slot != crate::texture::brick_pool::EMPTY {
+                        lists[window_of[slot as usize] as usize].push(p as u32);
+                    }
+                    p += 1;
+                }
+            }
+        }
+    }
+    debug_assert_eq!(p, pairs);
+    let mut out = Vec::with_capacity(lists.iter().map(Vec::len).sum());
+    let mut spans = Vec::with_capacity(lists.len());
+    for l in lists {
+        spans.push((out.len() as u32, l.len() as u32));
+        out.extend(l);
+    }
+    (out, spans)
+}

@@ -34,6 +34,7 @@ pub const LAYOUTS: [Layout; 4] = [
         &[
             Uniform, Read, Read, ReadWrite, // pair walk
             Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform, ReadWrite, Read,
+            Read,
         ],
         &[
             "payload_pairs",

@@ -141,7 +141,7 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     Footprint::of(&vox.level.download_pool(ctx)?, stride).check(ctx)?;
     wall.push(("voxelize".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
-    crate::build::payload::compute(ctx, pipes, &mut vox, albedo.as_deref(), &mut prof)?;
+    crate::build::payload::compute(ctx, pipes, mesh, &mut vox, albedo.as_deref(), &mut prof)?;
     ctx.wait()?;
     wall.push(("payload".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();

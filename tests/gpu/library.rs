@@ -49,7 +49,7 @@ fn a_device_short_of_the_limits_is_one_typed_error() {
             assert!(
                 missing
                     .iter()
-                    .any(|m| m.starts_with("max_storage_buffers_per_shader_stage: 4 < 12")),
+                    .any(|m| m.starts_with("max_storage_buffers_per_shader_stage: 4 < 13")),
                 "{missing:?}"
             );
         }

@@ -404,3 +404,26 @@ fn normal_spread_tells_a_folded_sheet_from_a_flat_one() {
         assert!(lowest >= 0.99, "level {k}: flat sheet spread {lowest:.3}");
     }
 }
+
+/// The payload pass in several windows of slots (its scratch bounded by the binding size; here
+/// capped so the bamboo takes at least three) gives the pyramid of one window: each window walks
+/// only its own bricks' pairs.
+#[test]
+fn payload_windows_give_the_same_pyramid() {
+    let mesh = Mesh::load_obj(std::path::Path::new("assets/bamboo.obj")).unwrap();
+    let m = GridMesh::fit(&mesh, 288).unwrap();
+    let one = gpu_pyramid(&m);
+    let mut g = gpu();
+    let cap = 2_400_000u64;
+    let per_window = cap / (hitex::texture::format::COVERAGE_WORDS * 4);
+    let voxels = one.levels[0].voxels() as u64;
+    assert!(
+        voxels > 2 * per_window,
+        "{voxels} voxels: fewer than three windows"
+    );
+    g.ctx.binding_cap = Some(cap);
+    let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).map(|p| p.download(&g.ctx));
+    g.ctx.binding_cap = None;
+    let many = built.unwrap().unwrap();
+    assert!(one == many, "windows changed the pyramid");
+}
