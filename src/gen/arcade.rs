@@ -101,7 +101,7 @@ impl Builder {
         let r = 0.5 * (BAY - PILLAR);
         let h = 0.5 * WALL;
         let at = |s: f64, y: f64, side: f64| o + u * s + n * (side * h) + DVec3::Y * y;
-        // Pillars: front, back and, below the spring, their sides facing the openings.
+        // Pillars: front and back, full height.
         for k in 0..=bays {
             let c = k as f64 * BAY;
             let (a, b) = ((c - 0.5 * PILLAR).max(0.0), (c + 0.5 * PILLAR).min(len));
@@ -113,17 +113,17 @@ impl Builder {
                     at(a, y1, side),
                 );
             }
+            // Below the spring each side of a pillar faces an opening or ends the wall; above it
+            // only the wall's two ends are open.
             for s in [a, b] {
-                if (s > 0.0 && s < len) || k == 0 || k == bays {
-                    self.quad(
-                        at(s, y0, -1.0),
-                        at(s, y0, 1.0),
-                        at(s, spring.min(y1), 1.0),
-                        at(s, spring.min(y1), -1.0),
-                    );
-                }
+                self.quad(
+                    at(s, y0, -1.0),
+                    at(s, y0, 1.0),
+                    at(s, spring.min(y1), 1.0),
+                    at(s, spring.min(y1), -1.0),
+                );
             }
-            if s_is_end(k, bays) {
+            if k == 0 || k == bays {
                 let s = if k == 0 { 0.0 } else { len };
                 self.quad(
                     at(s, spring, -1.0),
@@ -171,10 +171,6 @@ impl Builder {
             at(0.0, y1, 1.0),
         );
     }
-}
-
-fn s_is_end(k: u32, bays: u32) -> bool {
-    k == 0 || k == bays
 }
 
 /// The arcade's triangles.
