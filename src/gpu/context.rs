@@ -27,11 +27,12 @@ pub struct GpuContext {
     /// Timestamp queries are optional: without them stage timings are simply absent.
     pub timestamps: bool,
     /// A storage-binding size below the device's, so that what does not fit a large device can
-    /// be exercised on a small grid (`HITEX_MAX_BINDING`, bytes); None: the device's own.
-    pub binding_cap: Option<u64>,
-    /// The page size of arrays split over several bindings (bytes, a power of two;
-    /// `HITEX_PAGE_BYTES`); None: the largest power of two one binding holds.
-    pub page_bytes: Option<u64>,
+    /// be exercised on a small grid (`HITEX_MAX_BINDING`, `set_binding_cap`); None: the
+    /// device's own.
+    binding_cap: Option<u64>,
+    /// The page size of arrays split over several bindings (`HITEX_PAGE_BYTES`,
+    /// `set_page_bytes`); None: the largest power of two one binding holds.
+    page_bytes: Option<u64>,
     /// Errors that escaped every error scope (the default handler would panic instead); only on
     /// a device this context made, since the handler belongs to whoever made the device.
     uncaptured: Arc<Mutex<Vec<String>>>,
@@ -249,6 +250,37 @@ impl GpuContext {
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size)
             .min(self.binding_cap.unwrap_or(u64::MAX))
+    }
+
+    /// Sets the page size of paged arrays (the payload): a power of two of at least
+    /// `pages::MIN_PAGE_BYTES` bytes, or None for the largest one binding holds. Pages change
+    /// neither the pyramid nor the image, only what fits (`paged_limit`).
+    pub fn set_page_bytes(&mut self, bytes: Option<u64>) -> Result<()> {
+        if let Some(b) = bytes {
+            if b < crate::gpu::pages::MIN_PAGE_BYTES || !b.is_power_of_two() {
+                return Err(Error::Input(format!(
+                    "page size {b} bytes: use a power of two of at least {}",
+                    crate::gpu::pages::MIN_PAGE_BYTES
+                )));
+            }
+        }
+        self.page_bytes = bytes;
+        Ok(())
+    }
+
+    /// Caps the storage-binding size below the device's (bytes, a multiple of 4 of at least
+    /// `MIN_BINDING_CAP`), or None for the device's own: what does not fit a large device then
+    /// shows on a small grid.
+    pub fn set_binding_cap(&mut self, bytes: Option<u64>) -> Result<()> {
+        if let Some(b) = bytes {
+            if b < MIN_BINDING_CAP || b % 4 != 0 {
+                return Err(Error::Input(format!(
+                    "binding cap {b} bytes: use a multiple of 4 of at least {MIN_BINDING_CAP}"
+                )));
+            }
+        }
+        self.binding_cap = bytes;
+        Ok(())
     }
 
     /// log2 of the words per page of a paged array: the page size asked for, at most what one

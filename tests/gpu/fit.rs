@@ -1,7 +1,7 @@
 //! What fits the device is counted, not guessed: the footprint from level 0's occupancy equals
 //! what the built pyramid holds; `auto` lowers a resolution that does not fit to the largest that
 //! does and that pyramid renders; an explicit one fails before any payload work, naming it.
-//! The device's binding limit is capped (`GpuContext::binding_cap`) and its storage buffers per
+//! The device's binding limit is capped (`GpuContext::set_binding_cap`) and its storage buffers per
 //! stage lowered to what one page of payload needs, so small grids exercise it.
 
 use crate::gpu;
@@ -23,7 +23,7 @@ fn bamboo() -> hitex::texture::mesh::Mesh {
 struct Cap<'a>(&'a mut hitex::gpu::context::GpuContext, wgpu::Limits);
 impl Drop for Cap<'_> {
     fn drop(&mut self) {
-        self.0.binding_cap = None;
+        self.0.set_binding_cap(None).unwrap();
         self.0.limits = self.1.clone();
     }
 }
@@ -67,7 +67,7 @@ fn auto_lowers_to_the_largest_resolution_that_fits_and_renders_it() {
     let pipes = &g.pipes;
     let limits = g.ctx.limits.clone();
     let guard = Cap(&mut g.ctx, limits);
-    guard.0.binding_cap = Some(cap);
+    guard.0.set_binding_cap(Some(cap)).unwrap();
     guard.0.limits.max_storage_buffers_per_shader_stage =
         hitex::gpu::context::STORAGE_BUFFERS_NEEDED;
     assert_eq!(guard.0.max_pages(), 1);

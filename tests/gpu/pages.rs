@@ -1,4 +1,4 @@
-//! The payload split over pages (`GpuContext::page_bytes`) is the same payload: one pyramid
+//! The payload split over pages (`GpuContext::set_page_bytes`) is the same payload: one pyramid
 //! built with one page and with several gives equal pools and payload, byte-identical `.htex`
 //! files and images, through the build (payload, reduction), the scene (GPU-resident and
 //! uploaded) and the cone march. The arcade (`hitex gen arcade`) is built across at least three
@@ -19,7 +19,7 @@ use std::path::Path;
 struct Pages<'a>(&'a mut hitex::gpu::context::GpuContext);
 impl Drop for Pages<'_> {
     fn drop(&mut self) {
-        self.0.page_bytes = None;
+        self.0.set_page_bytes(None).unwrap();
     }
 }
 
@@ -36,7 +36,7 @@ fn same_with_pages(mesh: &Mesh, n: u32, split: u64, cam: Camera) {
     let mut results = Vec::new();
     for page in [None, Some((payload / split).next_power_of_two())] {
         let guard = Pages(&mut g.ctx);
-        guard.0.page_bytes = page;
+        guard.0.set_page_bytes(page).unwrap();
         let ctx = &*guard.0;
         let built = hitex::texture::pyramid::build(ctx, pipes, &gm).unwrap();
         let pages = ctx.pages_for(payload / 4) as usize;
@@ -96,4 +96,19 @@ fn the_arcade_across_pages_seen_from_inside() {
         height: 64,
     };
     same_with_pages(&mesh, 96, 4, cam);
+}
+
+#[test]
+fn a_page_size_below_a_page_or_not_a_power_of_two_is_refused() {
+    let mut g = gpu();
+    for bad in [0, 1, 1024, 4095, 5000, 3 << 20] {
+        let e = g.ctx.set_page_bytes(Some(bad)).unwrap_err().to_string();
+        assert!(e.contains("power of two of at least 4096"), "{bad}: {e}");
+    }
+    for bad in [0, 12, 4097] {
+        assert!(g.ctx.set_binding_cap(Some(bad)).is_err(), "{bad}");
+    }
+    // Nothing was changed by the refused calls.
+    let m = g.ctx.max_binding();
+    assert_eq!(g.ctx.page_size(), 1u64 << m.ilog2());
 }

@@ -421,9 +421,9 @@ fn payload_windows_give_the_same_pyramid() {
         voxels > 2 * per_window,
         "{voxels} voxels: fewer than three windows"
     );
-    g.ctx.binding_cap = Some(cap);
+    g.ctx.set_binding_cap(Some(cap)).unwrap();
     let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).map(|p| p.download(&g.ctx));
-    g.ctx.binding_cap = None;
+    g.ctx.set_binding_cap(None).unwrap();
     let many = built.unwrap().unwrap();
     assert!(one == many, "windows changed the pyramid");
 }
