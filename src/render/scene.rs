@@ -196,9 +196,14 @@ impl SceneFile {
         }
         let mut instances = Vec::new();
         for (i, s) in file.instance.iter().enumerate() {
-            let line = line_of(text, s.span().start);
+            // The line is counted only for an error: counting it for every instance walked the
+            // file once per instance (a grove of 65,536 took minutes).
+            let start = s.span().start;
             let s = s.get_ref();
-            let at = |msg: String| Error::Input(format!("{name}:{line}: instance {i}: {msg}"));
+            let at = |msg: String| {
+                let line = line_of(text, start);
+                Error::Input(format!("{name}:{line}: instance {i}: {msg}"))
+            };
             let texture = textures
                 .iter()
                 .position(|t| t.name == s.texture)

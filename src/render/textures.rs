@@ -270,9 +270,10 @@ impl Textures {
 
     /// The world box around every instance.
     pub fn world_box(&self) -> ([f64; 3], [f64; 3]) {
-        let (lo, hi) = crate::render::scene::world_box(&self.instances, |t| {
-            self.textures[t as usize].local_box()
-        });
+        // Each texture's box once: a mesh's box walks all its vertices, and a grove has
+        // thousands of instances of a few textures.
+        let boxes: Vec<(DVec3, DVec3)> = self.textures.iter().map(Texture::local_box).collect();
+        let (lo, hi) = crate::render::scene::world_box(&self.instances, |t| boxes[t as usize]);
         (lo.into(), hi.into())
     }
 
