@@ -418,7 +418,9 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         let (p, wall_ms) = match cached {
             Some(c) => c,
             None => {
-                let gp = crate::texture::pyramid::build(&ctx, &pipes, &gm)?;
+                let gp = crate::texture::pyramid::build(&ctx, &pipes, &gm).map_err(|e| {
+                    crate::texture::fit::with_largest(&ctx, &pipes, &mesh, resolution, e)
+                })?;
                 let p = gp.download(&ctx)?;
                 crate::texture::htex::save(&htex, &p)?;
                 crate::output::write_atomic(
@@ -788,7 +790,8 @@ fn scene_file(
             if !built.iter().any(|(k, _, _)| *k == (ti, n)) {
                 let t = Instant::now();
                 let gm = GridMesh::fit(mesh, n)?;
-                let p = crate::texture::pyramid::build(b.ctx, pipes, &gm)?;
+                let p = crate::texture::pyramid::build(b.ctx, pipes, &gm)
+                    .map_err(|e| crate::texture::fit::with_largest(b.ctx, pipes, mesh, n, e))?;
                 built.push(((ti, n), p, t.elapsed().as_secs_f64() * 1e3));
             }
             chosen.push(n);

@@ -222,7 +222,8 @@ pub fn scene_stats(
         let x = &t.textures[0];
         if let Some(mesh) = &x.mesh {
             let gm = GridMesh::fit(mesh, resolution)?;
-            let (gp, mut report) = build_report(ctx, pipes, &gm, name, load_ms)?;
+            let (gp, mut report) = build_report(ctx, pipes, &gm, name, load_ms)
+                .map_err(|e| crate::texture::fit::with_largest(ctx, pipes, mesh, resolution, e))?;
             if beams {
                 let p = gp.download(ctx)?;
                 report["beams"] = beam_report(&p, &gm)?;

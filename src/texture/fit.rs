@@ -32,8 +32,9 @@ fn scaled(bytes: u64, limit: u64, to: u64) -> u64 {
 }
 
 /// The largest resolution below `n` (which does not fit) whose pyramid fits `ctx`, found by
-/// counting: a first guess from how the failing array grows (as n², surfaces), then bisection
-/// between a resolution that fits and one that does not. The failing array of `n` needed
+/// counting: the brick index's bound from the grid alone, a first guess from how the failing
+/// array grows (as n², surfaces), then bisection between a resolution that fits and one that
+/// does not. The failing array of `n` needed
 /// `bytes` of its `limit`. None when not even resolution 8 fits.
 pub fn largest_fitting(
     ctx: &GpuContext,
@@ -62,8 +63,32 @@ pub fn largest_fitting(
         let g = (m as f64 * (unit as f64 / b as f64).sqrt() * 0.99).floor() as u32;
         g.clamp(1, m.saturating_sub(1).max(1))
     };
-    // Down from n until something fits.
+    // The brick index depends on the grid alone: its bound needs no voxelizing.
     let (mut hi, mut lo) = (n, guess(n, scaled(bytes, limit, unit)));
+    if let Some((blo, bhi)) = mesh.bbox() {
+        let index_fits = |m: u32| -> Result<bool> {
+            let g = crate::texture::grid::Grid::fit(blo, bhi, m)?;
+            let levels = crate::texture::footprint::level_count(g);
+            let bytes: u64 = (0..levels).map(|k| g.level(k).brick_count() * 4).sum();
+            Ok(bytes <= ctx.max_binding())
+        };
+        if !index_fits(n)? {
+            let (mut a, mut b) = (1u32, n);
+            if !index_fits(a)? {
+                return Ok(None);
+            }
+            while b - a > 1 {
+                let mid = a + (b - a) / 2;
+                if index_fits(mid)? {
+                    a = mid;
+                } else {
+                    b = mid;
+                }
+            }
+            (hi, lo) = (a + 1, a);
+        }
+    }
+    // Down until something fits.
     loop {
         if lo < 8 {
             return Ok(None);
@@ -147,5 +172,31 @@ pub fn build_fitting(
             resolution: Some(n),
             largest: Some(largest),
         }),
+    }
+}
+
+/// `e` as the caller of a build at resolution `n` of `mesh` should see it: a `DoesNotFit` from
+/// the build gets the resolution and the largest that fits (searched here); any other error
+/// passes unchanged.
+pub fn with_largest(ctx: &GpuContext, pipes: &Pipelines, mesh: &Mesh, n: u32, e: Error) -> Error {
+    let Error::DoesNotFit {
+        what,
+        bytes,
+        limit,
+        resolution: None,
+        ..
+    } = e
+    else {
+        return e;
+    };
+    match largest_fitting(ctx, pipes, mesh, n, bytes, limit) {
+        Ok(largest) => Error::DoesNotFit {
+            what,
+            bytes,
+            limit,
+            resolution: Some(n),
+            largest: Some(largest),
+        },
+        Err(e) => e,
     }
 }
