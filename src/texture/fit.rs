@@ -34,8 +34,8 @@ fn scaled(bytes: u64, limit: u64, to: u64) -> u64 {
 /// The largest resolution below `n` (which does not fit) whose pyramid fits `ctx`, found by
 /// counting: the brick index's bound from the grid alone, a first guess from how the failing
 /// array grows (as n², surfaces), then bisection between a resolution that fits and one that
-/// does not. The failing array of `n` needed
-/// `bytes` of its `limit`. None when not even resolution 8 fits.
+/// does not. The failing array of `n` needed `bytes` of its `limit`. None when not even
+/// resolution 8 fits.
 pub fn largest_fitting(
     ctx: &GpuContext,
     pipes: &Pipelines,
