@@ -3,7 +3,7 @@
 
 use crate::build::scan::ScanPipelines;
 use crate::error::Result;
-use crate::gpu::context::{Bind, GpuContext, Stage};
+use crate::gpu::context::{made_once, Bind, GpuContext, Stage};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -115,26 +115,16 @@ impl Pipelines {
             return Ok(f(&self.payload, &self.reduce));
         }
         let key = (pages, ctx.page_shift());
-        let stages = {
-            let mut m = self.paged.lock().unwrap_or_else(|p| p.into_inner());
-            match m.get(&key) {
-                Some(s) => s.clone(),
-                None => {
-                    let s = ctx.scoped("compiling paged shaders", || {
-                        let make = |i: usize, paged| {
-                            let (name, binds, entries) = LAYOUTS[i];
-                            Stage::new_paged(ctx, name, binds, entries, paged, key.0, key.1)
-                        };
-                        Ok::<_, crate::error::Error>(Arc::new(PagedStages {
-                            payload: make(2, PAYLOAD_PAGED),
-                            reduce: make(3, REDUCE_PAGED),
-                        }))
-                    })?;
-                    m.insert(key, s.clone());
-                    s
-                }
+        let stages = made_once(ctx, &self.paged, key, "compiling paged shaders", || {
+            let make = |i: usize, paged| {
+                let (name, binds, entries) = LAYOUTS[i];
+                Stage::new_paged(ctx, name, binds, entries, paged, key.0, key.1)
+            };
+            PagedStages {
+                payload: make(2, PAYLOAD_PAGED),
+                reduce: make(3, REDUCE_PAGED),
             }
-        };
+        })?;
         Ok(f(&stages.payload, &stages.reduce))
     }
 }

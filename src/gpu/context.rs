@@ -322,15 +322,21 @@ impl GpuContext {
         Ok(())
     }
 
+    /// `what`, a paged array, with the pages it may span here: "… (in at most 11 pages of
+    /// 128 MiB)".
+    pub fn in_pages(&self, what: &str) -> String {
+        format!(
+            "{what} (in at most {} pages of {})",
+            self.max_pages(),
+            crate::error::size(self.page_size(), false)
+        )
+    }
+
     /// Fails with a clear message when `bytes` cannot be bound as one paged array.
     pub fn check_paged(&self, what: &str, bytes: u64) -> Result<()> {
         if bytes > self.paged_limit() {
             return Err(Error::BindingTooLarge {
-                what: format!(
-                    "{what} (in up to {} pages of {})",
-                    self.max_pages(),
-                    crate::error::size(self.page_size(), false)
-                ),
+                what: self.in_pages(what),
                 bytes,
                 limit: self.paged_limit(),
             });
@@ -638,6 +644,53 @@ pub fn layout_entries(binds: &[Bind], paged: &[(u32, Bind)], pages: u32) -> Vec<
     all
 }
 
+/// The bind-group entries of `buffers` (binding 0 first; a paged array's place holds its page
+/// 0) and of pages 1..`pages` of each array in `arrays` (`Paged::bound`), at the bindings that
+/// `paged` (page 0's binding and access, in role order) gives them: `layout_entries`' order.
+pub fn paged_entries<'a>(
+    buffers: &[&'a wgpu::Buffer],
+    paged: &[(u32, Bind)],
+    pages: u32,
+    arrays: &[&[&'a wgpu::Buffer]],
+) -> Vec<wgpu::BindGroupEntry<'a>> {
+    debug_assert!(pages == 1 || arrays.len() == paged.len());
+    let mut entries: Vec<_> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    for (role, (&(first, _), arr)) in paged.iter().zip(arrays).enumerate() {
+        for p in 1..pages {
+            entries.push(wgpu::BindGroupEntry {
+                binding: crate::gpu::pages::page_binding(first, role as u32, p),
+                resource: arr[p as usize].as_entire_binding(),
+            });
+        }
+    }
+    entries
+}
+
+/// The value for `key` in `cache`, made by `make` on first use (inside an error scope named
+/// `what`) and shared after: the stages compiled for a page count.
+pub fn made_once<K: std::hash::Hash + Eq + Copy, V>(
+    ctx: &GpuContext,
+    cache: &Mutex<std::collections::HashMap<K, Arc<V>>>,
+    key: K,
+    what: &str,
+    make: impl FnOnce() -> V,
+) -> Result<Arc<V>> {
+    let mut m = cache.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(v) = m.get(&key) {
+        return Ok(v.clone());
+    }
+    let v = ctx.scoped(what, || Ok::<_, Error>(Arc::new(make())))?;
+    m.insert(key, v.clone());
+    Ok(v)
+}
+
 /// The bind-group layout of `layout_entries`.
 pub fn paged_layout(
     ctx: &GpuContext,
@@ -746,23 +799,7 @@ impl Stage {
         buffers: &[&wgpu::Buffer],
         paged: &[&[&wgpu::Buffer]],
     ) -> wgpu::BindGroup {
-        debug_assert!(self.pages == 1 || paged.len() == self.paged.len());
-        let mut entries: Vec<_> = buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        for (role, (&(first, _), arr)) in self.paged.iter().zip(paged).enumerate() {
-            for p in 1..self.pages {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: crate::gpu::pages::page_binding(first, role as u32, p),
-                    resource: arr[p as usize].as_entire_binding(),
-                });
-            }
-        }
+        let entries = paged_entries(buffers, &self.paged, self.pages, paged);
         ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout: &self.layout,

@@ -242,15 +242,13 @@ impl Renderer {
             return Ok(self.one.clone());
         }
         let key = (pages, scene.payload.shift);
-        let mut m = self.paged.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(march) = m.get(&key) {
-            return Ok(march.clone());
-        }
-        let march = ctx.scoped("compiling the paged cone march", || {
-            Ok::<_, crate::error::Error>(Arc::new(March::new(ctx, key.0, key.1)))
-        })?;
-        m.insert(key, march.clone());
-        Ok(march)
+        crate::gpu::context::made_once(
+            ctx,
+            &self.paged,
+            key,
+            "compiling the paged cone march",
+            || March::new(ctx, key.0, key.1),
+        )
     }
 
     /// A pipeline drawing `scene` into a window's `format`: the premultiplied image over what
@@ -286,11 +284,8 @@ impl Renderer {
             });
         let recs = records(&scene.grids, &scene.instances, s.camera.eye);
         let inst = ctx.storage_init("instances", bytemuck::cast_slice(&recs));
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: uni.as_entire_binding(),
-        }];
-        let bufs: [&wgpu::Buffer; 7] = [
+        let bufs: [&wgpu::Buffer; 8] = [
+            &uni,
             &scene.buffers[0],
             &scene.buffers[1],
             &scene.buffers[2],
@@ -299,18 +294,13 @@ impl Renderer {
             &inst,
             &scene.buffers[4],
         ];
-        for (i, b) in bufs.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry {
-                binding: i as u32 + 1,
-                resource: b.as_entire_binding(),
-            });
-        }
-        for p in 1..scene.payload.pages.len() as u32 {
-            entries.push(wgpu::BindGroupEntry {
-                binding: crate::gpu::pages::page_binding(MARCH_PAGED[0].0, 0, p),
-                resource: scene.payload.page(p as usize).as_entire_binding(),
-            });
-        }
+        let pages = scene.payload.pages.len() as u32;
+        let entries = crate::gpu::context::paged_entries(
+            &bufs,
+            MARCH_PAGED,
+            pages,
+            &[&scene.payload.bound(pages)],
+        );
         let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("cone_march"),
             layout: &march.layout,

@@ -68,9 +68,7 @@ pub fn largest_fitting(
     if let Some((blo, bhi)) = mesh.bbox() {
         let index_fits = |m: u32| -> Result<bool> {
             let g = crate::texture::grid::Grid::fit(blo, bhi, m)?;
-            let levels = crate::texture::footprint::level_count(g);
-            let bytes: u64 = (0..levels).map(|k| g.level(k).brick_count() * 4).sum();
-            Ok(bytes <= ctx.max_binding())
+            Ok(crate::texture::footprint::index_bytes(g) <= ctx.max_binding())
         };
         if !index_fits(n)? {
             let (mut a, mut b) = (1u32, n);
@@ -134,7 +132,7 @@ pub fn build_fitting(
     lower: bool,
 ) -> Result<Fitted> {
     let gm = GridMesh::fit(mesh, n)?;
-    let (what, bytes, limit) = match crate::texture::pyramid::build(ctx, pipes, &gm) {
+    let e = match crate::texture::pyramid::build(ctx, pipes, &gm) {
         Ok(pyramid) => {
             return Ok(Fitted {
                 pyramid,
@@ -143,14 +141,16 @@ pub fn build_fitting(
                 lowered: None,
             })
         }
-        Err(Error::DoesNotFit {
-            what, bytes, limit, ..
-        }) => (what, bytes, limit),
-        Err(e) => return Err(e),
+        Err(e) => with_largest(ctx, pipes, mesh, n, e),
     };
-    let largest = largest_fitting(ctx, pipes, mesh, n, bytes, limit)?;
-    match (lower, largest) {
-        (true, Some(m)) => {
+    match e {
+        Error::DoesNotFit {
+            what,
+            bytes,
+            limit,
+            largest: Some(Some(m)),
+            ..
+        } if lower => {
             let gm = GridMesh::fit(mesh, m)?;
             let pyramid = crate::texture::pyramid::build(ctx, pipes, &gm)?;
             Ok(Fitted {
@@ -165,13 +165,7 @@ pub fn build_fitting(
                 )),
             })
         }
-        _ => Err(Error::DoesNotFit {
-            what,
-            bytes,
-            limit,
-            resolution: Some(n),
-            largest: Some(largest),
-        }),
+        e => Err(e),
     }
 }
 

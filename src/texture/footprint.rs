@@ -20,6 +20,14 @@ pub fn level_count(grid: Grid) -> u32 {
     k + 1
 }
 
+/// Bytes of the brick index over every level of a pyramid on level-0 grid `grid0` (dense at
+/// brick resolution: it depends on the grid alone, not on what the grid holds).
+pub fn index_bytes(grid0: Grid) -> u64 {
+    (0..level_count(grid0))
+        .map(|k| grid0.level(k).brick_count() * 4)
+        .sum()
+}
+
 /// One level's counts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LevelCount {
@@ -110,7 +118,7 @@ impl Footprint {
     /// levels (`ConeMarch::upload_built`); each is also at least what any build stage binds of it
     /// (one level's share), so these bound the build as well.
     pub fn arrays(&self) -> [(&'static str, u64); 5] {
-        let index: u64 = self.levels.iter().map(|l| l.grid.brick_count() * 4).sum();
+        let index = index_bytes(self.levels[0].grid);
         let masks: u64 = self
             .levels
             .iter()
@@ -145,11 +153,7 @@ impl Footprint {
             None => Ok(()),
             Some((what, bytes, limit)) => Err(Error::DoesNotFit {
                 what: if what == "payload" {
-                    format!(
-                        "the pyramid's payload (in at most {} pages of {})",
-                        ctx.max_pages(),
-                        crate::error::size(ctx.page_size(), false)
-                    )
+                    ctx.in_pages("the pyramid's payload")
                 } else {
                     format!("the pyramid's {what} (in one storage binding)")
                 },

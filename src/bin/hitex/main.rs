@@ -207,19 +207,18 @@ fn gpu() -> Result<(GpuContext, Pipelines)> {
 /// The warnings and timings of a build a user should see.
 fn report_builds(reports: &[hitex::render::textures::TextureReport], max: u32) {
     for r in reports {
+        let why = r
+            .lowered
+            .as_ref()
+            .map(|w| format!(": {w}"))
+            .unwrap_or_default();
         if let (Some(n), Some(d)) = (r.resolution, r.auto_distance) {
-            match &r.lowered {
-                None => eprintln!(
-                    "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max})",
-                    r.name
-                ),
-                Some(why) => eprintln!(
-                    "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max}): {why}",
-                    r.name
-                ),
-            }
-        } else if let (Some(n), Some(why)) = (r.resolution, &r.lowered) {
-            eprintln!("hitex: {}: --resolution auto chose {n}: {why}", r.name);
+            eprintln!(
+                "hitex: {}: --resolution auto chose {n} (nearest point at {d:.4}, max {max}){why}",
+                r.name
+            );
+        } else if let (Some(n), true) = (r.resolution, r.lowered.is_some()) {
+            eprintln!("hitex: {}: --resolution auto chose {n}{why}", r.name);
         }
         if r.degenerate > 0 {
             eprintln!(
