@@ -32,11 +32,21 @@ struct PayloadParams {
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
 //@paged payload_out read_write 10 0
 @group(0) @binding(11) var<uniform> wp: PayloadParams;
-// [0]: hit count; then 3 words per hit: triangle, voxel (in the window), slot << 9 | bit.
-@group(0) @binding(12) var<storage, read_write> hits: array<atomic<u32>>;
+// 3 words per hit: triangle, voxel (in the window), slot << 9 | bit; counted in hit_count.
+@group(0) @binding(12) var<storage, read_write> hits: array<u32>;
 @group(0) @binding(13) var<storage, read> slot_brick: array<u32>;
 // Per window, the pairs whose brick lies in it (see `listed`).
 @group(0) @binding(14) var<storage, read> pair_list: array<u32>;
+// The scratch again, as plain words, for the passes that only read it: llvmpipe runs an atomic
+// load lane by lane (finalize read its 37 scratch words 2.4× slower through the atomic view). No
+// entry point touches one array through both views.
+@group(0) @binding(15) var<storage, read_write> coverage_words: array<u32>;
+@group(0) @binding(16) var<storage, read_write> sum_words: array<i32>;
+// Per voxel the slab's extent, biased so that 0 (cleared) means none: SLAB_BIAS − lo, SLAB_BIAS + hi
+// (both gathered with atomicMax); the last word counts the hits payload_pairs records.
+@group(0) @binding(17) var<storage, read_write> slab_bounds: array<atomic<u32>>;
+
+const SLAB_BIAS: i32 = 0x1000000;
 
 
 var<private> slot: u32;
@@ -175,11 +185,11 @@ fn fix(x: f32) -> i32 {
 fn pair_hit(l: vec3<i32>) -> bool {
     let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
     let vi = voxel_offsets[slot] + voxel_rank(bit) - wp.voxel_lo;
-    let h = atomicAdd(&hits[0], 1u);
+    let h = atomicAdd(&slab_bounds[arrayLength(&slab_bounds) - 1u], 1u);
     if (h < wp.hit_capacity) {
-        atomicStore(&hits[1u + 3u * h], pair_tri);
-        atomicStore(&hits[2u + 3u * h], vi);
-        atomicStore(&hits[3u + 3u * h], (slot << 9u) | bit);
+        hits[3u * h] = pair_tri;
+        hits[1u + 3u * h] = vi;
+        hits[2u + 3u * h] = (slot << 9u) | bit;
     }
     return false;
 }
@@ -195,9 +205,9 @@ struct Hit {
 
 fn hit_at(h: u32) -> Hit {
     var hit: Hit;
-    hit.t = atomicLoad(&hits[1u + 3u * h]);
-    hit.vi = atomicLoad(&hits[2u + 3u * h]);
-    let sb = atomicLoad(&hits[3u + 3u * h]);
+    hit.t = hits[3u * h];
+    hit.vi = hits[1u + 3u * h];
+    let sb = hits[2u + 3u * h];
     let bd = params.brick_dims.xyz;
     let b = slot_brick[sb >> 9u];
     let origin = vec3<i32>(vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y)) * BRICK);
@@ -210,10 +220,32 @@ fn hit_at(h: u32) -> Hit {
     return hit;
 }
 
+// The voxel of each overlap that fill_bricks recorded (the payload stage's own walk,
+// payload_pairs, writes it directly): the slot's first voxel plus the rank of the bit. A fixed
+// count of words, so every lane runs the same loop.
+@compute @workgroup_size(WORKGROUP)
+fn payload_ranks(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let h = invocation_index(gid);
+    if (h >= wp.hit_capacity) {
+        return;
+    }
+    let sb = hits[2u + 3u * h];
+    let s = sb >> 9u;
+    let bit = sb & 511u;
+    let w = bit >> 5u;
+    var before = 0u;
+    for (var i = 0u; i < BRICK_WORDS; i++) {
+        let m = masks[s * BRICK_WORDS + i];
+        let keep = select(select(0u, (1u << (bit & 31u)) - 1u, i == w), 0xffffffffu, i < w);
+        before += countOneBits(m & keep);
+    }
+    hits[1u + 3u * h] = voxel_offsets[s] + before - wp.voxel_lo;
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     let h = invocation_index(gid);
-    if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
+    if (h >= wp.hit_capacity) {
         return;
     }
     let hit = hit_at(h);
@@ -253,8 +285,8 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let s = vi * SUM_WORDS;
-    atomicAdd(&sums[s], fix(area));
     if (wp.has_albedo != 0u) {
+        atomicAdd(&sums[s], fix(area));
         let alb = unpack_rgb8(tri_albedo[t]);
         atomicAdd(&sums[s + 1u], fix(area * alb.x));
         atomicAdd(&sums[s + 2u], fix(area * alb.y));
@@ -308,56 +340,51 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
         var lo = vec4<u32>(0u);
         var hi = vec4<u32>(0u);
         for (var i = 0u; i < 4u; i++) {
-            lo[i] = atomicLoad(&coverage[cb + 8u * a + i]);
-            hi[i] = atomicLoad(&coverage[cb + 8u * a + 4u + i]);
+            lo[i] = coverage_words[cb + 8u * a + i];
+            hi[i] = coverage_words[cb + 8u * a + 4u + i];
         }
         let ones = countOneBits(lo) + countOneBits(hi);
         let count = ones.x + ones.y + ones.z + ones.w;
-        var m = 0u;
         // Each mask cell keeps two of its 4×4 samples (level0_sample): the mask is binary, and
-        // identical geometry gives identical bits at any depth.
-        for (var c = 0u; c < 32u; c++) {
-            let cu = c & 3u;
-            let cv = (c >> 2u) & 3u;
-            let q = level0_sample(cu, cv, c >> 4u);
-            let row = 4u * cv + q.y;
-            let col = 4u * cu + q.x;
-            let wi = row / 2u;
-            let w = select(hi[wi & 3u], lo[wi & 3u], wi < 4u);
-            if (((w >> (16u * (row & 1u) + col)) & 1u) != 0u) {
-                m |= 1u << c;
-            }
-        }
+        // identical geometry gives identical bits at any depth. The samples' places in the words
+        // are fixed (L0_SRC*, L0_DST*: texture::format::level0_gather), so all 32 move at once.
+        let one = vec4<u32>(1u);
+        var m4 = ((lo >> L0_SRC0) & one) << L0_DST0;
+        m4 |= ((lo >> L0_SRC1) & one) << L0_DST1;
+        m4 |= ((lo >> L0_SRC2) & one) << L0_DST2;
+        m4 |= ((lo >> L0_SRC3) & one) << L0_DST3;
+        m4 |= ((hi >> L0_SRC4) & one) << L0_DST4;
+        m4 |= ((hi >> L0_SRC5) & one) << L0_DST5;
+        m4 |= ((hi >> L0_SRC6) & one) << L0_DST6;
+        m4 |= ((hi >> L0_SRC7) & one) << L0_DST7;
+        let m = m4.x | m4.y | m4.z | m4.w;
         rho[a] = f32(count) / 256.0;
         mask[a] = m;
     }
     let s = v * SUM_WORDS;
-    let xx = f32(atomicLoad(&sums[s + 4u]));
-    let yy = f32(atomicLoad(&sums[s + 5u]));
-    let zz = f32(atomicLoad(&sums[s + 6u]));
-    let xy = f32(atomicLoad(&sums[s + 7u]));
-    let xz = f32(atomicLoad(&sums[s + 8u]));
-    let yz = f32(atomicLoad(&sums[s + 9u]));
+    let xx = f32(sum_words[s + 4u]);
+    let yy = f32(sum_words[s + 5u]);
+    let zz = f32(sum_words[s + 6u]);
+    let xy = f32(sum_words[s + 7u]);
+    let xz = f32(sum_words[s + 8u]);
+    let yz = f32(sum_words[s + 9u]);
     let nx = axis_normal(vec3<f32>(xx, xy, xz), 0u);
     let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
     let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
     // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis (1: one orientation; less where the
     // voxel's surfaces face several ways and one normal would light all of them alike).
-    let proj = vec3<f32>(f32(atomicLoad(&sums[s + 10u])), f32(atomicLoad(&sums[s + 11u])), f32(atomicLoad(&sums[s + 12u])));
+    let proj = vec3<f32>(f32(sum_words[s + 10u]), f32(sum_words[s + 11u]), f32(sum_words[s + 12u]));
     let spread = resultant(nx, ny, nz, proj);
     let o = (wp.voxel_lo + v) * wp.stride;
     store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz, spread), o);
     if (wp.has_albedo != 0u) {
-        let area = f32(atomicLoad(&sums[s]));
+        let area = f32(sum_words[s]);
         var alb = vec3<f32>(0.8);
         if (area > 0.0) {
-            alb = vec3<f32>(f32(atomicLoad(&sums[s + 1u])), f32(atomicLoad(&sums[s + 2u])), f32(atomicLoad(&sums[s + 3u]))) / area;
+            alb = vec3<f32>(f32(sum_words[s + 1u]), f32(sum_words[s + 2u]), f32(sum_words[s + 3u])) / area;
         }
         payload_out_store(o + PAYLOAD_WORDS, pack_rgba8(alb));
     }
-    // The sums are spent: their first two words gather the slab next (payload_slab).
-    atomicStore(&sums[s], 0x7fffffff);
-    atomicStore(&sums[s + 1u], -0x7fffffff);
 }
 
 // Triangle p0 p1 p2 (voxel-local) clipped to the unit box: the extreme values of n·(p − ½) over
@@ -412,7 +439,7 @@ fn clipped_extent(p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, n: vec3<f32>) -> 
 @compute @workgroup_size(WORKGROUP)
 fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
     let h = invocation_index(gid);
-    if (h >= min(atomicLoad(&hits[0]), wp.hit_capacity)) {
+    if (h >= wp.hit_capacity) {
         return;
     }
     let hit = hit_at(h);
@@ -424,9 +451,8 @@ fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (e.x > e.y) {
         return;
     }
-    let s = vi * SUM_WORDS;
-    atomicMin(&sums[s], i32(floor(e.x * FIX)));
-    atomicMax(&sums[s + 1u], i32(ceil(e.y * FIX)));
+    atomicMax(&slab_bounds[2u * vi], u32(SLAB_BIAS - i32(floor(e.x * FIX))));
+    atomicMax(&slab_bounds[2u * vi + 1u], u32(SLAB_BIAS + i32(ceil(e.y * FIX))));
 }
 
 // Per voxel: the gathered extent into the free half of word 5 (the whole voxel when no piece
@@ -437,12 +463,11 @@ fn payload_slab_pack(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (v >= wp.voxel_count) {
         return;
     }
-    let s = v * SUM_WORDS;
-    let lo = atomicLoad(&sums[s]);
-    let hi = atomicLoad(&sums[s + 1u]);
+    let lo = atomicLoad(&slab_bounds[2u * v]);
+    let hi = atomicLoad(&slab_bounds[2u * v + 1u]);
     var e = vec2<f32>(1.0, -1.0);
-    if (lo <= hi) {
-        e = vec2<f32>(f32(lo), f32(hi)) / FIX;
+    if (lo != 0u) {
+        e = vec2<f32>(f32(SLAB_BIAS - i32(lo)), f32(i32(hi) - SLAB_BIAS)) / FIX;
     }
     let o = (wp.voxel_lo + v) * wp.stride + 5u;
     payload_out_store(o, (payload_out_load(o) & 0xffffu) | (slab_bits(e) << 16u));

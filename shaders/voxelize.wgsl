@@ -8,6 +8,11 @@
 @group(0) @binding(6) var<storage, read_write> pool: array<atomic<u32>>;
 // Triangle×voxel overlaps per slot, so the payload stage can size its hit lists.
 @group(0) @binding(7) var<storage, read_write> slot_hits: array<atomic<u32>>;
+// The overlaps themselves, in the payload stage's hit format (per hit the triangle, its voxel —
+// filled in by payload_ranks once the voxel offsets exist — and slot << 9 | bit), so the payload
+// stage need not walk the pairs again. Up to params.hits.x of them; counted in pair_hit_count.
+@group(0) @binding(8) var<storage, read_write> pair_hits: array<u32>;
+@group(0) @binding(9) var<storage, read_write> pair_hit_count: array<atomic<u32>>;
 
 const MODE_MARK: u32 = 0u;
 const MODE_FILL: u32 = 1u;
@@ -49,6 +54,29 @@ fn pair_end() {
         }
         if (nhits > 0u) {
             atomicAdd(&slot_hits[slot], nhits);
+            record_hits();
+        }
+    }
+}
+
+// One reservation per pair, then its overlaps in bit order.
+fn record_hits() {
+    let cap = params.hits.x;
+    if (cap == 0u) {
+        return;
+    }
+    var h = atomicAdd(&pair_hit_count[0], nhits);
+    if (h + nhits > cap) {
+        return;
+    }
+    for (var i = 0u; i < BRICK_WORDS; i++) {
+        var w = bits[i];
+        while (w != 0u) {
+            let bit = 32u * i + firstTrailingBit(w);
+            w &= w - 1u;
+            pair_hits[3u * h] = pair_tri;
+            pair_hits[2u + 3u * h] = (slot << 9u) | bit;
+            h++;
         }
     }
 }

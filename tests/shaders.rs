@@ -92,6 +92,10 @@ fn voxelize_params_layout_matches() {
                 "brick_dims".to_string(),
                 std::mem::offset_of!(VoxelizeParams, brick_dims) as u32
             ),
+            (
+                "hits".to_string(),
+                std::mem::offset_of!(VoxelizeParams, hits) as u32
+            ),
         ]
     );
 }

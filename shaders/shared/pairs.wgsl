@@ -11,6 +11,8 @@ struct VoxelizeParams {
     dims: vec4<u32>,
     // xyz: brick dims; w: triangle×brick pair count
     brick_dims: vec4<u32>,
+    // x: capacity of fill_bricks' overlap list (0: fill_bricks records none)
+    hits: vec4<u32>,
 }
 
 @group(0) @binding(0) var<uniform> params: VoxelizeParams;

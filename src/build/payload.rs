@@ -100,7 +100,15 @@ pub fn compute(
         let max_h = windows.iter().map(|w| w.4).max().unwrap_or(1).max(1);
         let coverage = ctx.storage("coverage scratch", max_v * COVERAGE_WORDS * 4);
         let sums = ctx.storage("sum scratch", max_v * SUM_WORDS * 4);
-        let hits = ctx.storage("hit list", (1 + 3 * max_h) * 4);
+        // One window whose overlaps the voxelization recorded in full needs no walk of its own.
+        let recorded = vox.hits.take().filter(|(_, cap)| windows.len() == 1 && max_h <= *cap);
+        let walk = recorded.is_none();
+        let hits = match recorded {
+            Some((list, _)) => list,
+            None => ctx.storage("hit list", 3 * max_h * 4),
+        };
+        // Two slab words per voxel, then the hit count.
+        let slab_bounds = ctx.storage("slab scratch", (max_v * 2 + 1) * 4);
         let i = &vox.inputs;
         // With more than one window, each walks only the pairs of its own bricks.
         let lists = if windows.len() > 1 && i.pairs * 4 <= ctx.max_binding() {
@@ -133,16 +141,20 @@ pub fn compute(
                 &[
                     &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
                     &level.offsets, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
-                    &level.slot_brick, &list_buf,
+                    &level.slot_brick, &list_buf, &coverage, &sums, &slab_bounds,
                 ],
                 &[&payload.bound(stage.pages)],
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             enc.clear_buffer(&coverage, 0, None);
             enc.clear_buffer(&sums, 0, None);
-            enc.clear_buffer(&hits, 0, Some(4));
-            let walked = if lists.is_some() { listed as u64 } else { i.pairs };
-            stage.dispatch(&mut enc, prof, "payload_pairs", &bg, walked);
+            enc.clear_buffer(&slab_bounds, 0, None);
+            if walk {
+                let walked = if lists.is_some() { listed as u64 } else { i.pairs };
+                stage.dispatch(&mut enc, prof, "payload_pairs", &bg, walked);
+            } else {
+                stage.dispatch(&mut enc, prof, "payload_ranks", &bg, nhits);
+            }
             stage.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
             stage.dispatch(&mut enc, prof, "payload_finalize", &bg, count);
             stage.dispatch(&mut enc, prof, "payload_slab", &bg, nhits);

@@ -24,7 +24,8 @@ pub const LAYOUTS: [Layout; 4] = [
     (
         "voxelize",
         &[
-            Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+            Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+            ReadWrite,
         ],
         &["count_pairs", "mark_bricks", "fill_bricks"],
     ),
@@ -34,10 +35,11 @@ pub const LAYOUTS: [Layout; 4] = [
         &[
             Uniform, Read, Read, ReadWrite, // pair walk
             Read, Read, Read, ReadWrite, ReadWrite, Read, ReadWrite, Uniform, ReadWrite, Read,
-            Read,
+            Read, ReadWrite, ReadWrite, ReadWrite,
         ],
         &[
             "payload_pairs",
+            "payload_ranks",
             "payload_raster",
             "payload_finalize",
             "payload_slab",

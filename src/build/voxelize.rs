@@ -22,6 +22,8 @@ pub struct VoxelizeParams {
     pub dims: [u32; 4],
     /// xyz: brick dims; w: triangle×brick pair count.
     pub brick_dims: [u32; 4],
+    /// x: capacity of the overlap list fill_bricks records (0: none).
+    pub hits: [u32; 4],
 }
 
 /// Pair totals beyond this are refused (u32 offsets, with headroom).
@@ -51,14 +53,42 @@ pub struct Voxelized {
     pub pairs: u64,
     /// Triangle×voxel overlaps per slot.
     pub slot_hits: wgpu::Buffer,
+    /// The overlaps fill_bricks recorded, in the payload stage's hit format, and how many the
+    /// list holds (the count in word 0 may exceed it: then the payload walks the pairs again).
+    pub hits: Option<(wgpu::Buffer, u64)>,
 }
 
-/// Voxelizes `mesh` on the GPU into the level-0 brick pool.
+/// Overlaps per pair the recorded list is sized for: the bunny at 512³ has 6.6, thin foliage
+/// 3.4; a mesh of large triangles that exceeds it falls back to the payload stage's own walk.
+const HITS_PER_PAIR: u64 = 16;
+
+/// Voxelizes `mesh` on the GPU into the level-0 brick pool, recording the triangle×voxel
+/// overlaps for the payload stage.
 pub fn voxelize(
     ctx: &GpuContext,
     pipes: &Pipelines,
     mesh: &GridMesh,
     prof: &mut Profiler,
+) -> Result<Voxelized> {
+    voxelize_as(ctx, pipes, mesh, prof, true)
+}
+
+/// The occupancy alone (what the fit counts): no overlap list.
+pub fn occupancy(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mesh: &GridMesh,
+    prof: &mut Profiler,
+) -> Result<Voxelized> {
+    voxelize_as(ctx, pipes, mesh, prof, false)
+}
+
+fn voxelize_as(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    mesh: &GridMesh,
+    prof: &mut Profiler,
+    record: bool,
 ) -> Result<Voxelized> {
     let grid = mesh.grid;
     let nb = grid.brick_count();
@@ -85,9 +115,18 @@ pub fn voxelize(
     ctx.scoped("voxelization", || {
         let st = &pipes.voxelize;
         let bd = grid.brick_dims();
+        // Three words per overlap after the count, within one binding.
+        let capacity = if record {
+            (pairs * HITS_PER_PAIR)
+                .min((limit / 4 - 1) / 3)
+                .min(u32::MAX as u64)
+        } else {
+            0
+        };
         let params = VoxelizeParams {
             dims: [grid.dims[0], grid.dims[1], grid.dims[2], tris as u32],
             brick_dims: [bd[0], bd[1], bd[2], pairs as u32],
+            hits: [capacity as u32, 0, 0, 0],
         };
         let inputs = PairInputs {
             params: ctx.uniform("voxelize params", &params),
@@ -100,6 +139,8 @@ pub fn voxelize(
         let no_index = ctx.storage("no index yet", 4);
         let no_pool = ctx.storage("no pool yet", 64);
         let no_hits = ctx.storage("no hits yet", 64);
+        let pair_hits = ctx.storage("overlap list", 3 * capacity * 4);
+        let hit_count = ctx.storage("overlap count", 4);
         let bind = |index: &wgpu::Buffer, pool: &wgpu::Buffer, hits: &wgpu::Buffer| {
             let i = &inputs;
             let bufs = [
@@ -111,12 +152,15 @@ pub fn voxelize(
                 index,
                 pool,
                 hits,
+                &pair_hits,
+                &hit_count,
             ];
             st.bind(ctx, &bufs)
         };
         let bg = bind(&no_index, &no_pool, &no_hits);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&flags, 0, None);
+        enc.clear_buffer(&hit_count, 0, None);
         st.dispatch(&mut enc, prof, "count_pairs", &bg, tris);
         pipes
             .scan
@@ -143,6 +187,7 @@ pub fn voxelize(
             inputs,
             pairs,
             slot_hits,
+            hits: record.then_some((pair_hits, capacity)),
         })
     })
 }

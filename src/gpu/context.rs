@@ -41,7 +41,7 @@ pub struct GpuContext {
 }
 
 /// Storage buffers the largest stage binds at once (payload.wgsl).
-pub const STORAGE_BUFFERS_NEEDED: u32 = 13;
+pub const STORAGE_BUFFERS_NEEDED: u32 = 16;
 /// The largest uniform block (the cone march's `RenderParams`; a test checks it fits).
 pub const UNIFORM_BYTES_NEEDED: u64 = 16 << 10;
 

@@ -17,13 +17,13 @@ pub const MIN_PAGE_BYTES: u64 = 4096;
 /// storage buffers per stage usually bound it first (lavapipe's 32 allow 11: the reduction binds
 /// the child's pages and the parent's).
 pub const MAX_PAGES: u32 = 16;
-/// First binding number of a paged array's pages after its first (role r: 16·(r + 1) + page).
-pub const PAGE_BINDING_BASE: u32 = 16;
+/// First binding number of a paged array's pages after its first (role r: 32·(r + 1) + page).
+pub const PAGE_BINDING_BASE: u32 = 32;
 
 /// Per paged stage: (stage, storage buffers it binds besides its paged arrays, paged arrays).
 /// A test checks these against the stages' layouts.
 pub const PAGED_STAGES: [(&str, u32, u32); 3] =
-    [("payload", 12, 1), ("reduce", 9, 2), ("cone_march", 6, 1)];
+    [("payload", 15, 1), ("reduce", 9, 2), ("cone_march", 6, 1)];
 
 /// Pages of one array that every paged stage can bind within the device's storage buffers per
 /// stage (at least 1, at most `MAX_PAGES`).

@@ -65,7 +65,7 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
             format!("{t}.0")
         }
     };
-    vec![
+    let mut c = vec![
         ("BRICK", u(grid::BRICK as u64)),
         ("BRICK_WORDS", u(grid::BRICK_WORDS as u64)),
         ("BRICK_VOXELS", u(grid::BRICK_VOXELS as u64)),
@@ -95,14 +95,32 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("MAX_LEVELS", u(m::MAX_LEVELS as u64)),
         ("MAX_TEXTURES", u(m::MAX_TEXTURES as u64)),
         ("CASCADES", u(CASCADES as u64)),
-    ]
+    ];
+    let v4 = |a: [u32; 4]| format!("vec4<u32>({}u, {}u, {}u, {}u)", a[0], a[1], a[2], a[3]);
+    const SRC: [&str; 8] = [
+        "L0_SRC0", "L0_SRC1", "L0_SRC2", "L0_SRC3", "L0_SRC4", "L0_SRC5", "L0_SRC6", "L0_SRC7",
+    ];
+    const DST: [&str; 8] = [
+        "L0_DST0", "L0_DST1", "L0_DST2", "L0_DST3", "L0_DST4", "L0_DST5", "L0_DST6", "L0_DST7",
+    ];
+    for (e, (src, dst)) in format::level0_gather().into_iter().enumerate() {
+        c.push((SRC[e], v4(src)));
+        c.push((DST[e], v4(dst)));
+    }
+    c
 }
 
 /// The prelude every stage starts with: one `const` per shared constant.
 pub fn prelude() -> String {
     let mut s = String::from("// Generated from the Rust definitions (src/gpu/shaders.rs).\n");
     for (name, value) in shared_constants() {
-        let ty = if value.ends_with('u') { "u32" } else { "f32" };
+        let ty = if value.starts_with("vec4<u32>") {
+            "vec4<u32>"
+        } else if value.ends_with('u') {
+            "u32"
+        } else {
+            "f32"
+        };
         s.push_str(&format!("const {name}: {ty} = {value};\n"));
     }
     s

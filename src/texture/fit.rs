@@ -21,7 +21,7 @@ pub fn probe(ctx: &GpuContext, pipes: &Pipelines, mesh: &Mesh, n: u32) -> Result
     let stride =
         crate::texture::format::stride(crate::texture::pyramid::triangle_albedo(&gm).is_some());
     let mut prof = Profiler::new(ctx, 0);
-    let vox = crate::build::voxelize::voxelize(ctx, pipes, &gm, &mut prof)?;
+    let vox = crate::build::voxelize::occupancy(ctx, pipes, &gm, &mut prof)?;
     let pool = vox.level.download_pool(ctx)?;
     Ok(Footprint::of(&pool, stride))
 }

@@ -226,6 +226,29 @@ pub fn level0_sample(cu: u32, cv: u32, j: u32) -> (u32, u32) {
     ((su + 2 * j) & 3, (sv + 2 * j) & 3)
 }
 
+/// Where the level-0 mask's samples sit in the coverage words, for extracting all 32 at once:
+/// the 16×16 samples of an axis are 8 words of two 16-sample rows, and each row holds exactly
+/// two mask samples (`level0_sample` is a rook pattern and its opposite quadrant). Entry 4h + k
+/// gives, for the words of rows 8h … 8h + 7 (four lanes, two rows each) and kind k (the word's
+/// row 2i + (k >> 1), sample j = k & 1), the bit each lane reads and the mask bit it sets.
+pub fn level0_gather() -> [([u32; 4], [u32; 4]); 8] {
+    let mut t = [([0; 4], [0; 4]); 8];
+    for (e, entry) in t.iter_mut().enumerate() {
+        let (h, k) = (e as u32 / 4, e as u32 % 4);
+        for i in 0..4u32 {
+            let row = 8 * h + 2 * i + (k >> 1);
+            let (cv, qy, j) = (row / 4, row % 4, k & 1);
+            let cu = (0..4)
+                .find(|&cu| level0_sample(cu, cv, j).1 == qy)
+                .expect("one sample per row");
+            let col = 4 * cu + level0_sample(cu, cv, j).0;
+            entry.0[i as usize] = 16 * (k >> 1) + col;
+            entry.1[i as usize] = cu + 4 * cv + 16 * j;
+        }
+    }
+    t
+}
+
 /// Which sample j (0, 1) of a parent cell keeps of its 2×2 child cells, for pick hash `h`: two
 /// diagonal child cells, one sample of each. Returns the child cell's offset (i, j) in the 2×2
 /// and which of its two samples.

@@ -422,8 +422,43 @@ fn payload_windows_give_the_same_pyramid() {
         "{voxels} voxels: fewer than three windows"
     );
     g.ctx.set_binding_cap(Some(cap)).unwrap();
-    let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).map(|p| p.download(&g.ctx));
+    let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m);
     g.ctx.set_binding_cap(None).unwrap();
-    let many = built.unwrap().unwrap();
+    let built = built.unwrap();
+    // One window takes the overlaps the voxelization recorded; several walk the pairs again.
+    assert!(
+        walked_the_pairs(&built),
+        "several windows must walk the pairs"
+    );
+    let single = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).unwrap();
+    assert!(
+        !walked_the_pairs(&single),
+        "one window must use the recorded overlaps"
+    );
+    let many = built.download(&g.ctx).unwrap();
     assert!(one == many, "windows changed the pyramid");
+}
+
+/// Whether the payload stage walked the triangle×brick pairs itself (its pass list says so).
+fn walked_the_pairs(p: &hitex::texture::pyramid::GpuPyramid) -> bool {
+    let has = |n: &str| p.gpu_ms.iter().any(|(k, _)| k.ends_with(n));
+    assert!(has("payload_raster"), "no pass times: {:?}", p.gpu_ms);
+    assert!(has("payload_pairs") != has("payload_ranks"));
+    has("payload_pairs")
+}
+
+/// Large triangles overlap more voxels per pair than the voxelization's overlap list is sized
+/// for: the payload stage then walks the pairs itself, and the payload still matches the mirror.
+#[test]
+fn overlaps_past_the_recorded_list_are_walked_again() {
+    let b = crate::common::box_mesh([0.1, 0.2, 0.3], [7.9, 6.1, 5.3]);
+    let m = GridMesh::fit(&b, 64).unwrap();
+    let g = gpu();
+    let p = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).unwrap();
+    assert!(
+        walked_the_pairs(&p),
+        "12 triangles over a 64³ grid overflow 16 overlaps a pair"
+    );
+    drop(g);
+    payload_vs_mirror("box @ 64", &m);
 }
