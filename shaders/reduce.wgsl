@@ -196,32 +196,50 @@ fn mean_normal(n: vec3<f32>, unit: vec3<f32>, a: u32) -> vec3<f32> {
 // planes), q in parent-local coordinates, the child at `off` ∈ {0, 1}³ halves. Mirror:
 // src/cpu/slab.rs child_extent.
 fn child_extent(nc: vec3<f32>, slab: vec2<f32>, off: vec3<f32>, np: vec3<f32>) -> vec2<f32> {
-    var e = vec2<f32>(1.0e30, -1.0e30);
-    for (var i = 0u; i < 8u; i++) {
-        let p = vec3<f32>(vec3<u32>(i & 1u, (i >> 1u) & 1u, i >> 2u));
-        let dp = dot(nc, p - vec3<f32>(0.5));
-        if (dp >= slab.x && dp <= slab.y) {
-            let v = dot(np, (p + off) * 0.5 - vec3<f32>(0.5));
-            e = vec2<f32>(min(e.x, v), max(e.y, v));
+    // The eight corners i = x + 2y + 4z in two vec4s (z = 0, z = 1): nc·(p − ½) and
+    // np·((p + off)·½ − ½); the twelve edges are four lanes each along x, y and z.
+    let px = vec4<f32>(0.0, 1.0, 0.0, 1.0);
+    let py = vec4<f32>(0.0, 0.0, 1.0, 1.0);
+    let dxy = nc.x * (px - vec4<f32>(0.5)) + nc.y * (py - vec4<f32>(0.5));
+    let d0 = dxy - vec4<f32>(0.5 * nc.z);
+    let d1 = dxy + vec4<f32>(0.5 * nc.z);
+    let vxy = np.x * ((px + vec4<f32>(off.x)) * 0.5 - vec4<f32>(0.5))
+        + np.y * ((py + vec4<f32>(off.y)) * 0.5 - vec4<f32>(0.5));
+    let v0 = vxy + vec4<f32>(np.z * (off.z * 0.5 - 0.5));
+    let v1 = vxy + vec4<f32>(np.z * ((1.0 + off.z) * 0.5 - 0.5));
+    var lo = vec4<f32>(1.0e30);
+    var hi = vec4<f32>(-1.0e30);
+    let in0 = (d0 >= vec4<f32>(slab.x)) & (d0 <= vec4<f32>(slab.y));
+    let in1 = (d1 >= vec4<f32>(slab.x)) & (d1 <= vec4<f32>(slab.y));
+    lo = min(lo, min(select(vec4<f32>(1.0e30), v0, in0), select(vec4<f32>(1.0e30), v1, in1)));
+    hi = max(hi, max(select(vec4<f32>(-1.0e30), v0, in0), select(vec4<f32>(-1.0e30), v1, in1)));
+    // Edge ends per axis: along x corners (0,1) (2,3) (4,5) (6,7); along y (0,2) (1,3) (4,6)
+    // (5,7); along z (0..3, 4..7).
+    for (var a = 0u; a < 3u; a++) {
+        var da = d0;
+        var db = d1;
+        var va = v0;
+        var vb = v1;
+        if (a == 0u) {
+            da = vec4<f32>(d0.xz, d1.xz);
+            db = vec4<f32>(d0.yw, d1.yw);
+            va = vec4<f32>(v0.xz, v1.xz);
+            vb = vec4<f32>(v0.yw, v1.yw);
+        } else if (a == 1u) {
+            da = vec4<f32>(d0.xy, d1.xy);
+            db = vec4<f32>(d0.zw, d1.zw);
+            va = vec4<f32>(v0.xy, v1.xy);
+            vb = vec4<f32>(v0.zw, v1.zw);
         }
-        for (var a = 0u; a < 3u; a++) {
-            let jb = i | (1u << a);
-            if (jb == i) {
-                continue;
-            }
-            let q = vec3<f32>(vec3<u32>(jb & 1u, (jb >> 1u) & 1u, jb >> 2u));
-            let dq = dot(nc, q - vec3<f32>(0.5));
-            for (var k = 0u; k < 2u; k++) {
-                let plane = slab[k];
-                if (dp != dq && (dp - plane) * (dq - plane) <= 0.0) {
-                    let x = p + (plane - dp) / (dq - dp) * (q - p);
-                    let v = dot(np, (x + off) * 0.5 - vec3<f32>(0.5));
-                    e = vec2<f32>(min(e.x, v), max(e.y, v));
-                }
-            }
+        for (var k = 0u; k < 2u; k++) {
+            let plane = vec4<f32>(slab[k]);
+            let ok = (da != db) & ((da - plane) * (db - plane) <= vec4<f32>(0.0));
+            let v = va + (plane - da) / (db - da) * (vb - va);
+            lo = min(lo, select(vec4<f32>(1.0e30), v, ok));
+            hi = max(hi, select(vec4<f32>(-1.0e30), v, ok));
         }
     }
-    return e;
+    return vec2<f32>(min(min(lo.x, lo.y), min(lo.z, lo.w)), max(max(hi.x, hi.y), max(hi.z, hi.w)));
 }
 
 // Bit `r` of the set bits of `m` (counted from the lowest): halving the window five times.
