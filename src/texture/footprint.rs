@@ -83,24 +83,33 @@ impl Footprint {
         for k in 1..n {
             let mut parent: HashMap<[u32; 3], [u32; BRICK_WORDS as usize]> = HashMap::new();
             for (at, m) in &bricks {
-                // A parent brick is allocated under every child slot, empty masks included
-                // (a brick the voxelizer flagged may hold no voxel).
-                parent
-                    .entry(at.map(|c| c / 2))
-                    .or_insert([0; BRICK_WORDS as usize]);
+                // A child brick covers one octant of its parent brick (4³ parent voxels): its
+                // bits are gathered there first, so the map is touched once per brick.
+                const _: () = assert!((BRICK / 2).pow(3) <= 64, "an octant is one u64");
+                let mut octant = 0u64;
                 for (wi, &word) in m.iter().enumerate() {
                     let mut word = word;
                     while word != 0 {
                         let bit = wi as u32 * 32 + word.trailing_zeros();
                         word &= word - 1;
-                        let local = [bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK)];
-                        let v = [0, 1, 2].map(|a| (at[a] * BRICK + local[a]) >> 1);
-                        let pb = v.map(|c| c / BRICK);
-                        let pl = v.map(|c| c % BRICK);
-                        let pbit = pl[0] + BRICK * (pl[1] + BRICK * pl[2]);
-                        parent.entry(pb).or_insert([0; BRICK_WORDS as usize])
-                            [(pbit / 32) as usize] |= 1 << (pbit % 32);
+                        let l = [bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK)];
+                        let h = BRICK / 2;
+                        octant |= 1 << ((l[0] >> 1) + h * ((l[1] >> 1) + h * (l[2] >> 1)));
                     }
+                }
+                // A parent brick is allocated under every child slot, empty masks included
+                // (a brick the voxelizer flagged may hold no voxel).
+                let pm = parent
+                    .entry(at.map(|c| c / 2))
+                    .or_insert([0; BRICK_WORDS as usize]);
+                let off = at.map(|c| (c % 2) * (BRICK / 2));
+                while octant != 0 {
+                    let o = octant.trailing_zeros();
+                    octant &= octant - 1;
+                    let h = BRICK / 2;
+                    let pl = [off[0] + o % h, off[1] + (o / h) % h, off[2] + o / (h * h)];
+                    let pbit = pl[0] + BRICK * (pl[1] + BRICK * pl[2]);
+                    pm[(pbit / 32) as usize] |= 1 << (pbit % 32);
                 }
             }
             bricks = parent;
