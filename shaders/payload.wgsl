@@ -392,46 +392,81 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
 // vertices are the triangle's vertices in the box, its edges' crossings of the box faces and the
 // box edges' crossings of the triangle: no clipped polygon is kept).
 fn clipped_extent(p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, n: vec3<f32>) -> vec2<f32> {
-    let eps = SLAB_EPS;
     var e = vec2<f32>(1.0e30, -1.0e30);
     for (var i = 0u; i < 3u; i++) {
         let p = select(select(p2, p1, i == 1u), p0, i == 0u);
         let q = select(select(p0, p2, i == 1u), p1, i == 0u);
-        if (all(p >= vec3<f32>(-eps)) && all(p <= vec3<f32>(1.0 + eps))) {
-            let d = dot(n, p - vec3<f32>(0.5));
-            e = vec2<f32>(min(e.x, d), max(e.y, d));
-        }
+        e = box_point(e, p, true, n);
+        // The edge's crossings of the six face planes: t per axis for the faces at 0 and at 1.
         let dq = q - p;
-        for (var k = 0u; k < 6u; k++) {
-            let a = k >> 1u;
-            let t = (f32(k & 1u) - p[a]) / dq[a];
-            let x = p + t * dq;
-            if (dq[a] != 0.0 && t >= 0.0 && t <= 1.0 && all(x >= vec3<f32>(-eps)) && all(x <= vec3<f32>(1.0 + eps))) {
-                let d = dot(n, x - vec3<f32>(0.5));
-                e = vec2<f32>(min(e.x, d), max(e.y, d));
-            }
-        }
+        let t0 = (vec3<f32>(0.0) - p) / dq;
+        let t1 = (vec3<f32>(1.0) - p) / dq;
+        let ok = dq != vec3<f32>(0.0);
+        e = box_point(e, p + t0.x * dq, ok.x && t0.x >= 0.0 && t0.x <= 1.0, n);
+        e = box_point(e, p + t1.x * dq, ok.x && t1.x >= 0.0 && t1.x <= 1.0, n);
+        e = box_point(e, p + t0.y * dq, ok.y && t0.y >= 0.0 && t0.y <= 1.0, n);
+        e = box_point(e, p + t1.y * dq, ok.y && t1.y >= 0.0 && t1.y <= 1.0, n);
+        e = box_point(e, p + t0.z * dq, ok.z && t0.z >= 0.0 && t0.z <= 1.0, n);
+        e = box_point(e, p + t1.z * dq, ok.z && t1.z >= 0.0 && t1.z <= 1.0, n);
     }
+    // The box edges' crossings of the triangle, the four edges along an axis in vec4 lanes:
+    // corner k puts (k & 1, k >> 1) in the axis's two other coordinates.
     let nt = cross(p1 - p0, p2 - p0);
     let nn = dot(nt, nt);
-    for (var k = 0u; k < 12u; k++) {
-        let a = k >> 2u;
-        let b = (a + 1u) % 3u;
-        let c = (a + 2u) % 3u;
-        var x = vec3<f32>(0.0);
-        x[b] = f32(k & 1u);
-        x[c] = f32((k >> 1u) & 1u);
-        let t = dot(nt, p0 - x) / nt[a];
-        x[a] = t;
-        let on = dot(cross(p1 - p0, x - p0), nt) >= -eps * nn
-            && dot(cross(p2 - p1, x - p1), nt) >= -eps * nn
-            && dot(cross(p0 - p2, x - p2), nt) >= -eps * nn;
-        if (nt[a] * nt[a] > 1.0e-12 * nn && t >= -eps && t <= 1.0 + eps && on) {
-            let d = dot(n, x - vec3<f32>(0.5));
-            e = vec2<f32>(min(e.x, d), max(e.y, d));
+    let cb = vec4<f32>(0.0, 1.0, 0.0, 1.0);
+    let cc = vec4<f32>(0.0, 0.0, 1.0, 1.0);
+    let z4 = vec4<f32>(0.0);
+    for (var a = 0u; a < 3u; a++) {
+        // The corners' coordinates with the axis's own at 0, then the crossing there.
+        var xx = z4;
+        var xy = cb;
+        var xz = cc;
+        var na = nt.x;
+        if (a == 1u) {
+            xx = cc;
+            xy = z4;
+            xz = cb;
+            na = nt.y;
+        } else if (a == 2u) {
+            xx = cb;
+            xy = cc;
+            xz = z4;
+            na = nt.z;
         }
+        let t = (nt.x * (vec4<f32>(p0.x) - xx) + nt.y * (vec4<f32>(p0.y) - xy)
+            + nt.z * (vec4<f32>(p0.z) - xz)) / na;
+        if (a == 0u) {
+            xx = t;
+        } else if (a == 1u) {
+            xy = t;
+        } else {
+            xz = t;
+        }
+        let on = edge_side(p0, p1, xx, xy, xz, nt) >= vec4<f32>(-SLAB_EPS * nn)
+            & edge_side(p1, p2, xx, xy, xz, nt) >= vec4<f32>(-SLAB_EPS * nn)
+            & edge_side(p2, p0, xx, xy, xz, nt) >= vec4<f32>(-SLAB_EPS * nn);
+        let ok = on & (t >= vec4<f32>(-SLAB_EPS)) & (t <= vec4<f32>(1.0 + SLAB_EPS))
+            & vec4<bool>(na * na > 1.0e-12 * nn);
+        let d = n.x * (xx - vec4<f32>(0.5)) + n.y * (xy - vec4<f32>(0.5)) + n.z * (xz - vec4<f32>(0.5));
+        let lo = select(vec4<f32>(1.0e30), d, ok);
+        let hi = select(vec4<f32>(-1.0e30), d, ok);
+        e = vec2<f32>(min(e.x, min(min(lo.x, lo.y), min(lo.z, lo.w))), max(e.y, max(max(hi.x, hi.y), max(hi.z, hi.w))));
     }
     return e;
+}
+
+// `x` (when `take` and inside the box, within SLAB_EPS) widens the extent e of n·(x − ½).
+fn box_point(e: vec2<f32>, x: vec3<f32>, take: bool, n: vec3<f32>) -> vec2<f32> {
+    let d = dot(n, x - vec3<f32>(0.5));
+    let inside = all(x >= vec3<f32>(-SLAB_EPS)) && all(x <= vec3<f32>(1.0 + SLAB_EPS));
+    return select(e, vec2<f32>(min(e.x, d), max(e.y, d)), take && inside);
+}
+
+// Which side of the triangle's edge p → q four points (components in lanes) lie on, as
+// (q − p) × (x − p) · nt = (x − p) · (nt × (q − p)): at least 0 on the triangle's side.
+fn edge_side(p: vec3<f32>, q: vec3<f32>, xx: vec4<f32>, xy: vec4<f32>, xz: vec4<f32>, nt: vec3<f32>) -> vec4<f32> {
+    let m = cross(nt, q - p);
+    return (xx - vec4<f32>(p.x)) * m.x + (xy - vec4<f32>(p.y)) * m.y + (xz - vec4<f32>(p.z)) * m.z;
 }
 
 // Per overlap, after payload_finalize: the piece's extent along the voxel's slab normal (the
