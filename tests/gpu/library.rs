@@ -47,9 +47,10 @@ fn a_device_short_of_the_limits_is_one_typed_error() {
     match GpuContext::from_device(&device, &queue) {
         Err(Error::Unsupported { missing }) => {
             assert!(
-                missing
-                    .iter()
-                    .any(|m| m.starts_with("max_storage_buffers_per_shader_stage: 4 < 13")),
+                missing.iter().any(|m| m.starts_with(&format!(
+                    "max_storage_buffers_per_shader_stage: 4 < {}",
+                    hitex::gpu::context::STORAGE_BUFFERS_NEEDED
+                ))),
                 "{missing:?}"
             );
         }
