@@ -19,7 +19,8 @@ struct PayloadParams {
     // pairs of this window in pair_list from list_lo (0: walk every pair, as the only window)
     listed: u32,
     list_lo: u32,
-    _pad0: u32,
+    // this window's first hit in the hit list (the recorded overlaps regrouped by window)
+    hit_lo: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -225,10 +226,11 @@ fn hit_at(h: u32) -> Hit {
 // count of words, so every lane runs the same loop.
 @compute @workgroup_size(WORKGROUP)
 fn payload_ranks(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let h = invocation_index(gid);
-    if (h >= wp.hit_capacity) {
+    let i = invocation_index(gid);
+    if (i >= wp.hit_capacity) {
         return;
     }
+    let h = wp.hit_lo + i;
     let sb = hits[2u + 3u * h];
     let s = sb >> 9u;
     let bit = sb & 511u;
@@ -244,10 +246,11 @@ fn payload_ranks(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 @compute @workgroup_size(WORKGROUP)
 fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let h = invocation_index(gid);
-    if (h >= wp.hit_capacity) {
+    let i = invocation_index(gid);
+    if (i >= wp.hit_capacity) {
         return;
     }
+    let h = wp.hit_lo + i;
     let hit = hit_at(h);
     let t = hit.t;
     let vi = hit.vi;
@@ -473,10 +476,11 @@ fn edge_side(p: vec3<f32>, q: vec3<f32>, xx: vec4<f32>, xy: vec4<f32>, xz: vec4<
 // stored visible normal of its densest axis), gathered with integer min/max (order-free).
 @compute @workgroup_size(WORKGROUP)
 fn payload_slab(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let h = invocation_index(gid);
-    if (h >= wp.hit_capacity) {
+    let i = invocation_index(gid);
+    if (i >= wp.hit_capacity) {
         return;
     }
+    let h = wp.hit_lo + i;
     let hit = hit_at(h);
     let vi = hit.vi;
     let o = (wp.voxel_lo + vi) * wp.stride;

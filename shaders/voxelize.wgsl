@@ -13,6 +13,12 @@
 // stage need not walk the pairs again. Up to params.hits.x of them; counted in pair_hit_count.
 @group(0) @binding(8) var<storage, read_write> pair_hits: array<u32>;
 @group(0) @binding(9) var<storage, read_write> pair_hit_count: array<atomic<u32>>;
+// scatter_hits: the overlaps regrouped by payload window (window_hits), for payloads that need
+// several windows. window_bounds: [0] the overlaps, [1] the windows W, [2 + w] one past window
+// w's last slot; window_cursor[w]: where window w's next overlap goes (its start, to begin with).
+@group(0) @binding(10) var<storage, read_write> window_hits: array<u32>;
+@group(0) @binding(11) var<storage, read> window_bounds: array<u32>;
+@group(0) @binding(12) var<storage, read_write> window_cursor: array<atomic<u32>>;
 
 const MODE_MARK: u32 = 0u;
 const MODE_FILL: u32 = 1u;
@@ -79,6 +85,26 @@ fn record_hits() {
             h++;
         }
     }
+}
+
+@compute @workgroup_size(64)
+fn scatter_hits(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let h = invocation_index(gid);
+    if (h >= window_bounds[0]) {
+        return;
+    }
+    let t = pair_hits[3u * h];
+    let sb = pair_hits[2u + 3u * h];
+    let s = sb >> 9u;
+    var w = 0u;
+    for (var i = 0u; i + 1u < window_bounds[1]; i++) {
+        if (s >= window_bounds[2u + i]) {
+            w = i + 1u;
+        }
+    }
+    let d = atomicAdd(&window_cursor[w], 1u);
+    window_hits[3u * d] = t;
+    window_hits[2u + 3u * d] = sb;
 }
 
 @compute @workgroup_size(64)

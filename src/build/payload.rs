@@ -32,8 +32,10 @@ pub struct PayloadParams {
     pub listed: u32,
     /// This window's first entry in the pair list.
     pub list_lo: u32,
+    /// This window's first hit in the hit list.
+    pub hit_lo: u32,
     /// Padding to 16-byte rows.
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
 }
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
@@ -100,18 +102,28 @@ pub fn compute(
         let max_h = windows.iter().map(|w| w.4).max().unwrap_or(1).max(1);
         let coverage = ctx.storage("coverage scratch", max_v * COVERAGE_WORDS * 4);
         let sums = ctx.storage("sum scratch", max_v * SUM_WORDS * 4);
-        // One window whose overlaps the voxelization recorded in full needs no walk of its own.
-        let recorded = vox.hits.take().filter(|(_, cap)| windows.len() == 1 && max_h <= *cap);
+        // Overlaps the voxelization recorded in full need no walk: one window takes the list as
+        // it is, several take it regrouped by window (each its own range of it).
+        let counts: Vec<u64> = windows.iter().map(|w| w.4).collect();
+        let total_hits: u64 = counts.iter().sum();
+        let recorded = vox.hits.take().filter(|(_, cap)| total_hits <= *cap);
         let walk = recorded.is_none();
         let hits = match recorded {
+            Some((list, _)) if windows.len() > 1 => {
+                let slot_hi: Vec<u32> = windows.iter().map(|w| w.1).collect();
+                crate::build::voxelize::scatter_by_window(
+                    ctx, pipes, &vox.inputs, &list, &slot_hi, &counts, prof,
+                )
+            }
             Some((list, _)) => list,
             None => ctx.storage("hit list", 3 * max_h * 4),
         };
+        let mut hit_lo = 0u64;
         // Two slab words per voxel, then the hit count.
         let slab_bounds = ctx.storage("slab scratch", (max_v * 2 + 1) * 4);
         let i = &vox.inputs;
         // With more than one window, each walks only the pairs of its own bricks.
-        let lists = if windows.len() > 1 && i.pairs * 4 <= ctx.max_binding() {
+        let lists = if walk && windows.len() > 1 && i.pairs * 4 <= ctx.max_binding() {
             let index = ctx.read_u32s(&level.index, 0, level.grid.brick_count())?;
             Some(window_pairs(mesh, &index, &windows, i.pairs))
         } else {
@@ -133,8 +145,10 @@ pub fn compute(
                 hit_capacity: nhits as u32,
                 listed,
                 list_lo,
-                _pad: [0; 3],
+                hit_lo: if walk { 0 } else { hit_lo as u32 },
+                _pad: [0; 2],
             };
+            hit_lo += nhits;
             let wbuf = ctx.uniform("payload window", &wp);
             let bg = stage.bind_paged(
                 ctx,

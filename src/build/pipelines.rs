@@ -25,9 +25,9 @@ pub const LAYOUTS: [Layout; 4] = [
         "voxelize",
         &[
             Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-            ReadWrite,
+            ReadWrite, ReadWrite, Read, ReadWrite,
         ],
-        &["count_pairs", "mark_bricks", "fill_bricks"],
+        &["count_pairs", "mark_bricks", "fill_bricks", "scatter_hits"],
     ),
     (
         "payload",

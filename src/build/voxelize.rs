@@ -141,6 +141,8 @@ fn voxelize_as(
         let no_hits = ctx.storage("no hits yet", 64);
         let pair_hits = ctx.storage("overlap list", 3 * capacity * 4);
         let hit_count = ctx.storage("overlap count", 4);
+        let no_windows = ctx.storage("no windows yet", 64);
+        let no_bounds = ctx.storage("no window bounds yet", 64);
         let bind = |index: &wgpu::Buffer, pool: &wgpu::Buffer, hits: &wgpu::Buffer| {
             let i = &inputs;
             let bufs = [
@@ -154,6 +156,9 @@ fn voxelize_as(
                 hits,
                 &pair_hits,
                 &hit_count,
+                &no_windows,
+                &no_bounds,
+                &no_windows,
             ];
             st.bind(ctx, &bufs)
         };
@@ -190,4 +195,58 @@ fn voxelize_as(
             hits: record.then_some((pair_hits, capacity)),
         })
     })
+}
+
+/// The overlaps the voxelization recorded (`list`; `i` its inputs), regrouped by payload window: window w (the slots below
+/// `slot_hi[w]` and from the previous window's) gets `counts[w]` of them, from the sum of the
+/// counts before it. For a payload of several windows, so that each takes its own overlaps
+/// instead of walking its pairs again.
+pub fn scatter_by_window(
+    ctx: &GpuContext,
+    pipes: &Pipelines,
+    i: &PairInputs,
+    list: &wgpu::Buffer,
+    slot_hi: &[u32],
+    counts: &[u64],
+    prof: &mut Profiler,
+) -> wgpu::Buffer {
+    let total: u64 = counts.iter().sum();
+    let mut bounds = vec![total as u32, slot_hi.len() as u32];
+    bounds.extend_from_slice(slot_hi);
+    let starts: Vec<u32> = counts
+        .iter()
+        .scan(0u64, |a, &c| {
+            let s = *a;
+            *a += c;
+            Some(s as u32)
+        })
+        .collect();
+    let out = ctx.storage("overlaps by window", 3 * total * 4);
+    let bounds = ctx.storage_init("window bounds", bytemuck::cast_slice(&bounds));
+    let cursor = ctx.storage_init("window cursors", bytemuck::cast_slice(&starts));
+    let none = ctx.storage("unused", 64);
+    let bg = pipes.voxelize.bind(
+        ctx,
+        &[
+            &i.params,
+            &i.vertices,
+            &i.indices,
+            &i.offsets,
+            &none,
+            &none,
+            &none,
+            &none,
+            list,
+            &none,
+            &out,
+            &bounds,
+            &cursor,
+        ],
+    );
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    pipes
+        .voxelize
+        .dispatch(&mut enc, prof, "scatter_hits", &bg, total);
+    ctx.queue.submit([enc.finish()]);
+    out
 }

@@ -414,29 +414,30 @@ fn payload_windows_give_the_same_pyramid() {
     let m = GridMesh::fit(&mesh, 288).unwrap();
     let one = gpu_pyramid(&m);
     let mut g = gpu();
-    let cap = 2_400_000u64;
-    let per_window = cap / (hitex::texture::format::COVERAGE_WORDS * 4);
-    let voxels = one.levels[0].voxels() as u64;
-    assert!(
-        voxels > 2 * per_window,
-        "{voxels} voxels: fewer than three windows"
-    );
-    g.ctx.set_binding_cap(Some(cap)).unwrap();
-    let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m);
-    g.ctx.set_binding_cap(None).unwrap();
-    let built = built.unwrap();
-    // One window takes the overlaps the voxelization recorded; several walk the pairs again.
-    assert!(
-        walked_the_pairs(&built),
-        "several windows must walk the pairs"
-    );
     let single = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m).unwrap();
     assert!(
         !walked_the_pairs(&single),
         "one window must use the recorded overlaps"
     );
-    let many = built.download(&g.ctx).unwrap();
-    assert!(one == many, "windows changed the pyramid");
+    let voxels = one.levels[0].voxels() as u64;
+    // 2.4 MB: three windows, and more overlaps than one binding's list holds (each window walks
+    // its own pairs); 4 MB: two windows, each taking its range of the regrouped list.
+    for (cap, walks) in [(2_400_000u64, true), (4_000_000, false)] {
+        let per_window = cap / (hitex::texture::format::COVERAGE_WORDS * 4);
+        assert!(voxels > per_window, "{voxels} voxels: one window at {cap}");
+        g.ctx.set_binding_cap(Some(cap)).unwrap();
+        let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m);
+        g.ctx.set_binding_cap(None).unwrap();
+        let built = built.unwrap();
+        assert_eq!(walked_the_pairs(&built), walks, "windows of {cap} B");
+        let regrouped = built
+            .gpu_ms
+            .iter()
+            .any(|(k, _)| k.ends_with("scatter_hits"));
+        assert_eq!(regrouped, !walks, "windows of {cap} B");
+        let many = built.download(&g.ctx).unwrap();
+        assert!(one == many, "windows of {cap} B changed the pyramid");
+    }
 }
 
 /// Whether the payload stage walked the triangle×brick pairs itself (its pass list says so).
