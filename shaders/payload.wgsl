@@ -1,12 +1,14 @@
-// Level-0 voxel payload (DESIGN step 5), on the pair walk of pairs.wgsl.
+// Level-0 voxel payload (DESIGN step 5), over the triangle×voxel overlaps: the list fill_bricks
+// recorded (payload_ranks gives each its voxel), or, where that list did not fit, the pair walk
+// of pairs.wgsl again (payload_pairs).
 //
-// payload_pairs: for every triangle×voxel overlap, the triangle's piece inside the voxel is
-// sampled along each axis at 16×16 points of the voxel's cross-section and OR-ed into the voxel's
-// coverage bits — the union of the pieces, so overlapping leaves never exceed 1 — and its area
-// (from the samples), albedo·area and second moment area·n·nᵀ are added with fixed-point integer
-// atomics, so the result does not depend on thread order. payload_finalize turns them into the stored format.
-// Work is done in windows of slots so the scratch fits one storage binding. Mirror:
-// src/cpu/payload.rs.
+// payload_raster: for every overlap, the triangle's piece inside the voxel is sampled along each
+// axis at 16×16 points of the voxel's cross-section and OR-ed into the voxel's coverage bits — the
+// union of the pieces, so overlapping leaves never exceed 1 — and its area (from the samples),
+// albedo·area and second moment area·n·nᵀ are added with fixed-point integer atomics, so the
+// result does not depend on thread order. payload_finalize turns them into the stored format;
+// payload_slab and payload_slab_pack bound the surface along the stored normal. Work is done in
+// windows of slots so the scratch fits one storage binding. Mirror: src/cpu/payload.rs.
 
 struct PayloadParams {
     slot_lo: u32,
