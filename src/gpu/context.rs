@@ -734,7 +734,15 @@ pub struct Stage {
 impl Stage {
     /// Compiles `entries` of the composed WGSL `stage` against one layout of `binds`.
     pub fn new(ctx: &GpuContext, stage: &str, binds: &[Bind], entries: &[&'static str]) -> Self {
-        Self::new_paged(ctx, stage, binds, entries, &[], 1, 31)
+        Self::new_paged(
+            ctx,
+            stage,
+            binds,
+            entries,
+            &[],
+            1,
+            crate::gpu::pages::ONE_PAGE_SHIFT,
+        )
     }
 
     /// The same with its paged arrays (`paged`) in `pages` pages of 2^shift words.

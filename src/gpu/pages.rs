@@ -17,6 +17,9 @@ pub const MIN_PAGE_BYTES: u64 = 4096;
 /// storage buffers per stage usually bound it first (lavapipe's 32 allow 11: the reduction binds
 /// the child's pages and the parent's).
 pub const MAX_PAGES: u32 = 16;
+/// The word shift of a stage compiled for one page: its page is the whole array (any index of
+/// a u32 word array below 2^31 lies in page 0).
+pub const ONE_PAGE_SHIFT: u32 = 31;
 /// First binding number of a paged array's pages after its first (role r: 32·(r + 1) + page).
 pub const PAGE_BINDING_BASE: u32 = 32;
 

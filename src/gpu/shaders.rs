@@ -128,7 +128,7 @@ pub fn prelude() -> String {
 
 /// The composed source of `stage` with every paged array in one page.
 pub fn source(stage: &str) -> String {
-    source_paged(stage, 1, 31)
+    source_paged(stage, 1, crate::gpu::pages::ONE_PAGE_SHIFT)
 }
 
 /// A paged array's declaration marker: `//@paged NAME ACCESS BINDING ROLE` on a line of its
