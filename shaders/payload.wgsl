@@ -1,5 +1,5 @@
 // Level-0 voxel payload (DESIGN step 5), over the triangle×voxel overlaps: the list fill_bricks
-// recorded (payload_ranks gives each its voxel), or, where that list did not fit, the pair walk
+// recorded (payload_raster gives each its voxel), or, where that list did not fit, the pair walk
 // of pairs.wgsl again (payload_pairs).
 //
 // payload_raster: for every overlap, the triangle's piece inside the voxel is sampled along each
@@ -23,7 +23,9 @@ struct PayloadParams {
     list_lo: u32,
     // this window's first hit in the hit list (the recorded overlaps regrouped by window)
     hit_lo: u32,
-    _pad1: u32,
+    // 0: the hits are fill_bricks' list, whose voxels payload_raster fills in (payload_pairs
+    // writes them itself)
+    ranked: u32,
     _pad2: u32,
 }
 
@@ -223,17 +225,9 @@ fn hit_at(h: u32) -> Hit {
     return hit;
 }
 
-// The voxel of each overlap that fill_bricks recorded (the payload stage's own walk,
-// payload_pairs, writes it directly): the slot's first voxel plus the rank of the bit. A fixed
-// count of words, so every lane runs the same loop.
-@compute @workgroup_size(WORKGROUP)
-fn payload_ranks(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = invocation_index(gid);
-    if (i >= wp.hit_capacity) {
-        return;
-    }
-    let h = wp.hit_lo + i;
-    let sb = hits[2u + 3u * h];
+// The voxel (in the window) of the overlap at slot << 9 | bit: the slot's first voxel plus the
+// rank of the bit. A fixed count of words, so every lane runs the same loop.
+fn voxel_of(sb: u32) -> u32 {
     let s = sb >> 9u;
     let bit = sb & 511u;
     let w = bit >> 5u;
@@ -243,7 +237,7 @@ fn payload_ranks(@builtin(global_invocation_id) gid: vec3<u32>) {
         let keep = select(select(0u, (1u << (bit & 31u)) - 1u, i == w), 0xffffffffu, i < w);
         before += countOneBits(m & keep);
     }
-    hits[1u + 3u * h] = voxel_offsets[s] + before - wp.voxel_lo;
+    return voxel_offsets[s] + before - wp.voxel_lo;
 }
 
 @compute @workgroup_size(WORKGROUP)
@@ -253,6 +247,9 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let h = wp.hit_lo + i;
+    if (wp.ranked == 0u) {
+        hits[1u + 3u * h] = voxel_of(hits[2u + 3u * h]);
+    }
     let hit = hit_at(h);
     let t = hit.t;
     let vi = hit.vi;

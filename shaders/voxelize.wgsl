@@ -9,7 +9,7 @@
 // Triangle×voxel overlaps per slot, so the payload stage can size its hit lists.
 @group(0) @binding(7) var<storage, read_write> slot_hits: array<atomic<u32>>;
 // The overlaps themselves, in the payload stage's hit format (per hit the triangle, its voxel —
-// filled in by payload_ranks once the voxel offsets exist — and slot << 9 | bit), so the payload
+// filled in by payload_raster once the voxel offsets exist — and slot << 9 | bit), so the payload
 // stage need not walk the pairs again. Up to params.hits.x of them; counted in pair_hit_count.
 @group(0) @binding(8) var<storage, read_write> pair_hits: array<u32>;
 @group(0) @binding(9) var<storage, read_write> pair_hit_count: array<atomic<u32>>;

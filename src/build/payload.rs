@@ -34,8 +34,10 @@ pub struct PayloadParams {
     pub list_lo: u32,
     /// This window's first hit in the hit list.
     pub hit_lo: u32,
+    /// 1 when the hit list holds each hit's voxel (the walk writes it); 0: the raster fills it in.
+    pub ranked: u32,
     /// Padding to 16-byte rows.
-    pub _pad: [u32; 2],
+    pub _pad: [u32; 1],
 }
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
@@ -146,7 +148,8 @@ pub fn compute(
                 listed,
                 list_lo,
                 hit_lo: if walk { 0 } else { hit_lo as u32 },
-                _pad: [0; 2],
+                ranked: walk as u32,
+                _pad: [0; 1],
             };
             hit_lo += nhits;
             let wbuf = ctx.uniform("payload window", &wp);
@@ -166,8 +169,6 @@ pub fn compute(
             if walk {
                 let walked = if lists.is_some() { listed as u64 } else { i.pairs };
                 stage.dispatch(&mut enc, prof, "payload_pairs", &bg, walked);
-            } else {
-                stage.dispatch(&mut enc, prof, "payload_ranks", &bg, nhits);
             }
             stage.dispatch(&mut enc, prof, "payload_raster", &bg, nhits);
             stage.dispatch(&mut enc, prof, "payload_finalize", &bg, count);

@@ -39,7 +39,6 @@ pub const LAYOUTS: [Layout; 4] = [
         ],
         &[
             "payload_pairs",
-            "payload_ranks",
             "payload_raster",
             "payload_finalize",
             "payload_slab",

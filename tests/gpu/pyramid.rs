@@ -444,7 +444,6 @@ fn payload_windows_give_the_same_pyramid() {
 fn walked_the_pairs(p: &hitex::texture::pyramid::GpuPyramid) -> bool {
     let has = |n: &str| p.gpu_ms.iter().any(|(k, _)| k.ends_with(n));
     assert!(has("payload_raster"), "no pass times: {:?}", p.gpu_ms);
-    assert!(has("payload_pairs") != has("payload_ranks"));
     has("payload_pairs")
 }
 
