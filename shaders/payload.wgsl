@@ -37,7 +37,8 @@ struct PayloadParams {
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
 //@paged payload_out read_write 10 0
 @group(0) @binding(11) var<uniform> wp: PayloadParams;
-// 3 words per hit: triangle, voxel (in the window), slot << 9 | bit; counted in hit_count.
+// 3 words per hit: triangle, voxel (in the window), slot << 9 | bit; payload_pairs counts them
+// in the last word of slab_bounds.
 @group(0) @binding(12) var<storage, read_write> hits: array<u32>;
 @group(0) @binding(13) var<storage, read> slot_brick: array<u32>;
 // Per window, the pairs whose brick lies in it (see `listed`).
@@ -226,18 +227,14 @@ fn hit_at(h: u32) -> Hit {
 }
 
 // The voxel (in the window) of the overlap at slot << 9 | bit: the slot's first voxel plus the
-// rank of the bit. A fixed count of words, so every lane runs the same loop.
+// rank of the bit.
 fn voxel_of(sb: u32) -> u32 {
     let s = sb >> 9u;
-    let bit = sb & 511u;
-    let w = bit >> 5u;
-    var before = 0u;
+    var m: array<u32, 16>;
     for (var i = 0u; i < BRICK_WORDS; i++) {
-        let m = masks[s * BRICK_WORDS + i];
-        let keep = select(select(0u, (1u << (bit & 31u)) - 1u, i == w), 0xffffffffu, i < w);
-        before += countOneBits(m & keep);
+        m[i] = masks[s * BRICK_WORDS + i];
     }
-    return voxel_offsets[s] + before - wp.voxel_lo;
+    return voxel_offsets[s] + mask_rank(m, sb & 511u) - wp.voxel_lo;
 }
 
 @compute @workgroup_size(WORKGROUP)
