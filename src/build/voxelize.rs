@@ -54,7 +54,8 @@ pub struct Voxelized {
     /// Triangle×voxel overlaps per slot.
     pub slot_hits: wgpu::Buffer,
     /// The overlaps fill_bricks recorded, in the payload stage's hit format, and how many the
-    /// list holds (the count in word 0 may exceed it: then the payload walks the pairs again).
+    /// list holds (more overlaps than that: none is recorded past it, and the payload walks the
+    /// pairs again).
     pub hits: Option<(wgpu::Buffer, u64)>,
 }
 
@@ -115,7 +116,7 @@ fn voxelize_as(
     ctx.scoped("voxelization", || {
         let st = &pipes.voxelize;
         let bd = grid.brick_dims();
-        // Three words per overlap after the count, within one binding.
+        // Three words per overlap, within one binding.
         let capacity = if record {
             (pairs * HITS_PER_PAIR)
                 .min((limit / 4 - 1) / 3)
@@ -197,9 +198,9 @@ fn voxelize_as(
     })
 }
 
-/// The overlaps the voxelization recorded (`list`; `i` its inputs), regrouped by payload window: window w (the slots below
-/// `slot_hi[w]` and from the previous window's) gets `counts[w]` of them, from the sum of the
-/// counts before it. For a payload of several windows, so that each takes its own overlaps
+/// The overlaps the voxelization recorded (`list`; `i` its inputs), regrouped by payload
+/// window: window w (the slots below `slot_hi[w]` and from the previous window's) gets
+/// `counts[w]` of them, from the sum of the counts before it. For a payload of several windows, so that each takes its own overlaps
 /// instead of walking its pairs again.
 pub fn scatter_by_window(
     ctx: &GpuContext,

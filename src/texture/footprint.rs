@@ -86,6 +86,7 @@ impl Footprint {
                 // A child brick covers one octant of its parent brick (4³ parent voxels): its
                 // bits are gathered there first, so the map is touched once per brick.
                 const _: () = assert!((BRICK / 2).pow(3) <= 64, "an octant is one u64");
+                let h = BRICK / 2;
                 let mut octant = 0u64;
                 for (wi, &word) in m.iter().enumerate() {
                     let mut word = word;
@@ -93,7 +94,6 @@ impl Footprint {
                         let bit = wi as u32 * 32 + word.trailing_zeros();
                         word &= word - 1;
                         let l = [bit % BRICK, (bit / BRICK) % BRICK, bit / (BRICK * BRICK)];
-                        let h = BRICK / 2;
                         octant |= 1 << ((l[0] >> 1) + h * ((l[1] >> 1) + h * (l[2] >> 1)));
                     }
                 }
@@ -102,11 +102,10 @@ impl Footprint {
                 let pm = parent
                     .entry(at.map(|c| c / 2))
                     .or_insert([0; BRICK_WORDS as usize]);
-                let off = at.map(|c| (c % 2) * (BRICK / 2));
+                let off = at.map(|c| (c % 2) * h);
                 while octant != 0 {
                     let o = octant.trailing_zeros();
                     octant &= octant - 1;
-                    let h = BRICK / 2;
                     let pl = [off[0] + o % h, off[1] + (o / h) % h, off[2] + o / (h * h)];
                     let pbit = pl[0] + BRICK * (pl[1] + BRICK * pl[2]);
                     pm[(pbit / 32) as usize] |= 1 << (pbit % 32);

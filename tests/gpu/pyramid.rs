@@ -422,9 +422,12 @@ fn payload_windows_give_the_same_pyramid() {
     let voxels = one.levels[0].voxels() as u64;
     // 2.4 MB: three windows, and more overlaps than one binding's list holds (each window walks
     // its own pairs); 4 MB: two windows, each taking its range of the regrouped list.
-    for (cap, walks) in [(2_400_000u64, true), (4_000_000, false)] {
+    for (cap, walks, windows) in [(2_400_000u64, true, 3), (4_000_000, false, 2)] {
         let per_window = cap / (hitex::texture::format::COVERAGE_WORDS * 4);
-        assert!(voxels > per_window, "{voxels} voxels: one window at {cap}");
+        assert!(
+            voxels > (windows - 1) * per_window,
+            "{voxels} voxels: fewer than {windows} windows at {cap}"
+        );
         g.ctx.set_binding_cap(Some(cap)).unwrap();
         let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m);
         g.ctx.set_binding_cap(None).unwrap();
