@@ -31,7 +31,9 @@ struct PayloadParams {
 
 @group(0) @binding(4) var<storage, read> brick_index: array<u32>;
 @group(0) @binding(5) var<storage, read> masks: array<u32>;
-@group(0) @binding(6) var<storage, read> voxel_offsets: array<u32>;
+// Per slot and mask word, the window-independent number of the word's first voxel
+// (crate::build::pool::word_ranks).
+@group(0) @binding(6) var<storage, read> word_ranks: array<u32>;
 @group(0) @binding(7) var<storage, read_write> coverage: array<atomic<u32>>;
 @group(0) @binding(8) var<storage, read_write> sums: array<atomic<i32>>;
 @group(0) @binding(9) var<storage, read> tri_albedo: array<u32>;
@@ -190,7 +192,7 @@ fn fix(x: f32) -> i32 {
 // active SIMD lanes; payload_raster then takes one overlap per invocation.
 fn pair_hit(l: vec3<i32>) -> bool {
     let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
-    let vi = voxel_offsets[slot] + voxel_rank(bit) - wp.voxel_lo;
+    let vi = word_ranks[slot * BRICK_WORDS] + voxel_rank(bit) - wp.voxel_lo;
     let h = atomicAdd(&slab_bounds[arrayLength(&slab_bounds) - 1u], 1u);
     if (h < wp.hit_capacity) {
         hits[3u * h] = pair_tri;
@@ -226,15 +228,11 @@ fn hit_at(h: u32) -> Hit {
     return hit;
 }
 
-// The voxel (in the window) of the overlap at slot << 9 | bit: the slot's first voxel plus the
-// rank of the bit.
+// The voxel (in the window) of the overlap at slot << 9 | bit: its word's first voxel plus the
+// rank of the bit within the word.
 fn voxel_of(sb: u32) -> u32 {
-    let s = sb >> 9u;
-    var m: array<u32, 16>;
-    for (var i = 0u; i < BRICK_WORDS; i++) {
-        m[i] = masks[s * BRICK_WORDS + i];
-    }
-    return voxel_offsets[s] + mask_rank(m, sb & 511u) - wp.voxel_lo;
+    let w = (sb >> 9u) * BRICK_WORDS + ((sb & 511u) >> 5u);
+    return word_ranks[w] + countOneBits(masks[w] & ((1u << (sb & 31u)) - 1u)) - wp.voxel_lo;
 }
 
 @compute @workgroup_size(WORKGROUP)

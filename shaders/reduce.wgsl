@@ -23,7 +23,9 @@ struct ReduceParams {
 @group(0) @binding(1) var<storage, read> child_index: array<u32>;
 @group(0) @binding(2) var<storage, read> child_masks: array<u32>;
 @group(0) @binding(3) var<storage, read> child_slot_brick: array<u32>;
-@group(0) @binding(4) var<storage, read> child_offsets: array<u32>;
+// Per child slot and mask word, the number of the word's first voxel (word_ranks in
+// src/build/pool.rs).
+@group(0) @binding(4) var<storage, read> child_ranks: array<u32>;
 //@paged child_payload read 5 0
 @group(0) @binding(6) var<storage, read_write> parent_flags: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> parent_index: array<u32>;
@@ -31,6 +33,9 @@ struct ReduceParams {
 @group(0) @binding(9) var<storage, read> parent_slot_brick: array<u32>;
 @group(0) @binding(10) var<storage, read> parent_offsets: array<u32>;
 //@paged payload_out read_write 11 1
+// parent_masks again as plain words, for reduce_payload, which only reads them: llvmpipe runs an
+// atomic load lane by lane. No entry point touches both views.
+@group(0) @binding(12) var<storage, read_write> parent_mask_words: array<u32>;
 
 fn brick_coords(b: u32, bd: vec3<u32>) -> vec3<u32> {
     return vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
@@ -146,15 +151,6 @@ fn axis_union(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>, key: u
     return AxisUnion((a.rho + b.rho + c.rho + d.rho) / 4.0, a.mask | b.mask | c.mask | d.mask);
 }
 
-fn child_rank(cs: u32, bit: u32) -> u32 {
-    var r = 0u;
-    let words = bit >> 5u;
-    for (var i = 0u; i < words; i++) {
-        r += countOneBits(child_masks[cs * BRICK_WORDS + i]);
-    }
-    return r + countOneBits(child_masks[cs * BRICK_WORDS + words] & ((1u << (bit & 31u)) - 1u));
-}
-
 // Payload offset of child j (= dx + 2dy + 4dz) of parent voxel pv, or EMPTY when it has none.
 fn child_payload_offset(pv: vec3<u32>, j: u32) -> u32 {
     let c = pv * 2u + vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
@@ -167,10 +163,12 @@ fn child_payload_offset(pv: vec3<u32>, j: u32) -> u32 {
     }
     let lc = c % BRICK;
     let cbit = lc.x + BRICK * (lc.y + BRICK * lc.z);
-    if ((child_masks[cs * BRICK_WORDS + (cbit >> 5u)] & (1u << (cbit & 31u))) == 0u) {
+    let w = cs * BRICK_WORDS + (cbit >> 5u);
+    let m = child_masks[w];
+    if ((m & (1u << (cbit & 31u))) == 0u) {
         return EMPTY;
     }
-    return (child_offsets[cs] + child_rank(cs, cbit)) * rp.child_dims.w;
+    return (child_ranks[w] + countOneBits(m & ((1u << (cbit & 31u)) - 1u))) * rp.child_dims.w;
 }
 
 fn or_nonzero(n: vec3<f32>, a: u32) -> vec3<f32> {
@@ -275,7 +273,7 @@ fn parent_voxel(v: u32) -> vec2<u32> {
     var bit = 0u;
     var found = false;
     for (var w = 0u; w < BRICK_WORDS; w++) {
-        let m = atomicLoad(&parent_masks[lo * BRICK_WORDS + w]);
+        let m = parent_mask_words[lo * BRICK_WORDS + w];
         let c = countOneBits(m);
         if (!found && r < c) {
             bit = w * 32u + select_bit(m, r);

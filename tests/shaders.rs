@@ -322,7 +322,7 @@ fn bind_group_layouts_match_naga_reflection() {
         check(stage, binds, entries);
     }
     for (stage, binds, entries) in [
-        hitex::render::cone_march::RANKS_LAYOUT,
+        hitex::build::pool::RANKS_LAYOUT,
         hitex::build::scan::SCAN_LAYOUT,
     ] {
         check(stage, binds, entries);

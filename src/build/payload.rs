@@ -70,7 +70,7 @@ pub fn compute(
     let pages = ctx.pages_for(voxels * stride as u64);
     pipes.with_pages(ctx, pages, |stage, _| {
     ctx.scoped("voxel payload", || -> anyhow::Result<()> {
-        let payload = Paged::new(ctx, "payload", voxels * stride as u64, ctx.page_shift());
+        let payload = Paged::written(ctx, "payload", voxels * stride as u64, ctx.page_shift());
         let tri_albedo = ctx.storage_init(
             "triangle albedo",
             bytemuck::cast_slice(albedo.unwrap_or(&[])),
@@ -118,7 +118,13 @@ pub fn compute(
                 )
             }
             Some((list, _)) => list,
-            None => ctx.storage("hit list", 3 * max_h * 4),
+            None => ctx.storage_written("hit list", 3 * max_h * 4),
+        };
+        let ranks = {
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            let r = crate::build::pool::word_ranks(ctx, &pipes.ranks, &mut enc, prof, level);
+            ctx.queue.submit([enc.finish()]);
+            r
         };
         let mut hit_lo = 0u64;
         // Two slab words per voxel, then the hit count.
@@ -157,7 +163,7 @@ pub fn compute(
                 ctx,
                 &[
                     &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
-                    &level.offsets, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
+                    &ranks, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
                     &level.slot_brick, &list_buf, &coverage, &sums, &slab_bounds,
                 ],
                 &[&payload.bound(stage.pages)],

@@ -49,7 +49,7 @@ pub const LAYOUTS: [Layout; 4] = [
         "reduce",
         &[
             Uniform, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite, Read, Read,
-            ReadWrite,
+            ReadWrite, ReadWrite,
         ],
         &["reduce_mark", "reduce_occupancy", "reduce_payload"],
     ),
@@ -76,6 +76,8 @@ pub struct Pipelines {
     pub pool: Stage,
     /// Pair counting and the conservative voxelization.
     pub voxelize: Stage,
+    /// Per-word voxel numbers of a level (`crate::build::pool::word_ranks`).
+    pub ranks: Stage,
     /// The level-0 payload.
     pub payload: Stage,
     /// One level from the one below.
@@ -97,6 +99,10 @@ impl Pipelines {
                 scan: ScanPipelines::new(ctx),
                 pool: stage(0),
                 voxelize: stage(1),
+                ranks: {
+                    let (name, binds, entries) = crate::build::pool::RANKS_LAYOUT;
+                    Stage::new(ctx, name, binds, entries)
+                },
                 payload: stage(2),
                 reduce: stage(3),
                 paged: Mutex::new(HashMap::new()),

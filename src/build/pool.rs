@@ -2,9 +2,10 @@
 //! the scanned brick flags (brick order), the slot → brick table, and per-slot voxel offsets of
 //! the compact voxel lists.
 
+use crate::build::pipelines::Layout;
 use crate::build::scan::ScanPipelines;
 use crate::error::Result;
-use crate::gpu::context::{GpuContext, Profiler, Stage};
+use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 use crate::texture::grid::{Grid, BRICK_WORDS};
 
 /// Uniform block of `pool.wgsl` (`PoolParams`).
@@ -13,6 +14,27 @@ use crate::texture::grid::{Grid, BRICK_WORDS};
 pub struct PoolParams {
     /// xyz: brick dims; w: allocated slots.
     pub brick_dims: [u32; 4],
+}
+
+/// Bindings of `shaders/ranks.wgsl`.
+pub const RANKS_LAYOUT: Layout = (
+    "ranks",
+    &[Bind::Uniform, Bind::Read, Bind::Read, Bind::ReadWrite],
+    &["mask_ranks"],
+);
+
+/// Uniform block of `ranks.wgsl` (`RankParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RankParams {
+    /// Slots of the level.
+    pub slots: u32,
+    /// Texture-local number of the level's first voxel.
+    pub voxel_base: u32,
+    /// First rank of the level in the scene's array.
+    pub out_base: u32,
+    /// Padding to 16 bytes.
+    pub _pad: u32,
 }
 
 /// One level of the pyramid, resident on the GPU.
@@ -151,4 +173,28 @@ pub fn allocate(
         payload: crate::gpu::paged::Paged::new(ctx, "payload (none yet)", 1, ctx.page_shift()),
     };
     Ok((level, flagged.flags))
+}
+
+/// Records the ranks pass over `level` alone: per slot and mask word, the number of the word's
+/// first voxel in the level's compact list, so a voxel's number is one lookup plus the rank of
+/// its bit within its word (the payload's overlaps and the reduction's children; a loop over the
+/// words before it cost each of them up to 16 loads).
+pub fn word_ranks(
+    ctx: &GpuContext,
+    ranks_stage: &Stage,
+    enc: &mut wgpu::CommandEncoder,
+    prof: &mut Profiler,
+    level: &GpuLevel,
+) -> wgpu::Buffer {
+    let out = ctx.storage_written("word ranks", level.mask_bytes());
+    let rp = ctx.uniform(
+        "rank params",
+        &RankParams {
+            slots: level.bricks,
+            ..Default::default()
+        },
+    );
+    let bg = ranks_stage.bind(ctx, &[&rp, &level.masks, &level.offsets, &out]);
+    ranks_stage.dispatch(enc, prof, "mask_ranks", &bg, level.bricks as u64);
+    out
 }

@@ -57,6 +57,12 @@ pub fn reduce(
             let none_w = ctx.storage("none (write)", 64);
             let none_paged = Paged::new(ctx, "none (write)", 16, shift);
             let pbuf = ctx.uniform("reduce params", &params);
+            let child_ranks = {
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                let r = crate::build::pool::word_ranks(ctx, &pipes.ranks, &mut enc, prof, child);
+                ctx.queue.submit([enc.finish()]);
+                r
+            };
             let bind = |p: &wgpu::Buffer, l: [&wgpu::Buffer; 4], out: &Paged| {
                 stage.bind_paged(
                     ctx,
@@ -65,7 +71,7 @@ pub fn reduce(
                         &child.index,
                         &child.masks,
                         &child.slot_brick,
-                        &child.offsets,
+                        &child_ranks,
                         child.payload.page(0),
                         &flags,
                         l[0],
@@ -73,6 +79,7 @@ pub fn reduce(
                         l[2],
                         l[3],
                         out.page(0),
+                        l[1],
                     ],
                     &[&child.payload.bound(stage.pages), &out.bound(stage.pages)],
                 )
@@ -97,7 +104,7 @@ pub fn reduce(
                 },
             )?;
             level.stride = child.stride;
-            level.payload = Paged::new(
+            level.payload = Paged::written(
                 ctx,
                 "payload",
                 level.voxels as u64 * child.stride as u64,

@@ -140,7 +140,7 @@ fn voxelize_as(
         let no_index = ctx.storage("no index yet", 4);
         let no_pool = ctx.storage("no pool yet", 64);
         let no_hits = ctx.storage("no hits yet", 64);
-        let pair_hits = ctx.storage("overlap list", 3 * capacity * 4);
+        let pair_hits = ctx.storage_written("overlap list", 3 * capacity * 4);
         let hit_count = ctx.storage("overlap count", 4);
         let no_windows = ctx.storage("no windows yet", 64);
         let no_bounds = ctx.storage("no window bounds yet", 64);
@@ -222,7 +222,7 @@ pub fn scatter_by_window(
             Some(s as u32)
         })
         .collect();
-    let out = ctx.storage("overlaps by window", 3 * total * 4);
+    let out = ctx.storage_written("overlaps by window", 3 * total * 4);
     let bounds = ctx.storage_init("window bounds", bytemuck::cast_slice(&bounds));
     let cursor = ctx.storage_init("window cursors", bytemuck::cast_slice(&starts));
     let none = ctx.storage("unused", 64);

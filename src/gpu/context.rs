@@ -419,6 +419,50 @@ impl GpuContext {
         })
     }
 
+    /// A storage buffer of `bytes` that every pass writes before it reads any of it (a list
+    /// under its count, an array every voxel of which is written): on Vulkan it is made through
+    /// wgpu-hal, which wgpu takes as initialised, so it is not zero-filled before its first use
+    /// (lavapipe's fill of fresh memory). Elsewhere the same as [`Self::storage`].
+    pub fn storage_written(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        let size = bytes.max(4).next_multiple_of(4);
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let desc = wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        };
+        // SAFETY: the buffer is made by this device with the descriptor's size and usages, it is
+        // not empty, and its callers write every word before they read it (the contract above),
+        // which is what "initialized" guards.
+        unsafe {
+            use wgpu::hal::Device as _;
+            let made = self
+                .device
+                .as_hal::<wgpu::hal::api::Vulkan>()
+                .and_then(|hal| {
+                    hal.create_buffer(&wgpu::hal::BufferDescriptor {
+                        label: Some(label),
+                        size,
+                        usage: wgpu::BufferUses::STORAGE_READ_ONLY
+                            | wgpu::BufferUses::STORAGE_READ_WRITE
+                            | wgpu::BufferUses::COPY_SRC
+                            | wgpu::BufferUses::COPY_DST,
+                        memory_flags: wgpu::hal::MemoryFlags::empty(),
+                    })
+                    .ok()
+                });
+            match made {
+                Some(raw) => self
+                    .device
+                    .create_buffer_from_hal::<wgpu::hal::api::Vulkan>(raw, &desc),
+                None => self.device.create_buffer(&desc),
+            }
+        }
+    }
+
     /// A uniform buffer holding `value`.
     pub fn uniform<T: bytemuck::Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
         self.device

@@ -28,12 +28,28 @@ impl Paged {
         (0..n).map(|p| (words - p * pw).min(pw)).collect()
     }
 
-    /// An uninitialised array of `words`.
+    /// An uninitialised array of `words` (zero-filled before its first use).
     pub fn new(ctx: &GpuContext, label: &str, words: u64, shift: u32) -> Self {
+        Self::made(ctx, label, words, shift, GpuContext::storage)
+    }
+
+    /// An array of `words` whose every word a pass writes before any is read (a level's
+    /// payload): not zero-filled first where the backend allows (`GpuContext::storage_written`).
+    pub fn written(ctx: &GpuContext, label: &str, words: u64, shift: u32) -> Self {
+        Self::made(ctx, label, words, shift, GpuContext::storage_written)
+    }
+
+    fn made(
+        ctx: &GpuContext,
+        label: &str,
+        words: u64,
+        shift: u32,
+        make: fn(&GpuContext, &str, u64) -> wgpu::Buffer,
+    ) -> Self {
         let pages = Self::spans(words, shift)
             .iter()
             .enumerate()
-            .map(|(p, &w)| ctx.storage(&format!("{label} page {p}"), w * 4))
+            .map(|(p, &w)| make(ctx, &format!("{label} page {p}"), w * 4))
             .collect();
         Self {
             pages,

@@ -4,7 +4,7 @@
 //! receives linear premultiplied RGBA (alpha = coverage); an sRGB target format encodes it.
 //! CPU mirror: `src/cpu/cone_march.rs`.
 
-use crate::build::pipelines::Layout;
+use crate::build::pool::{RankParams, RANKS_LAYOUT};
 use crate::error::Result;
 use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
 use crate::gpu::paged::Paged;
@@ -144,27 +144,6 @@ pub const MARCH_BINDS: &[Bind] = &[
 
 /// The paged arrays of the cone march (page 0's binding and access): the scene's payload.
 pub const MARCH_PAGED: &[(u32, Bind)] = &[(5, Bind::Read)];
-
-/// Bindings of `shaders/ranks.wgsl`.
-pub const RANKS_LAYOUT: Layout = (
-    "ranks",
-    &[Bind::Uniform, Bind::Read, Bind::Read, Bind::ReadWrite],
-    &["mask_ranks"],
-);
-
-/// Uniform block of `ranks.wgsl` (`RankParams`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct RankParams {
-    /// Slots of the level.
-    pub slots: u32,
-    /// Texture-local number of the level's first voxel.
-    pub voxel_base: u32,
-    /// First rank of the level in the scene's array.
-    pub out_base: u32,
-    /// Padding to 16 bytes.
-    pub _pad: u32,
-}
 
 /// Timestamp queries around one render pass recorded into the caller's encoder: `encode` writes
 /// and resolves them, `read_ms` (after the caller's submit) returns the pass's GPU time.
