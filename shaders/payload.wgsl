@@ -26,7 +26,8 @@ struct PayloadParams {
     // 0: the hits are fill_bricks' list, whose voxels payload_raster fills in (payload_pairs
     // writes them itself)
     ranked: u32,
-    _pad2: u32,
+    // sum words per voxel: the 9 moments, then area and albedo·area where albedo is carried
+    sum_stride: u32,
 }
 
 @group(0) @binding(4) var<storage, read> brick_index: array<u32>;
@@ -281,23 +282,23 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (area <= 0.0) {
         return;
     }
-    let s = vi * SUM_WORDS;
+    let s = vi * wp.sum_stride;
+    atomicAdd(&sums[s], fix(area * nn.x * nn.x));
+    atomicAdd(&sums[s + 1u], fix(area * nn.y * nn.y));
+    atomicAdd(&sums[s + 2u], fix(area * nn.z * nn.z));
+    atomicAdd(&sums[s + 3u], fix(area * nn.x * nn.y));
+    atomicAdd(&sums[s + 4u], fix(area * nn.x * nn.z));
+    atomicAdd(&sums[s + 5u], fix(area * nn.y * nn.z));
+    atomicAdd(&sums[s + 6u], fix(area * abs(nn.x)));
+    atomicAdd(&sums[s + 7u], fix(area * abs(nn.y)));
+    atomicAdd(&sums[s + 8u], fix(area * abs(nn.z)));
     if (wp.has_albedo != 0u) {
-        atomicAdd(&sums[s], fix(area));
+        atomicAdd(&sums[s + 9u], fix(area));
         let alb = unpack_rgb8(tri_albedo[t]);
-        atomicAdd(&sums[s + 1u], fix(area * alb.x));
-        atomicAdd(&sums[s + 2u], fix(area * alb.y));
-        atomicAdd(&sums[s + 3u], fix(area * alb.z));
+        atomicAdd(&sums[s + 10u], fix(area * alb.x));
+        atomicAdd(&sums[s + 11u], fix(area * alb.y));
+        atomicAdd(&sums[s + 12u], fix(area * alb.z));
     }
-    atomicAdd(&sums[s + 4u], fix(area * nn.x * nn.x));
-    atomicAdd(&sums[s + 5u], fix(area * nn.y * nn.y));
-    atomicAdd(&sums[s + 6u], fix(area * nn.z * nn.z));
-    atomicAdd(&sums[s + 7u], fix(area * nn.x * nn.y));
-    atomicAdd(&sums[s + 8u], fix(area * nn.x * nn.z));
-    atomicAdd(&sums[s + 9u], fix(area * nn.y * nn.z));
-    atomicAdd(&sums[s + 10u], fix(area * abs(nn.x)));
-    atomicAdd(&sums[s + 11u], fix(area * abs(nn.y)));
-    atomicAdd(&sums[s + 12u], fix(area * abs(nn.z)));
     return;
 }
 
@@ -321,6 +322,22 @@ fn axis_normal(m: vec3<f32>, a: u32) -> vec3<f32> {
     var e = vec3<f32>(0.0);
     e[a] = 1.0;
     return e;
+}
+
+// The window's scratch zeroed, one voxel per invocation: a compute pass runs on every core, where
+// lavapipe's buffer fill is one thread's memset (and takes the fresh memory's page faults alone).
+@compute @workgroup_size(WORKGROUP)
+fn payload_clear(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let v = invocation_index(gid);
+    if (v >= wp.voxel_count) {
+        return;
+    }
+    for (var i = 0u; i < COVERAGE_WORDS; i++) {
+        coverage_words[v * COVERAGE_WORDS + i] = 0u;
+    }
+    for (var i = 0u; i < wp.sum_stride; i++) {
+        sum_words[v * wp.sum_stride + i] = 0;
+    }
 }
 
 @compute @workgroup_size(WORKGROUP)
@@ -358,27 +375,27 @@ fn payload_finalize(@builtin(global_invocation_id) gid: vec3<u32>) {
         rho[a] = f32(count) / 256.0;
         mask[a] = m;
     }
-    let s = v * SUM_WORDS;
-    let xx = f32(sum_words[s + 4u]);
-    let yy = f32(sum_words[s + 5u]);
-    let zz = f32(sum_words[s + 6u]);
-    let xy = f32(sum_words[s + 7u]);
-    let xz = f32(sum_words[s + 8u]);
-    let yz = f32(sum_words[s + 9u]);
+    let s = v * wp.sum_stride;
+    let xx = f32(sum_words[s]);
+    let yy = f32(sum_words[s + 1u]);
+    let zz = f32(sum_words[s + 2u]);
+    let xy = f32(sum_words[s + 3u]);
+    let xz = f32(sum_words[s + 4u]);
+    let yz = f32(sum_words[s + 5u]);
     let nx = axis_normal(vec3<f32>(xx, xy, xz), 0u);
     let ny = axis_normal(vec3<f32>(xy, yy, yz), 1u);
     let nz = axis_normal(vec3<f32>(xz, yz, zz), 2u);
     // The spread: |Σ area·|n_a|·n̂| / Σ area·|n_a| per axis (1: one orientation; less where the
     // voxel's surfaces face several ways and one normal would light all of them alike).
-    let proj = vec3<f32>(f32(sum_words[s + 10u]), f32(sum_words[s + 11u]), f32(sum_words[s + 12u]));
+    let proj = vec3<f32>(f32(sum_words[s + 6u]), f32(sum_words[s + 7u]), f32(sum_words[s + 8u]));
     let spread = resultant(nx, ny, nz, proj);
     let o = (wp.voxel_lo + v) * wp.stride;
     store_voxel(encode_voxel(rho, max(rho.x, max(rho.y, rho.z)), mask, nx, ny, nz, spread), o);
     if (wp.has_albedo != 0u) {
-        let area = f32(sum_words[s]);
+        let area = f32(sum_words[s + 9u]);
         var alb = vec3<f32>(0.8);
         if (area > 0.0) {
-            alb = vec3<f32>(f32(sum_words[s + 1u]), f32(sum_words[s + 2u]), f32(sum_words[s + 3u])) / area;
+            alb = vec3<f32>(f32(sum_words[s + 10u]), f32(sum_words[s + 11u]), f32(sum_words[s + 12u])) / area;
         }
         payload_out_store(o + PAYLOAD_WORDS, pack_rgba8(alb));
     }

@@ -172,16 +172,3 @@ fn pack_rgba8(c: vec3<f32>) -> u32 {
 fn unpack_rgb8(w: u32) -> vec3<f32> {
     return vec3<f32>(dequantize_unit(w), dequantize_unit(w >> 8u), dequantize_unit(w >> 16u));
 }
-
-// Rank of bit `bit` among the set bits of a brick mask (its place in the compact list). A fixed
-// count of words, so every lane runs the same loop.
-fn mask_rank(mask: array<u32, 16>, bit: u32) -> u32 {
-    var m = mask;
-    let w = bit >> 5u;
-    var r = 0u;
-    for (var i = 0u; i < BRICK_WORDS; i++) {
-        let keep = select(select(0u, (1u << (bit & 31u)) - 1u, i == w), 0xffffffffu, i < w);
-        r += countOneBits(m[i] & keep);
-    }
-    return r;
-}

@@ -7,7 +7,7 @@ use crate::build::voxelize::Voxelized;
 use crate::error::Result;
 use crate::gpu::context::{GpuContext, Profiler};
 use crate::gpu::paged::Paged;
-use crate::texture::format::{COVERAGE_WORDS, SUM_WORDS};
+use crate::texture::format::{COVERAGE_WORDS, SUM_MOMENTS, SUM_WORDS};
 use crate::texture::grid::GridMesh;
 
 /// Uniform block of `payload.wgsl` (`PayloadParams`).
@@ -36,8 +36,9 @@ pub struct PayloadParams {
     pub hit_lo: u32,
     /// 1 when the hit list holds each hit's voxel (the walk writes it); 0: the raster fills it in.
     pub ranked: u32,
-    /// Padding to 16-byte rows.
-    pub _pad: [u32; 1],
+    /// Sum-scratch words per voxel: the 9 moments, then area and albedo·area where albedo is
+    /// carried (`SUM_WORDS`).
+    pub sum_stride: u32,
 }
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
@@ -102,8 +103,10 @@ pub fn compute(
         }
         let max_v = windows.iter().map(|w| w.3).max().unwrap_or(1).max(1);
         let max_h = windows.iter().map(|w| w.4).max().unwrap_or(1).max(1);
-        let coverage = ctx.storage("coverage scratch", max_v * COVERAGE_WORDS * 4);
-        let sums = ctx.storage("sum scratch", max_v * SUM_WORDS * 4);
+        // Zeroed per window by payload_clear.
+        let coverage = ctx.storage_written("coverage scratch", max_v * COVERAGE_WORDS * 4);
+        let sum_stride = if has_albedo { SUM_WORDS } else { SUM_MOMENTS };
+        let sums = ctx.storage_written("sum scratch", max_v * sum_stride * 4);
         // Overlaps the voxelization recorded in full need no walk: one window takes the list as
         // it is, several take it regrouped by window (each its own range of it).
         let counts: Vec<u64> = windows.iter().map(|w| w.4).collect();
@@ -155,7 +158,7 @@ pub fn compute(
                 list_lo,
                 hit_lo: if walk { 0 } else { hit_lo as u32 },
                 ranked: walk as u32,
-                _pad: [0; 1],
+                sum_stride: sum_stride as u32,
             };
             hit_lo += nhits;
             let wbuf = ctx.uniform("payload window", &wp);
@@ -169,8 +172,7 @@ pub fn compute(
                 &[&payload.bound(stage.pages)],
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
-            enc.clear_buffer(&coverage, 0, None);
-            enc.clear_buffer(&sums, 0, None);
+            stage.dispatch(&mut enc, prof, "payload_clear", &bg, count);
             enc.clear_buffer(&slab_bounds, 0, None);
             if walk {
                 let walked = if lists.is_some() { listed as u64 } else { i.pairs };

@@ -38,6 +38,7 @@ pub const LAYOUTS: [Layout; 4] = [
             Read, ReadWrite, ReadWrite, ReadWrite,
         ],
         &[
+            "payload_clear",
             "payload_pairs",
             "payload_raster",
             "payload_finalize",

@@ -79,7 +79,6 @@ pub fn shared_constants() -> Vec<(&'static str, String)> {
         ("SAMPLES", u(format::SAMPLES as u64)),
         ("FIX", f(format::FIX)),
         ("COVERAGE_WORDS", u(format::COVERAGE_WORDS)),
-        ("SUM_WORDS", u(format::SUM_WORDS)),
         ("AUTO_LEVEL", format!("0x{:x}u", m::AUTO_LEVEL)),
         ("MAX_STEPS", u(m::MAX_STEPS as u64)),
         ("T_MIN", f(m::T_MIN as f64)),

@@ -9,8 +9,11 @@ pub const SAMPLES: usize = 16;
 pub const FIX: f64 = 65536.0;
 /// The payload pass's scratch words per voxel: 3 axes × SAMPLES² coverage bits, then the fixed-point sums.
 pub const COVERAGE_WORDS: u64 = (3 * SAMPLES * SAMPLES / 32) as u64;
-/// Area, albedo·area ×3, area·n·nᵀ (xx yy zz xy xz yz), area·|n| (x y z).
-pub const SUM_WORDS: u64 = 13;
+/// area·n·nᵀ (xx yy zz xy xz yz), area·|n| (x y z): the sum scratch words per voxel of a scene
+/// without albedo.
+pub const SUM_MOMENTS: u64 = 9;
+/// The moments, then area and albedo·area ×3.
+pub const SUM_WORDS: u64 = SUM_MOMENTS + 4;
 
 /// Payload words per voxel: the albedo word only when the scene's albedo varies.
 pub fn stride(has_albedo: bool) -> u32 {
