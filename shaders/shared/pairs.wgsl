@@ -88,6 +88,9 @@ fn separated(sp: EdgeSpan, t: vec3<f32>) -> bool {
     return any(sp.lo - t > sp.rad) || any(t - sp.hi > sp.rad);
 }
 
+// Voxels of slack, along a column, beyond where the plane test can pass.
+const COLUMN_SLACK: f32 = 0.05;
+
 fn visit_pair(p: u32) {
     let t = pair_triangle(p);
     let r = triangle_voxel_range(t);
@@ -159,8 +162,10 @@ fn visit_pair(p: u32) {
             var wlo = wlo0;
             var whi = whi0;
             if (abs(nw) > 0.0) {
-                let wc = (s - nu * (f32(a) + 0.5) - nuu * (f32(c) + 0.5)) / nw;
-                let hr = 0.5 * (abs(nu) + abs(nuu)) / abs(nw) + 1.5;
+                // The plane test passes where |nw·(d + ½) − (s − nu·(a + ½) − nuu·(c + ½))| ≤
+                // nrad, i.e. d + ½ within wc ± hr; COLUMN_SLACK covers f32 rounding.
+                let wc = (s - nu * (f32(a) + 0.5) - nuu * (f32(c) + 0.5)) / nw - 0.5;
+                let hr = 0.5 * (abs(nu) + abs(nuu)) / abs(nw) + 0.5 + COLUMN_SLACK;
                 let lo_f = clamp(floor(wc - hr), -1.0e6, 1.0e6);
                 let hi_f = clamp(floor(wc + hr), -1.0e6, 1.0e6);
                 wlo = max(wlo, i32(lo_f));
