@@ -88,8 +88,29 @@ fn separated(sp: EdgeSpan, t: vec3<f32>) -> bool {
     return any(sp.lo - t > sp.rad) || any(t - sp.hi > sp.rad);
 }
 
-// Voxels of slack, along a column, beyond where the plane test can pass.
+// Voxels of slack, along a column or across a row, beyond where the plane or edge tests can pass.
 const COLUMN_SLACK: f32 = 0.05;
+
+// The centres x (as the uu coordinate, here in [cr.x, cr.y]) of row u = au where edge e's axis
+// along w, (e × ctr)_w = e_u·x − e_uu·au, lies within the triangle's span on it widened by the
+// box radius (where separated() cannot reject on that axis).
+fn edge_columns(cr: vec2<f32>, sp: EdgeSpan, e: vec3<f32>, u: u32, uu: u32, w: u32, au: f32) -> vec2<f32> {
+    // Widened by f32 rounding's share of the terms and by COLUMN_SLACK of the box radius.
+    let tol = 1.0e-4 * (abs(sp.lo[w]) + abs(sp.hi[w]) + abs(e[uu] * au)) + COLUMN_SLACK * sp.rad[w];
+    let lo = sp.lo[w] - sp.rad[w] + e[uu] * au - tol;
+    let hi = sp.hi[w] + sp.rad[w] + e[uu] * au + tol;
+    let k = e[u];
+    if (k > 0.0) {
+        return vec2<f32>(max(cr.x, lo / k), min(cr.y, hi / k));
+    }
+    if (k < 0.0) {
+        return vec2<f32>(max(cr.x, hi / k), min(cr.y, lo / k));
+    }
+    if (lo > 0.0 || hi < 0.0) {
+        return vec2<f32>(1.0, 0.0);
+    }
+    return cr;
+}
 
 fn visit_pair(p: u32) {
     let t = pair_triangle(p);
@@ -158,7 +179,15 @@ fn visit_pair(p: u32) {
     let wlo0 = dot(vlo, ew);
     let whi0 = dot(vhi, ew);
     for (var a = dot(vlo, eu); a <= dot(vhi, eu); a++) {
-        for (var c = dot(vlo, euu); c <= dot(vhi, euu); c++) {
+        // Columns of this row where the three edge axes along w (the projected triangle's edge
+        // normals) can pass, plus COLUMN_SLACK.
+        var cr = vec2<f32>(f32(dot(vlo, euu)), f32(dot(vhi, euu))) + vec2<f32>(0.5);
+        cr = edge_columns(cr, s0, e0, u, uu, w, f32(a) + 0.5);
+        cr = edge_columns(cr, s1, e1, u, uu, w, f32(a) + 0.5);
+        cr = edge_columns(cr, s2, e2, u, uu, w, f32(a) + 0.5);
+        let clo = max(dot(vlo, euu), i32(clamp(ceil(cr.x - 0.5 - COLUMN_SLACK), -1.0e6, 1.0e6)));
+        let chi = min(dot(vhi, euu), i32(clamp(floor(cr.y - 0.5 + COLUMN_SLACK), -1.0e6, 1.0e6)));
+        for (var c = clo; c <= chi; c++) {
             var wlo = wlo0;
             var whi = whi0;
             if (abs(nw) > 0.0) {
