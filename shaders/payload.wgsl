@@ -118,18 +118,18 @@ fn make_bound(a: f32, b0: f32, bv: f32) -> Bound {
     return Bound(-b0 / a, -bv / a, select(-1, 1, a > 0.0));
 }
 
-fn apply_bound(iv: vec2<f32>, b: Bound, vs: f32) -> vec2<f32> {
-    let x = b.alpha + b.beta * vs;
+// Bound b applied to two rows v = vs at once: iv = (lo of both rows, hi of both rows); a row
+// condition (kind 0) that fails empties its row.
+fn apply_bound2(iv: vec4<f32>, b: Bound, vs: vec2<f32>) -> vec4<f32> {
+    let x = vec2<f32>(b.alpha) + b.beta * vs;
     if (b.kind == 1) {
-        return vec2<f32>(max(iv.x, x), iv.y);
+        return vec4<f32>(max(iv.xy, x), iv.zw);
     }
     if (b.kind == -1) {
-        return vec2<f32>(iv.x, min(iv.y, x));
+        return vec4<f32>(iv.xy, min(iv.zw, x));
     }
-    if (x < 0.0) {
-        return vec2<f32>(1.0, 0.0);
-    }
-    return iv;
+    let out = x < vec2<f32>(0.0);
+    return vec4<f32>(select(iv.xy, vec2<f32>(1.0), out), select(iv.zw, vec2<f32>(0.0), out));
 }
 
 fn edge_bound(p: vec3<f32>, q: vec3<f32>, sg: f32) -> Bound {
@@ -157,29 +157,28 @@ fn raster_piece(q0: vec3<f32>, q1: vec3<f32>, q2: vec3<f32>, n: vec3<f32>, base:
     let vmax = max(q0.y, max(q1.y, q2.y));
     let r0 = max(0, i32(ceil(clamp(vmin * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
     let r1 = min(i32(SAMPLES) - 1, i32(floor(clamp(vmax * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
+    // Two rows (one coverage word) per step, in vec2 lanes: half the loop's steps.
     var total = 0u;
-    var word = 0u;
-    for (var r = r0; r <= r1; r++) {
-        let vs = (f32(r) + 0.5) / f32(SAMPLES);
-        var iv = vec2<f32>(0.0, 1.0);
-        iv = apply_bound(iv, b0, vs);
-        iv = apply_bound(iv, b1, vs);
-        iv = apply_bound(iv, b2, vs);
-        iv = apply_bound(iv, b3, vs);
-        iv = apply_bound(iv, b4, vs);
-        if (iv.x <= iv.y) {
-            let c0 = max(0, i32(ceil(clamp(iv.x * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
-            let c1 = min(i32(SAMPLES) - 1, i32(floor(clamp(iv.y * f32(SAMPLES) - 0.5, -1.0, f32(SAMPLES + 1u)))));
-            if (c0 <= c1) {
-                word |= (((2u << u32(c1)) - 1u) & ~((1u << u32(c0)) - 1u)) << (16u * u32(r & 1));
-            }
-        }
-        if ((r & 1) == 1 || r == r1) {
-            if (word != 0u) {
-                atomicOr(&coverage[base + u32(r) / 2u], word);
-                total += countOneBits(word);
-            }
-            word = 0u;
+    let ns = f32(SAMPLES);
+    for (var q = r0 / 2; q <= r1 / 2; q++) {
+        let rows = vec2<i32>(2 * q, 2 * q + 1);
+        let vs = (vec2<f32>(rows) + vec2<f32>(0.5)) / ns;
+        var iv = vec4<f32>(0.0, 0.0, 1.0, 1.0);
+        iv = apply_bound2(iv, b0, vs);
+        iv = apply_bound2(iv, b1, vs);
+        iv = apply_bound2(iv, b2, vs);
+        iv = apply_bound2(iv, b3, vs);
+        iv = apply_bound2(iv, b4, vs);
+        let c0 = max(vec2<i32>(0), vec2<i32>(ceil(clamp(iv.xy * ns - vec2<f32>(0.5), vec2<f32>(-1.0), vec2<f32>(ns + 1.0)))));
+        let c1 = min(vec2<i32>(i32(SAMPLES) - 1), vec2<i32>(floor(clamp(iv.zw * ns - vec2<f32>(0.5), vec2<f32>(-1.0), vec2<f32>(ns + 1.0)))));
+        let on = (iv.xy <= iv.zw) & (c0 <= c1) & (rows >= vec2<i32>(r0)) & (rows <= vec2<i32>(r1));
+        let span = ((vec2<u32>(2u) << vec2<u32>(max(c1, vec2<i32>(0)))) - vec2<u32>(1u))
+            & ~((vec2<u32>(1u) << vec2<u32>(max(c0, vec2<i32>(0)))) - vec2<u32>(1u));
+        let bits = select(vec2<u32>(0u), span, on);
+        let word = bits.x | (bits.y << 16u);
+        if (word != 0u) {
+            atomicOr(&coverage[base + u32(q)], word);
+            total += countOneBits(word);
         }
     }
     return total;
