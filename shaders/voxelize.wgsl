@@ -53,7 +53,7 @@ fn pair_hit(l: vec3<i32>) -> bool {
 
 fn pair_end() {
     if (mode == MODE_FILL) {
-        for (var i = 0u; i < BRICK_WORDS; i++) {
+        for (var i = pair_words.x; i <= pair_words.y; i++) {
             if (bits[i] != 0u) {
                 atomicOr(&pool[slot * BRICK_WORDS + i], bits[i]);
             }
@@ -75,7 +75,7 @@ fn record_hits() {
     if (h + nhits > cap) {
         return;
     }
-    for (var i = 0u; i < BRICK_WORDS; i++) {
+    for (var i = pair_words.x; i <= pair_words.y; i++) {
         var w = bits[i];
         while (w != 0u) {
             let bit = 32u * i + firstTrailingBit(w);

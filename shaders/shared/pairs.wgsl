@@ -31,6 +31,9 @@ var<private> pair_brick: u32;
 // Triangle vertices relative to the brick corner and its (unnormalized) normal.
 var<private> pair_v: array<vec3<f32>, 3>;
 var<private> pair_n: vec3<f32>;
+// The brick mask words the pair's voxels can fall in: bits run in (z, y, x) order, so every
+// voxel of the range lies between its first corner's bit and its last's.
+var<private> pair_words: vec2<u32>;
 
 // Voxels whose closed box can touch the triangle: [min cell − 1, max cell] clamped to the grid.
 // Integer-only, so the CPU (pair_count) computes exactly the same range.
@@ -128,6 +131,9 @@ fn visit_pair(p: u32) {
     let origin = b * i32(BRICK);
     let vlo = max(r.lo - origin, vec3<i32>(0));
     let vhi = min(r.hi - origin, vec3<i32>(i32(BRICK) - 1));
+    let bits_lo = vlo.x + i32(BRICK) * (vlo.y + i32(BRICK) * vlo.z);
+    let bits_hi = vhi.x + i32(BRICK) * (vhi.y + i32(BRICK) * vhi.z);
+    pair_words = vec2<u32>(u32(bits_lo) >> 5u, u32(bits_hi) >> 5u);
 
     for (var k = 0u; k < 3u; k++) {
         let gv = vertices[indices[3u * t + k]];
