@@ -269,20 +269,24 @@ fn parent_voxel(v: u32) -> vec2<u32> {
             hi = mid;
         }
     }
+    // The word first, then the bit within it: select_bit once, outside the loop (lavapipe runs
+    // a loop body's call for every lane group that any lane enters).
     var r = v - parent_offsets[lo];
-    var bit = 0u;
+    var word = 0u;
+    var wm = 0u;
     var found = false;
     for (var w = 0u; w < BRICK_WORDS; w++) {
         let m = parent_mask_words[lo * BRICK_WORDS + w];
         let c = countOneBits(m);
         if (!found && r < c) {
-            bit = w * 32u + select_bit(m, r);
+            word = w;
+            wm = m;
             found = true;
         } else if (!found) {
             r -= c;
         }
     }
-    return vec2<u32>(lo, bit);
+    return vec2<u32>(lo, word * 32u + select_bit(wm, r));
 }
 
 // One invocation per parent voxel (a dispatch over every slot's 512 bits left most of them
