@@ -151,14 +151,12 @@ fn axis_union(r0: vec4<f32>, m0: vec4<u32>, r1: vec4<f32>, m1: vec4<u32>, key: u
     return AxisUnion((a.rho + b.rho + c.rho + d.rho) / 4.0, a.mask | b.mask | c.mask | d.mask);
 }
 
-// Payload offset of child j (= dx + 2dy + 4dz) of parent voxel pv, or EMPTY when it has none.
-fn child_payload_offset(pv: vec3<u32>, j: u32) -> u32 {
+// Payload offset of child j (= dx + 2dy + 4dz) of parent voxel pv, or EMPTY when it has none;
+// cs: the child brick, the same for all eight (a parent voxel's children start at even
+// coordinates and a brick's side is even).
+fn child_payload_offset(pv: vec3<u32>, j: u32, cs: u32) -> u32 {
     let c = pv * 2u + vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
     if (any(c >= rp.child_dims.xyz)) {
-        return EMPTY;
-    }
-    let cs = child_index[brick_linear(c / BRICK, rp.child_bricks.xyz)];
-    if (cs == EMPTY) {
         return EMPTY;
     }
     let lc = c % BRICK;
@@ -333,9 +331,11 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     // The children's payload offsets, for the slab's second pass over them.
     var co_lo = vec4<u32>(EMPTY);
     var co_hi = vec4<u32>(EMPTY);
+    // Occupied, so its first child lies in the grid and in an allocated brick.
+    let cs = child_index[brick_linear(pv * 2u / BRICK, rp.child_bricks.xyz)];
     for (var j = 0u; j < 8u; j++) {
         let d = vec3<u32>(j & 1u, (j >> 1u) & 1u, j >> 2u);
-        let o = child_payload_offset(pv, j);
+        let o = child_payload_offset(pv, j, cs);
         if (o == EMPTY) {
             continue;
         }
