@@ -7,8 +7,7 @@ use crate::gpu::context::{made_once, Bind, GpuContext, Stage};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-/// (stage, its bindings in order, its entry points).
-pub type Layout = (&'static str, &'static [Bind], &'static [&'static str]);
+pub use crate::gpu::context::Layout;
 
 use Bind::*;
 

@@ -2,10 +2,9 @@
 //! the scanned brick flags (brick order), the slot → brick table, and per-slot voxel offsets of
 //! the compact voxel lists.
 
-use crate::build::pipelines::Layout;
 use crate::build::scan::ScanPipelines;
 use crate::error::Result;
-use crate::gpu::context::{Bind, GpuContext, Profiler, Stage};
+use crate::gpu::context::{Bind, GpuContext, Layout, Profiler, Stage};
 use crate::texture::grid::{Grid, BRICK_WORDS};
 
 /// Uniform block of `pool.wgsl` (`PoolParams`).

@@ -662,6 +662,9 @@ impl Bind {
     }
 }
 
+/// A stage's bind-group layout: (stage, its bindings in order, its entry points).
+pub type Layout = (&'static str, &'static [Bind], &'static [&'static str]);
+
 /// The bind-group layout of `binds` (buffers only, binding 0 first) seen by `visibility`.
 pub fn buffer_layout(
     ctx: &GpuContext,
