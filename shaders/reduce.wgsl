@@ -36,6 +36,9 @@ struct ReduceParams {
 // parent_masks again as plain words, for reduce_payload, which only reads them: llvmpipe runs an
 // atomic load lane by lane. No entry point touches both views.
 @group(0) @binding(12) var<storage, read_write> parent_mask_words: array<u32>;
+// Per parent voxel (in list order) its slot << 9 | bit: reduce_cells writes it, reduce_payload
+// reads it (a binary search over the slots per voxel took a third of reduce_payload).
+@group(0) @binding(13) var<storage, read_write> parent_cells: array<u32>;
 
 fn brick_coords(b: u32, bd: vec3<u32>) -> vec3<u32> {
     return vec3<u32>(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
@@ -238,53 +241,26 @@ fn child_extent(nc: vec3<f32>, slab: vec2<f32>, off: vec3<f32>, np: vec3<f32>) -
     return vec2<f32>(min(min(lo.x, lo.y), min(lo.z, lo.w)), max(max(hi.x, hi.y), max(hi.z, hi.w)));
 }
 
-// Bit `r` of the set bits of `m` (counted from the lowest): halving the window five times.
-fn select_bit(m: u32, r: u32) -> u32 {
-    var w = m;
-    var rr = r;
-    var base = 0u;
-    for (var width = 16u; width > 0u; width = width >> 1u) {
-        let c = countOneBits(w & ((1u << width) - 1u));
-        if (rr >= c) {
-            rr -= c;
-            w = w >> width;
-            base += width;
-        }
+// One invocation per parent slot and mask word: the word's voxels' (slot, bit), at their places
+// in the parent's voxel list.
+@compute @workgroup_size(WORKGROUP)
+fn reduce_cells(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = invocation_index(gid);
+    let s = i / BRICK_WORDS;
+    if (s >= rp.parent_bricks.w) {
+        return;
     }
-    return base;
-}
-
-// (slot, bit) of the parent level's voxel number v (slot order, then bit order): the slot by a
-// binary search over the voxel offsets, the bit by selecting among its mask's set bits.
-fn parent_voxel(v: u32) -> vec2<u32> {
-    var lo = 0u;
-    var hi = rp.parent_bricks.w;
-    while (hi - lo > 1u) {
-        let mid = (lo + hi) / 2u;
-        if (parent_offsets[mid] <= v) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
+    let w = i % BRICK_WORDS;
+    var r = parent_offsets[s];
+    for (var k = 0u; k < w; k++) {
+        r += countOneBits(parent_mask_words[s * BRICK_WORDS + k]);
     }
-    // The word first, then the bit within it: select_bit once, outside the loop (lavapipe runs
-    // a loop body's call for every lane group that any lane enters).
-    var r = v - parent_offsets[lo];
-    var word = 0u;
-    var wm = 0u;
-    var found = false;
-    for (var w = 0u; w < BRICK_WORDS; w++) {
-        let m = parent_mask_words[lo * BRICK_WORDS + w];
-        let c = countOneBits(m);
-        if (!found && r < c) {
-            word = w;
-            wm = m;
-            found = true;
-        } else if (!found) {
-            r -= c;
-        }
+    var m = parent_mask_words[s * BRICK_WORDS + w];
+    while (m != 0u) {
+        parent_cells[r] = (s << 9u) | (w * 32u + firstTrailingBit(m));
+        m &= m - 1u;
+        r++;
     }
-    return vec2<u32>(lo, word * 32u + select_bit(wm, r));
 }
 
 // One invocation per parent voxel (a dispatch over every slot's 512 bits left most of them
@@ -297,9 +273,9 @@ fn reduce_payload(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= rp.flags.y) {
         return;
     }
-    let sb = parent_voxel(i);
-    let ps = sb.x;
-    let pbit = sb.y;
+    let sb = parent_cells[i];
+    let ps = sb >> 9u;
+    let pbit = sb & 511u;
     let pb = brick_coords(parent_slot_brick[ps], rp.parent_bricks.xyz);
     let pv = pb * BRICK + vec3<u32>(pbit % BRICK, (pbit / BRICK) % BRICK, pbit / (BRICK * BRICK));
     let stride = rp.child_dims.w;

@@ -49,9 +49,14 @@ pub const LAYOUTS: [Layout; 4] = [
         "reduce",
         &[
             Uniform, Read, Read, Read, Read, Read, ReadWrite, Read, ReadWrite, Read, Read,
-            ReadWrite, ReadWrite,
+            ReadWrite, ReadWrite, ReadWrite,
         ],
-        &["reduce_mark", "reduce_occupancy", "reduce_payload"],
+        &[
+            "reduce_mark",
+            "reduce_occupancy",
+            "reduce_cells",
+            "reduce_payload",
+        ],
     ),
 ];
 

@@ -63,28 +63,36 @@ pub fn reduce(
                 ctx.queue.submit([enc.finish()]);
                 r
             };
-            let bind = |p: &wgpu::Buffer, l: [&wgpu::Buffer; 4], out: &Paged| {
-                stage.bind_paged(
-                    ctx,
-                    &[
-                        p,
-                        &child.index,
-                        &child.masks,
-                        &child.slot_brick,
-                        &child_ranks,
-                        child.payload.page(0),
-                        &flags,
-                        l[0],
-                        l[1],
-                        l[2],
-                        l[3],
-                        out.page(0),
-                        l[1],
-                    ],
-                    &[&child.payload.bound(stage.pages), &out.bound(stage.pages)],
-                )
-            };
-            let bg = bind(&pbuf, [&none_r, &none_w, &none_r, &none_r], &none_paged);
+            let no_cells = ctx.storage("no cells yet", 64);
+            let bind =
+                |p: &wgpu::Buffer, l: [&wgpu::Buffer; 4], out: &Paged, cells: &wgpu::Buffer| {
+                    stage.bind_paged(
+                        ctx,
+                        &[
+                            p,
+                            &child.index,
+                            &child.masks,
+                            &child.slot_brick,
+                            &child_ranks,
+                            child.payload.page(0),
+                            &flags,
+                            l[0],
+                            l[1],
+                            l[2],
+                            l[3],
+                            out.page(0),
+                            l[1],
+                            cells,
+                        ],
+                        &[&child.payload.bound(stage.pages), &out.bound(stage.pages)],
+                    )
+                };
+            let bg = bind(
+                &pbuf,
+                [&none_r, &none_w, &none_r, &none_r],
+                &none_paged,
+                &no_cells,
+            );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             enc.clear_buffer(&flags, 0, None);
             stage.dispatch(&mut enc, prof, "reduce_mark", &bg, child.bricks as u64);
@@ -99,7 +107,12 @@ pub fn reduce(
                 pgrid,
                 flagged,
                 |enc, prof, masks, _| {
-                    let bg = bind(&pbuf, [&pindex, masks, &none_r, &none_r], &none_paged);
+                    let bg = bind(
+                        &pbuf,
+                        [&pindex, masks, &none_r, &none_r],
+                        &none_paged,
+                        &no_cells,
+                    );
                     stage.dispatch(enc, prof, "reduce_occupancy", &bg, child.bricks as u64);
                 },
             )?;
@@ -113,6 +126,8 @@ pub fn reduce(
             params.parent_bricks[3] = level.bricks;
             params.flags[1] = level.voxels;
             let pbuf = ctx.uniform("reduce params", &params);
+            // Every voxel's (slot, bit): written before it is read.
+            let cells = ctx.storage_written("parent cells", level.voxels as u64 * 4);
             let bg = bind(
                 &pbuf,
                 [
@@ -122,8 +137,11 @@ pub fn reduce(
                     &level.offsets,
                 ],
                 &level.payload,
+                &cells,
             );
             let mut enc = ctx.device.create_command_encoder(&Default::default());
+            let words = level.bricks as u64 * crate::texture::grid::BRICK_WORDS as u64;
+            stage.dispatch(&mut enc, prof, "reduce_cells", &bg, words);
             stage.dispatch(&mut enc, prof, "reduce_payload", &bg, level.voxels as u64);
             ctx.queue.submit([enc.finish()]);
             Ok(level)

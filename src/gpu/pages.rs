@@ -26,7 +26,7 @@ pub const PAGE_BINDING_BASE: u32 = 32;
 /// Per paged stage: (stage, storage buffers it binds besides its paged arrays, paged arrays).
 /// A test checks these against the stages' layouts.
 pub const PAGED_STAGES: [(&str, u32, u32); 3] =
-    [("payload", 15, 1), ("reduce", 10, 2), ("cone_march", 6, 1)];
+    [("payload", 15, 1), ("reduce", 11, 2), ("cone_march", 6, 1)];
 
 /// Pages of one array that every paged stage can bind within the device's storage buffers per
 /// stage (at least 1, at most `MAX_PAGES`).
