@@ -87,24 +87,57 @@ fn record_hits() {
     }
 }
 
+// Per workgroup and window, the workgroup's overlaps in it, then where they go: one global
+// reservation per window and workgroup instead of one per overlap (all lanes of both cores
+// contended for the few window cursors). Up to SCATTER_WINDOWS windows; past that, each overlap
+// reserves its own place.
+const SCATTER_WINDOWS: u32 = 256u;
+var<workgroup> wg_count: array<atomic<u32>, SCATTER_WINDOWS>;
+var<workgroup> wg_base: array<u32, SCATTER_WINDOWS>;
+
 @compute @workgroup_size(64)
-fn scatter_hits(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn scatter_hits(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let h = invocation_index(gid);
-    if (h >= window_bounds[0]) {
-        return;
-    }
-    let t = pair_hits[3u * h];
-    let sb = pair_hits[2u + 3u * h];
-    let s = sb >> 9u;
+    let windows = window_bounds[1];
+    let grouped = windows <= SCATTER_WINDOWS;
+    let valid = h < window_bounds[0];
     var w = 0u;
-    for (var i = 0u; i + 1u < window_bounds[1]; i++) {
-        if (s >= window_bounds[2u + i]) {
-            w = i + 1u;
+    var t = 0u;
+    var sb = 0u;
+    var local = 0u;
+    if (valid) {
+        t = pair_hits[3u * h];
+        sb = pair_hits[2u + 3u * h];
+        let s = sb >> 9u;
+        for (var i = 0u; i + 1u < windows; i++) {
+            if (s >= window_bounds[2u + i]) {
+                w = i + 1u;
+            }
+        }
+        if (grouped) {
+            local = atomicAdd(&wg_count[w], 1u);
         }
     }
-    let d = atomicAdd(&window_cursor[w], 1u);
-    window_hits[3u * d] = t;
-    window_hits[2u + 3u * d] = sb;
+    workgroupBarrier();
+    if (grouped) {
+        for (var c = li; c < windows; c += 64u) {
+            let n = atomicLoad(&wg_count[c]);
+            if (n > 0u) {
+                wg_base[c] = atomicAdd(&window_cursor[c], n);
+            }
+        }
+    }
+    workgroupBarrier();
+    if (valid) {
+        var d = 0u;
+        if (grouped) {
+            d = wg_base[w] + local;
+        } else {
+            d = atomicAdd(&window_cursor[w], 1u);
+        }
+        window_hits[3u * d] = t;
+        window_hits[2u + 3u * d] = sb;
+    }
 }
 
 @compute @workgroup_size(64)
