@@ -60,21 +60,13 @@ fn pair_end() {
         }
         if (nhits > 0u) {
             atomicAdd(&slot_hits[slot], nhits);
-            record_hits();
         }
     }
 }
 
-// One reservation per pair, then its overlaps in bit order.
-fn record_hits() {
-    let cap = params.hits.x;
-    if (cap == 0u) {
-        return;
-    }
-    var h = atomicAdd(&pair_hit_count[0], nhits);
-    if (h + nhits > cap) {
-        return;
-    }
+// The pair's overlaps in bit order from list place h.
+fn record_hits(h0: u32) {
+    var h = h0;
     for (var i = pair_words.x; i <= pair_words.y; i++) {
         var w = bits[i];
         while (w != 0u) {
@@ -149,11 +141,31 @@ fn mark_bricks(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
+var<workgroup> wg_hits: atomic<u32>;
+var<workgroup> wg_first: u32;
+
+// The walk, then the workgroup's overlaps recorded from one reservation (one global add per
+// workgroup: every lane of both cores added to the one counter before). Overlaps past the list's
+// capacity are counted but not kept; the payload then walks the pairs itself.
 @compute @workgroup_size(64)
-fn fill_bricks(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn fill_bricks(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let p = invocation_index(gid);
     mode = MODE_FILL;
+    nhits = 0u;
     if (p < params.brick_dims.w) {
         visit_pair(p);
+    }
+    var local = 0u;
+    if (nhits > 0u) {
+        local = atomicAdd(&wg_hits, nhits);
+    }
+    workgroupBarrier();
+    if (li == 0u) {
+        wg_first = atomicAdd(&pair_hit_count[0], atomicLoad(&wg_hits));
+    }
+    workgroupBarrier();
+    let h = wg_first + local;
+    if (nhits > 0u && params.hits.x > 0u && h + nhits <= params.hits.x) {
+        record_hits(h);
     }
 }
