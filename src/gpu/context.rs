@@ -33,6 +33,9 @@ pub struct GpuContext {
     /// The page size of arrays split over several bindings (`HITEX_PAGE_BYTES`,
     /// `set_page_bytes`); None: the largest power of two one binding holds.
     page_bytes: Option<u64>,
+    /// Test hook (`set_poison_written`): `storage_written` fills its buffers with a non-zero
+    /// pattern.
+    poison_written: bool,
     /// Errors that escaped every error scope (the default handler would panic instead); only on
     /// a device this context made, since the handler belongs to whoever made the device.
     uncaptured: Arc<Mutex<Vec<String>>>,
@@ -168,6 +171,7 @@ impl GpuContext {
             limits,
             binding_cap: binding_cap_from_env()?,
             page_bytes: crate::gpu::pages::page_bytes_from_env()?,
+            poison_written: false,
             uncaptured: Arc::new(Mutex::new(Vec::new())),
             lost: Arc::new(Mutex::new(None)),
         })
@@ -231,6 +235,7 @@ impl GpuContext {
             timestamps,
             binding_cap: binding_cap_from_env()?,
             page_bytes: crate::gpu::pages::page_bytes_from_env()?,
+            poison_written: false,
             uncaptured,
             lost,
         })
@@ -281,6 +286,13 @@ impl GpuContext {
         }
         self.binding_cap = bytes;
         Ok(())
+    }
+
+    /// Makes `storage_written` fill each buffer with a non-zero pattern before handing it out
+    /// (for tests: fresh memory on lavapipe is zero anyway, so a pass that reads such a buffer
+    /// before writing it shows only as a changed pyramid under this).
+    pub fn set_poison_written(&mut self, on: bool) {
+        self.poison_written = on;
     }
 
     /// log2 of the words per page of a paged array: the page size asked for, at most what one
@@ -454,12 +466,16 @@ impl GpuContext {
                     })
                     .ok()
                 });
-            match made {
+            let buf = match made {
                 Some(raw) => self
                     .device
                     .create_buffer_from_hal::<wgpu::hal::api::Vulkan>(raw, &desc),
                 None => self.device.create_buffer(&desc),
+            };
+            if self.poison_written {
+                self.queue.write_buffer(&buf, 0, &vec![0xa5; size as usize]);
             }
+            buf
         }
     }
 

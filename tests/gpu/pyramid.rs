@@ -443,6 +443,30 @@ fn payload_windows_give_the_same_pyramid() {
     }
 }
 
+/// The buffers the build makes without wgpu's zero fill (`GpuContext::storage_written`: the
+/// overlap lists, the payload's scratch, the word ranks, every level's payload) are written
+/// before they are read: filled with a non-zero pattern first, the pyramid is the same, in one
+/// window from the recorded list, in windows from the regrouped list and in walked windows.
+#[test]
+fn buffers_made_without_zeros_are_written_before_they_are_read() {
+    let mesh = Mesh::load_obj(std::path::Path::new("assets/bamboo.obj")).unwrap();
+    let m = GridMesh::fit(&mesh, 288).unwrap();
+    let one = gpu_pyramid(&m);
+    let mut g = gpu();
+    for cap in [None, Some(2_400_000u64), Some(4_000_000)] {
+        g.ctx.set_binding_cap(cap).unwrap();
+        g.ctx.set_poison_written(true);
+        let built = hitex::texture::pyramid::build(&g.ctx, &g.pipes, &m);
+        g.ctx.set_poison_written(false);
+        g.ctx.set_binding_cap(None).unwrap();
+        let poisoned = built.unwrap().download(&g.ctx).unwrap();
+        assert!(
+            one == poisoned,
+            "a pattern in unwritten memory changed the pyramid ({cap:?})"
+        );
+    }
+}
+
 /// Whether the payload stage walked the triangle×brick pairs itself (its pass list says so).
 fn walked_the_pairs(p: &hitex::texture::pyramid::GpuPyramid) -> bool {
     let has = |n: &str| p.gpu_ms.iter().any(|(k, _)| k.ends_with(n));
