@@ -31,7 +31,8 @@ struct ReduceParams {
 @group(0) @binding(7) var<storage, read> parent_index: array<u32>;
 @group(0) @binding(8) var<storage, read_write> parent_masks: array<atomic<u32>>;
 @group(0) @binding(9) var<storage, read> parent_slot_brick: array<u32>;
-@group(0) @binding(10) var<storage, read> parent_offsets: array<u32>;
+// Per parent slot and mask word, the number of the word's first voxel (word_ranks).
+@group(0) @binding(10) var<storage, read> parent_ranks: array<u32>;
 //@paged payload_out read_write 11 1
 // parent_masks again as plain words, for reduce_payload, which only reads them: llvmpipe runs an
 // atomic load lane by lane. No entry point touches both views.
@@ -250,12 +251,9 @@ fn reduce_cells(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (s >= rp.parent_bricks.w) {
         return;
     }
+    var r = parent_ranks[i];
+    var m = parent_mask_words[i];
     let w = i % BRICK_WORDS;
-    var r = parent_offsets[s];
-    for (var k = 0u; k < w; k++) {
-        r += countOneBits(parent_mask_words[s * BRICK_WORDS + k]);
-    }
-    var m = parent_mask_words[s * BRICK_WORDS + w];
     while (m != 0u) {
         parent_cells[r] = (s << 9u) | (w * 32u + firstTrailingBit(m));
         m &= m - 1u;

@@ -42,12 +42,14 @@ pub struct PayloadParams {
 }
 
 /// Computes the level-0 payload into `vox.level.payload`. `albedo`: per-triangle RGBA8, or None
-/// when the scene's albedo is uniform (the pyramid then carries no albedo channel).
+/// when the scene's albedo is uniform (the pyramid then carries no albedo channel). `ranks`:
+/// level 0's word ranks (`pool::word_ranks`).
 pub fn compute(
     ctx: &GpuContext,
     pipes: &Pipelines,
     mesh: &GridMesh,
     vox: &mut Voxelized,
+    ranks: &wgpu::Buffer,
     albedo: Option<&[u32]>,
     prof: &mut Profiler,
 ) -> Result<()> {
@@ -123,12 +125,6 @@ pub fn compute(
             Some((list, _)) => list,
             None => ctx.storage_written("hit list", 3 * max_h * 4),
         };
-        let ranks = {
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            let r = crate::build::pool::word_ranks(ctx, &pipes.ranks, &mut enc, prof, level);
-            ctx.queue.submit([enc.finish()]);
-            r
-        };
         let mut hit_lo = 0u64;
         // Two slab words per voxel, then the hit count.
         let slab_bounds = ctx.storage("slab scratch", (max_v * 2 + 1) * 4);
@@ -166,7 +162,7 @@ pub fn compute(
                 ctx,
                 &[
                     &i.params, &i.vertices, &i.indices, &i.offsets, &level.index, &level.masks,
-                    &ranks, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
+                    ranks, &coverage, &sums, &tri_albedo, payload.page(0), &wbuf, &hits,
                     &level.slot_brick, &list_buf, &coverage, &sums, &slab_bounds,
                 ],
                 &[&payload.bound(stage.pages)],

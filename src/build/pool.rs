@@ -174,14 +174,14 @@ pub fn allocate(
     Ok((level, flagged.flags))
 }
 
-/// Records the ranks pass over `level` alone: per slot and mask word, the number of the word's
+/// Runs the ranks pass over `level` alone: per slot and mask word, the number of the word's
 /// first voxel in the level's compact list, so a voxel's number is one lookup plus the rank of
-/// its bit within its word (the payload's overlaps and the reduction's children; a loop over the
-/// words before it cost each of them up to 16 loads).
+/// its bit within its word (the payload's overlaps, the reduction's children and its voxel list;
+/// a loop over the words before it cost each of them up to 16 loads). Made once per level: the
+/// level's payload and reduction both take it.
 pub fn word_ranks(
     ctx: &GpuContext,
     ranks_stage: &Stage,
-    enc: &mut wgpu::CommandEncoder,
     prof: &mut Profiler,
     level: &GpuLevel,
 ) -> wgpu::Buffer {
@@ -194,6 +194,8 @@ pub fn word_ranks(
         },
     );
     let bg = ranks_stage.bind(ctx, &[&rp, &level.masks, &level.offsets, &out]);
-    ranks_stage.dispatch(enc, prof, "mask_ranks", &bg, level.bricks as u64);
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    ranks_stage.dispatch(&mut enc, prof, "mask_ranks", &bg, level.bricks as u64);
+    ctx.queue.submit([enc.finish()]);
     out
 }

@@ -21,15 +21,17 @@ pub struct ReduceParams {
     pub flags: [u32; 4],
 }
 
-/// Reduces `child` (level k) into level k+1 of the same origin.
+/// Reduces `child` (level k, whose word ranks are `child_ranks`: `pool::word_ranks`) into level
+/// k+1 of the same origin; returns it with its own word ranks, for the next level.
 pub fn reduce(
     ctx: &GpuContext,
     pipes: &Pipelines,
     child: &GpuLevel,
+    child_ranks: &wgpu::Buffer,
     k1: u32,
     level0: crate::texture::grid::Grid,
     prof: &mut Profiler,
-) -> Result<GpuLevel> {
+) -> Result<(GpuLevel, wgpu::Buffer)> {
     let pgrid = level0.level(k1);
     let has_albedo = child.stride > crate::texture::format::PAYLOAD_WORDS;
     // A parent level has no more voxels than its child, so the child's page count serves both.
@@ -57,12 +59,6 @@ pub fn reduce(
             let none_w = ctx.storage("none (write)", 64);
             let none_paged = Paged::new(ctx, "none (write)", 16, shift);
             let pbuf = ctx.uniform("reduce params", &params);
-            let child_ranks = {
-                let mut enc = ctx.device.create_command_encoder(&Default::default());
-                let r = crate::build::pool::word_ranks(ctx, &pipes.ranks, &mut enc, prof, child);
-                ctx.queue.submit([enc.finish()]);
-                r
-            };
             let no_cells = ctx.storage("no cells yet", 64);
             let bind =
                 |p: &wgpu::Buffer, l: [&wgpu::Buffer; 4], out: &Paged, cells: &wgpu::Buffer| {
@@ -73,7 +69,7 @@ pub fn reduce(
                             &child.index,
                             &child.masks,
                             &child.slot_brick,
-                            &child_ranks,
+                            child_ranks,
                             child.payload.page(0),
                             &flags,
                             l[0],
@@ -123,6 +119,7 @@ pub fn reduce(
                 level.voxels as u64 * child.stride as u64,
                 shift,
             );
+            let ranks = crate::build::pool::word_ranks(ctx, &pipes.ranks, prof, &level);
             params.parent_bricks[3] = level.bricks;
             params.flags[1] = level.voxels;
             let pbuf = ctx.uniform("reduce params", &params);
@@ -130,12 +127,7 @@ pub fn reduce(
             let cells = ctx.storage_written("parent cells", level.voxels as u64 * 4);
             let bg = bind(
                 &pbuf,
-                [
-                    &level.index,
-                    &level.masks,
-                    &level.slot_brick,
-                    &level.offsets,
-                ],
+                [&level.index, &level.masks, &level.slot_brick, &ranks],
                 &level.payload,
                 &cells,
             );
@@ -144,7 +136,7 @@ pub fn reduce(
             stage.dispatch(&mut enc, prof, "reduce_cells", &bg, words);
             stage.dispatch(&mut enc, prof, "reduce_payload", &bg, level.voxels as u64);
             ctx.queue.submit([enc.finish()]);
-            Ok(level)
+            Ok((level, ranks))
         })
     })?
 }

@@ -141,7 +141,16 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     Footprint::of(&vox.level.download_pool(ctx)?, stride).check(ctx)?;
     wall.push(("voxelize".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
-    crate::build::payload::compute(ctx, pipes, mesh, &mut vox, albedo.as_deref(), &mut prof)?;
+    let mut ranks = crate::build::pool::word_ranks(ctx, &pipes.ranks, &mut prof, &vox.level);
+    crate::build::payload::compute(
+        ctx,
+        pipes,
+        mesh,
+        &mut vox,
+        &ranks,
+        albedo.as_deref(),
+        &mut prof,
+    )?;
     ctx.wait()?;
     wall.push(("payload".to_string(), t.elapsed().as_secs_f64() * 1e3));
     let t = Instant::now();
@@ -149,15 +158,17 @@ pub fn build(ctx: &GpuContext, pipes: &Pipelines, mesh: &GridMesh) -> Result<Gpu
     let mut levels = vec![vox.level];
     for k in 1..level_count(mesh.grid) {
         prof.scope = format!("L{k}/");
-        let next = crate::build::reduce::reduce(
+        let (next, next_ranks) = crate::build::reduce::reduce(
             ctx,
             pipes,
             levels.last().unwrap(),
+            &ranks,
             k,
             mesh.grid,
             &mut prof,
         )?;
         levels.push(next);
+        ranks = next_ranks;
     }
     ctx.wait()?;
     wall.push(("reduce".to_string(), t.elapsed().as_secs_f64() * 1e3));
