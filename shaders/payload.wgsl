@@ -59,48 +59,13 @@ const SLAB_BIAS: i32 = 0x1000000;
 
 
 var<private> slot: u32;
-// The brick's occupancy words and, per word, the count of set bits before it (for ranks), kept
-// in vec4 lanes: llvmpipe spills private arrays to memory.
-var<private> mword: array<vec4<u32>, 4>;
-var<private> mprefix: array<vec4<u32>, 4>;
 
 fn pair_begin() -> bool {
     slot = brick_index[pair_brick];
-    if (slot == EMPTY || slot < wp.slot_lo || slot >= wp.slot_hi) {
-        return false;
-    }
-    var run = 0u;
-    for (var q = 0u; q < 4u; q++) {
-        var w = vec4<u32>(0u);
-        var p = vec4<u32>(0u);
-        for (var c = 0u; c < 4u; c++) {
-            w[c] = masks[slot * BRICK_WORDS + 4u * q + c];
-            p[c] = run;
-            run += countOneBits(w[c]);
-        }
-        mword[q] = w;
-        mprefix[q] = p;
-    }
-    return true;
+    return slot != EMPTY && slot >= wp.slot_lo && slot < wp.slot_hi;
 }
 
 fn pair_end() {}
-
-// Place of `bit` in the compact voxel list of `slot`.
-fn voxel_rank(bit: u32) -> u32 {
-    let w = bit >> 5u;
-    let q = w >> 2u;
-    let c = w & 3u;
-    var word = 0u;
-    var before = 0u;
-    switch q {
-        case 0u: { word = mword[0][c]; before = mprefix[0][c]; }
-        case 1u: { word = mword[1][c]; before = mprefix[1][c]; }
-        case 2u: { word = mword[2][c]; before = mprefix[2][c]; }
-        default: { word = mword[3][c]; before = mprefix[3][c]; }
-    }
-    return before + countOneBits(word & ((1u << (bit & 31u)) - 1u));
-}
 
 // The closed half-plane A·u + B(v) >= 0, B(v) = B0 + Bv·v, as a bound on u that is linear in v:
 // u >= α + β·v (kind 1), u <= α + β·v (kind −1), or, when A = 0, the row condition
@@ -192,7 +157,7 @@ fn fix(x: f32) -> i32 {
 // active SIMD lanes; payload_raster then takes one overlap per invocation.
 fn pair_hit(l: vec3<i32>) -> bool {
     let bit = u32(l.x) + BRICK * (u32(l.y) + BRICK * u32(l.z));
-    let vi = word_ranks[slot * BRICK_WORDS] + voxel_rank(bit) - wp.voxel_lo;
+    let vi = voxel_of((slot << 9u) | bit);
     let h = atomicAdd(&slab_bounds[arrayLength(&slab_bounds) - 1u], 1u);
     if (h < wp.hit_capacity) {
         hits[3u * h] = pair_tri;
