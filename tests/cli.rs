@@ -83,6 +83,20 @@ fn bad_input_is_one_line_and_exit_2() {
         "--resolution 1000000",
     );
     expect_error(&["stats", &ok, "--resolution", "abc"], "invalid value");
+    let png = d.join("t.png");
+    let png = png.to_str().unwrap();
+    expect_error(
+        &["render", &ok, "--size", "8x8", "--trace", "8,0", "-o", png],
+        "--trace 8,0: outside the 8x8 image",
+    );
+    expect_error(
+        &["render", &ok, "--trace", "3x4", "-o", png],
+        "expected X,Y",
+    );
+    expect_error(
+        &["render", &ok, "--method", "raster", "--trace", "1,1", "-o", png],
+        "needs --method cone",
+    );
     let fake = write(&d, "fake.htex", b"HITEX3D\0\x01\0\0\0garbage");
     expect_error(&["stats", &fake], "not a usable hitex pyramid");
     expect_error(
@@ -967,4 +981,52 @@ fn what_does_not_fit_is_counted_before_the_payload() {
         assert_eq!(err.lines().count(), 1, "{err}");
         assert!(err.contains("HITEX_MAX_BINDING"), "{err}");
     }
+}
+
+/// `render --trace X,Y` prints what the mirror's cone composited at that pixel: as a table, or in
+/// `--json` beside the render's keys, with the shader's pixel to compare.
+#[test]
+fn trace_prints_the_pixels_march() {
+    let d = tmpdir("trace");
+    let ok = write(
+        &d,
+        "tet.obj",
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n",
+    );
+    let png = d.join("t.png");
+    let base = [
+        "render",
+        ok.as_str(),
+        "--resolution",
+        "32",
+        "--size",
+        "16x16",
+        "--trace",
+        "8,8",
+        "--trace",
+        "0,0",
+        "-o",
+        png.to_str().unwrap(),
+    ];
+    let (code, out, err) = hitex(&base);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("pixel 8,8: mirror rgba") && out.contains("pixel 0,0:"), "{out}");
+    let mut json = base.to_vec();
+    json.push("--json");
+    let (code, out, err) = hitex(&json);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let t = j["traces"].as_array().unwrap();
+    assert_eq!(t.len(), 2);
+    let centre = &t[0];
+    let c = centre["composites"].as_array().unwrap();
+    assert!(!c.is_empty(), "the tetrahedron covers the centre: {centre}");
+    let alpha: f64 = c.iter().map(|c| c["alpha"].as_f64().unwrap()).sum();
+    let (m, s) = (&centre["mirror_rgba"], &centre["shader_rgba"]);
+    assert!((alpha - m[3].as_f64().unwrap()).abs() < 2e-3, "{centre}");
+    for i in 0..4 {
+        let (a, b) = (m[i].as_f64().unwrap(), s[i].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-3, "mirror {m} against shader {s}");
+    }
+    assert!(t[1]["composites"].as_array().unwrap().is_empty(), "the corner is empty");
 }

@@ -181,6 +181,64 @@ struct March {
     hit_level: u32,
     hit_size: f32,
     hit_n: Vec3,
+    /// Every voxel composited, when the march is traced (`trace_pixel`); empty otherwise.
+    log: Vec<Composite>,
+}
+
+/// How a traced voxel was met (the shader's cases in `run_step`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Met {
+    /// One sheet, along its normal axis where the ray crosses its plane.
+    Sheet,
+    /// A thicker voxel's layer along the ray's dominant axis, once per layer.
+    Layer,
+    /// A thicker neighbour's layer, read from the empty voxel beside it (`beam_neighbour`).
+    Neighbour,
+    /// A wall entered from its far side, along the axis it closes.
+    Wall,
+}
+
+/// One voxel the traced march composited: what a developer needs to tell why a pixel came out
+/// as it did (which voxel, which case, how much of the beam it closed, how it was shaded).
+#[derive(Clone, Debug)]
+pub struct Composite {
+    /// The instance and the level read.
+    pub instance: u32,
+    /// Level of the voxel.
+    pub level: u32,
+    /// The voxel in that level's grid (the neighbour's where one stood in).
+    pub voxel: [i32; 3],
+    /// Distance along the ray (world units) where the step began.
+    pub t: f32,
+    /// The case that composited it.
+    pub met: Met,
+    /// The axis composited along.
+    pub axis: u32,
+    /// Beam samples (of 32) the read closed, thickening included; None in the ablations.
+    pub closed: Option<u32>,
+    /// Opacity this voxel added to the pixel, and the transmittance left after it.
+    pub alpha: f32,
+    /// Transmittance left after it.
+    pub transmittance: f32,
+    /// The visible normal it was shaded with (world), and how far the normals behind it agree.
+    pub normal: Vec3,
+    /// Resultant length of the normals behind `normal` (1: one orientation).
+    pub spread: f32,
+    /// n·l and the diffuse factor `diffuse` made of it.
+    pub n_dot_l: f32,
+    /// The prefiltered max(0, n·l) the sun term used.
+    pub diffuse: f32,
+}
+
+/// A pixel as the mirror renders it, with its march (`trace_pixel`).
+#[derive(Clone, Debug)]
+pub struct PixelTrace {
+    /// The voxels composited along the view ray, front to back.
+    pub composites: Vec<Composite>,
+    /// The sun's visibility at the pixel's hit (1 without shadows).
+    pub visibility: f32,
+    /// The pixel: linear premultiplied RGBA, as `render` gives it.
+    pub rgba: [f32; 4],
 }
 
 const ACTIVE: usize = crate::model::march::ACTIVE as usize;
@@ -213,6 +271,8 @@ struct Ctx<'a> {
     inst: Vec<InstanceGpu>,
     rp: RenderParams,
     cells: Vec<u32>,
+    /// Log every composited voxel of the view ray (`trace_pixel`).
+    trace: bool,
 }
 
 /// The per-ray state: the march's accumulators and its active instances.
@@ -588,6 +648,7 @@ impl Ctx<'_> {
         };
         let before = r.st.transmittance();
         let mut gathered: Option<(Vec3, f32)> = None;
+        let mut closed = None;
         let exponential = self.rp.flags[0] == 1;
         if beside_wall && (exponential || self.rp.flags[1] == 1) {
             r.st.composite(rho3[a as usize], u32::MAX, a, key, depth);
@@ -642,6 +703,7 @@ impl Ctx<'_> {
                 );
             }
             gathered = n;
+            closed = Some(bits.count_ones());
             r.st.composite(rho3[a as usize], bits, a, key, depth);
         } else {
             // The exponential ablation: ρ alone.
@@ -681,7 +743,33 @@ impl Ctx<'_> {
             } * v3(ins.tint);
             let alpha = before - after;
             let l = v3(self.rp.sun);
-            r.m.sun += alpha * alb * self.rp.sun[3] * diffuse(n, spread, -r.d, l);
+            let lit = diffuse(n, spread, -r.d, l);
+            r.m.sun += alpha * alb * self.rp.sun[3] * lit;
+            if self.trace {
+                r.m.log.push(Composite {
+                    instance: a_j.inst,
+                    level: k,
+                    voxel: v,
+                    t: t * sh,
+                    met: if beside_wall {
+                        Met::Wall
+                    } else if nb.is_some() {
+                        Met::Neighbour
+                    } else if sheet {
+                        Met::Sheet
+                    } else {
+                        Met::Layer
+                    },
+                    axis: a,
+                    closed,
+                    alpha,
+                    transmittance: after,
+                    normal: n,
+                    spread,
+                    n_dot_l: n.dot(l),
+                    diffuse: lit,
+                });
+            }
             r.m.amb += alpha * alb * self.rp.albedo[3];
             if r.m.hit_t < 0.0 && after <= 0.5 {
                 r.m.hit_t = t * ins.rot0[3];
@@ -740,6 +828,7 @@ impl Ctx<'_> {
                 hit_level: 0,
                 hit_size: 0.0,
                 hit_n: Vec3::ZERO,
+                log: Vec::new(),
             },
             st: State::new(self.rp.flags[0] | self.rp.flags[1] != 0),
             steps: 0,
@@ -907,6 +996,11 @@ impl Ctx<'_> {
     }
 
     fn pixel(&self, px: f32, py: f32) -> [f32; 4] {
+        self.traced(px, py).rgba
+    }
+
+    /// The pixel at (px, py) with its view ray's march (logged when `self.trace`).
+    fn traced(&self, px: f32, py: f32) -> PixelTrace {
         let d = self.ray_dir(px, py);
         let m = self.march(Vec3::ZERO, d, 0.0, true);
         let mut v = 1.0;
@@ -918,7 +1012,11 @@ impl Ctx<'_> {
             v = self.march(start, l, m.hit_size, false).t;
         }
         let c = m.sun * v + m.amb;
-        [c.x, c.y, c.z, 1.0 - m.t]
+        PixelTrace {
+            composites: m.log,
+            visibility: v,
+            rgba: [c.x, c.y, c.z, 1.0 - m.t],
+        }
     }
 }
 
@@ -937,25 +1035,38 @@ pub fn render(p: &Pyramid, s: &Settings) -> Vec<[f32; 4]> {
 /// Renders a scene of instances on the CPU, as the shader does.
 pub fn render_instanced(scene: &Instanced, s: &Settings) -> Vec<[f32; 4]> {
     use rayon::prelude::*;
-    let top = top_grid(scene);
-    // The mirror reads the pyramids themselves; the shader's texture table is all it needs.
-    let textures = texture_table(&scene.shapes()).unwrap_or_default();
-    let ctx = Ctx {
-        tex: scene
-            .pyramids
-            .iter()
-            .map(|p| Texture {
-                p,
-                idx: p.levels.iter().map(LevelIndex::new).collect(),
-            })
-            .collect(),
-        inst: records(&scene.grids(), &scene.instances, s.camera.eye),
-        rp: params(&textures, scene.instances.len(), &top, s),
-        cells: top.cells,
-    };
+    let ctx = Ctx::new(scene, s, false);
     let (w, h) = (s.camera.width, s.camera.height);
     (0..w * h)
         .into_par_iter()
         .map(|i| ctx.pixel((i % w) as f32 + 0.5, (i / w) as f32 + 0.5))
         .collect()
+}
+
+/// Pixel (x, y) of `render_instanced` (row 0 at the top) with every voxel its view ray
+/// composited: the per-pixel trace to diagnose an image by (`hitex render --trace`).
+pub fn trace_pixel(scene: &Instanced, s: &Settings, x: u32, y: u32) -> PixelTrace {
+    Ctx::new(scene, s, true).traced(x as f32 + 0.5, y as f32 + 0.5)
+}
+
+impl<'a> Ctx<'a> {
+    fn new(scene: &'a Instanced, s: &Settings, trace: bool) -> Self {
+        let top = top_grid(scene);
+        // The mirror reads the pyramids themselves; the shader's texture table is all it needs.
+        let textures = texture_table(&scene.shapes()).unwrap_or_default();
+        Ctx {
+            tex: scene
+                .pyramids
+                .iter()
+                .map(|p| Texture {
+                    p,
+                    idx: p.levels.iter().map(LevelIndex::new).collect(),
+                })
+                .collect(),
+            inst: records(&scene.grids(), &scene.instances, s.camera.eye),
+            rp: params(&textures, scene.instances.len(), &top, s),
+            cells: top.cells,
+            trace,
+        }
+    }
 }

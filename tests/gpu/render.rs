@@ -360,3 +360,66 @@ fn hard_views_give_finite_images() {
         }
     }
 }
+
+/// The per-pixel trace (`hitex render --trace`) is the mirror's own pixel: the same RGBA, and
+/// the opacities it lists, front to back with the transmittance falling, add up to the pixel's
+/// alpha (up to the march's stop at T_MIN). So a trace explains the image it was taken from.
+#[test]
+fn a_pixel_trace_is_the_mirrors_pixel() {
+    use hitex::cpu::cone_march::{render, trace_pixel, Met};
+    use hitex::model::march::T_MIN;
+    use hitex::render::march_layout::Instanced;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let mesh = hitex::texture::mesh::Mesh::load_obj(&path).unwrap();
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, 64).unwrap());
+    let (lo, hi) = mesh.bbox().unwrap();
+    let cam = Camera::default_for(lo, hi, false, 40.0, 32, 32);
+    let mut met = [0usize; 4];
+    let mut traced = 0;
+    for (level, shadows, model) in [
+        (None, false, Model::Correlated),
+        (Some(2), true, Model::Correlated),
+        (None, true, Model::Exponential),
+    ] {
+        let s = Settings {
+            level,
+            model,
+            light: hitex::render::light::Light::shadows(shadows),
+            ..settings(cam)
+        };
+        let img = render(&p, &s);
+        let scene = Instanced::single(&p);
+        for y in 0..32u32 {
+            for x in 0..32u32 {
+                let t = trace_pixel(&scene, &s, x, y);
+                let px = img[(y * 32 + x) as usize];
+                assert_eq!(t.rgba, px, "pixel {x},{y}: the trace is not the mirror's pixel");
+                let mut last = 1.0f32;
+                for c in &t.composites {
+                    assert!(
+                        c.transmittance <= last + 1e-6 && c.alpha >= -1e-6,
+                        "pixel {x},{y}: transmittance rose: {:?}",
+                        t.composites
+                    );
+                    last = c.transmittance;
+                    met[c.met as usize] += 1;
+                    assert_eq!(c.closed.is_none(), model == Model::Exponential);
+                }
+                let sum: f32 = t.composites.iter().map(|c| c.alpha).sum();
+                assert!(
+                    (sum - px[3]).abs() <= T_MIN + 1e-5,
+                    "pixel {x},{y}: opacities add to {sum}, the pixel's alpha is {}",
+                    px[3]
+                );
+                assert!((0.0..=1.0).contains(&t.visibility));
+                traced += usize::from(!t.composites.is_empty());
+            }
+        }
+    }
+    eprintln!("traced {traced} covered pixels; sheet / layer / neighbour / wall: {met:?}");
+    assert!(traced > 3 * 100, "only {traced} pixels composited anything");
+    assert!(
+        met[Met::Sheet as usize] > 0 && met[Met::Layer as usize] > 0,
+        "the bamboo meets both sheets and layers: {met:?}"
+    );
+}

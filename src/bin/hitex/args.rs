@@ -217,9 +217,23 @@ pub struct RenderArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Trace pixel X,Y (column, row from the top; repeatable): every voxel the CPU mirror's
+    /// cone composited there, how it was met and shaded (cone only).
+    #[arg(long, value_parser = parse_pixel)]
+    pub trace: Vec<(u32, u32)>,
     /// The image to write (.png: sRGB, straight alpha; .exr: linear, premultiplied).
     #[arg(short = 'o', long)]
     pub out: PathBuf,
+}
+
+/// `X,Y`: a pixel's column and row.
+fn parse_pixel(s: &str) -> Result<(u32, u32), String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("'{s}': expected X,Y"))?;
+    let x = x.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
+    let y = y.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
+    Ok((x, y))
 }
 
 #[cfg(feature = "viewer")]

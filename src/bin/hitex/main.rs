@@ -387,9 +387,15 @@ fn render(a: RenderArgs) -> Result<()> {
         }
     }
     a.look.check()?;
+    if !a.trace.is_empty() && a.method != Method::Cone {
+        bail!("--trace follows the cone march; it needs --method cone");
+    }
+    let (w, h) = a.size;
+    if let Some((x, y)) = a.trace.iter().find(|(x, y)| *x >= w || *y >= h) {
+        bail!("--trace {x},{y}: outside the {w}x{h} image");
+    }
     let (mut textures, name) = load(a.scene.clone())?;
     let (lo, hi) = textures.world_box();
-    let (w, h) = a.size;
     let mut camera = Camera::default_for(lo, hi, a.up_axis == UpAxis::Z, a.fov_y, w, h);
     camera.eye = a.eye.unwrap_or(camera.eye);
     camera.target = a.target.unwrap_or(camera.target);
@@ -498,10 +504,79 @@ fn render(a: RenderArgs) -> Result<()> {
         json["levels_used"] = json!([k0, k1]);
         json["render_gpu_ms"] = json!(gpu_ms);
         json["scene_bytes"] = json!(gs.bytes);
+        if !a.trace.is_empty() {
+            textures.download(&ctx)?;
+            let scene = textures.instanced()?;
+            let mut traces = Vec::new();
+            for &(x, y) in &a.trace {
+                let t = hitex::cpu::cone_march::trace_pixel(&scene, &settings, x, y);
+                let shader = img[(y * w + x) as usize];
+                if a.json {
+                    traces.push(trace_json(x, y, &t, shader));
+                } else {
+                    print!("{}", trace_table(x, y, &t, shader));
+                }
+            }
+            json["traces"] = json!(traces);
+        }
     }
     if a.json {
         json["total_ms"] = json!(t_all.elapsed().as_secs_f64() * 1e3);
         println!("{json}");
     }
     Ok(())
+}
+
+/// One traced pixel as a table: the pixel (mirror and shader), then a row per composited voxel.
+fn trace_table(x: u32, y: u32, t: &hitex::cpu::cone_march::PixelTrace, shader: [f32; 4]) -> String {
+    let f4 = |p: [f32; 4]| format!("{:.4} {:.4} {:.4} {:.4}", p[0], p[1], p[2], p[3]);
+    let mut s = format!(
+        "pixel {x},{y}: mirror rgba {} (shader {}), sun visibility {:.3}\n",
+        f4(t.rgba),
+        f4(shader),
+        t.visibility
+    );
+    s.push_str("  inst level voxel              t          met        axis closed alpha  T      normal                   spread n·l    diffuse\n");
+    for c in &t.composites {
+        let closed = c.closed.map_or("-".to_string(), |n| n.to_string());
+        s.push_str(&format!(
+            "  {:<4} {:<5} {:<18} {:<10.4} {:<10} {:<4} {:<6} {:<6.3} {:<6.3} {:<24} {:<6.3} {:<6.3} {:.3}\n",
+            c.instance,
+            c.level,
+            format!("{},{},{}", c.voxel[0], c.voxel[1], c.voxel[2]),
+            c.t,
+            format!("{:?}", c.met).to_lowercase(),
+            c.axis,
+            closed,
+            c.alpha,
+            c.transmittance,
+            format!("{:.3},{:.3},{:.3}", c.normal.x, c.normal.y, c.normal.z),
+            c.spread,
+            c.n_dot_l,
+            c.diffuse
+        ));
+    }
+    s
+}
+
+/// One traced pixel for `--json`.
+fn trace_json(
+    x: u32,
+    y: u32,
+    t: &hitex::cpu::cone_march::PixelTrace,
+    shader: [f32; 4],
+) -> serde_json::Value {
+    json!({
+        "pixel": [x, y],
+        "mirror_rgba": t.rgba,
+        "shader_rgba": shader,
+        "sun_visibility": t.visibility,
+        "composites": t.composites.iter().map(|c| json!({
+            "instance": c.instance, "level": c.level, "voxel": c.voxel, "t": c.t,
+            "met": format!("{:?}", c.met).to_lowercase(), "axis": c.axis, "closed": c.closed,
+            "alpha": c.alpha, "transmittance": c.transmittance,
+            "normal": [c.normal.x, c.normal.y, c.normal.z], "spread": c.spread,
+            "n_dot_l": c.n_dot_l, "diffuse": c.diffuse,
+        })).collect::<Vec<_>>(),
+    })
 }
