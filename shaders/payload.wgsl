@@ -233,6 +233,11 @@ fn payload_raster(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (an.z > tiny) {
         counts.z = raster_piece(p0, p1, p2, n, base + 16u);
     }
+    // A triangle collinear in f32 (a near-degenerate one, fine in f64) covers no sample; its
+    // zero normal must not reach normalize, whose NaN the sums would take as an integer.
+    if (counts.x + counts.y + counts.z == 0u) {
+        return;
+    }
     // Piece area from the samples along the dominant axis (projected area / |cos|).
     let nn = normalize(n);
     var area = 0.0;

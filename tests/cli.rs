@@ -94,7 +94,9 @@ fn bad_input_is_one_line_and_exit_2() {
         "expected X,Y",
     );
     expect_error(
-        &["render", &ok, "--method", "raster", "--trace", "1,1", "-o", png],
+        &[
+            "render", &ok, "--method", "raster", "--trace", "1,1", "-o", png,
+        ],
         "needs --method cone",
     );
     let fake = write(&d, "fake.htex", b"HITEX3D\0\x01\0\0\0garbage");
@@ -1010,7 +1012,10 @@ fn trace_prints_the_pixels_march() {
     ];
     let (code, out, err) = hitex(&base);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("pixel 8,8: mirror rgba") && out.contains("pixel 0,0:"), "{out}");
+    assert!(
+        out.contains("pixel 8,8: mirror rgba") && out.contains("pixel 0,0:"),
+        "{out}"
+    );
     let mut json = base.to_vec();
     json.push("--json");
     let (code, out, err) = hitex(&json);
@@ -1028,5 +1033,8 @@ fn trace_prints_the_pixels_march() {
         let (a, b) = (m[i].as_f64().unwrap(), s[i].as_f64().unwrap());
         assert!((a - b).abs() < 1e-3, "mirror {m} against shader {s}");
     }
-    assert!(t[1]["composites"].as_array().unwrap().is_empty(), "the corner is empty");
+    assert!(
+        t[1]["composites"].as_array().unwrap().is_empty(),
+        "the corner is empty"
+    );
 }

@@ -246,3 +246,127 @@ fn bad_meshes_are_clear_errors() {
     let e = oob.validate().unwrap_err().to_string();
     assert!(e.contains("oob.obj"), "{e}");
 }
+
+/// Issue "Foliage-accurate aggregates", bad input: near-degenerate triangles (area 10⁻¹² voxel²,
+/// aspect 10⁶) and 10⁶ slivers (aspect 10⁶) inside partly covered cells. A plane covers the
+/// left half of a row of cells; the slivers and the near-degenerate triangles lie in those same
+/// cells and add almost no area. Every level must keep the plane's coverage and orientation —
+/// finite, in [0, 1], the normal still the plane's — and render finite images: a NaN or an
+/// overflow from a sliver's normal or area would poison the sums it joins.
+#[test]
+fn slivers_and_near_degenerate_triangles_keep_coverage_at_every_level() {
+    use crate::pyramid::voxels;
+    let mut rng = hitex::gen::rng::SplitMix64(16);
+    let mut pos: Vec<[f64; 3]> = Vec::new();
+    let mut tris: Vec<[u32; 3]> = Vec::new();
+    let mut push = |pos: &mut Vec<[f64; 3]>, t: [[f64; 3]; 3]| {
+        let b = pos.len() as u32;
+        pos.extend(t);
+        tris.push([b, b + 1, b + 2]);
+    };
+    // The plane z = 8.25 over x ∈ [4, 8.5], y ∈ [4, 12]: cells x = 8 are half covered.
+    let (z, x1) = (8.25, 8.5);
+    push(&mut pos, [[4.0, 4.0, z], [x1, 4.0, z], [x1, 12.0, z]]);
+    push(&mut pos, [[4.0, 4.0, z], [x1, 12.0, z], [4.0, 12.0, z]]);
+    // 10⁶ slivers in the half-covered cells (8, 4..12, 8): length up to 0.4, width 10⁻⁶ of it.
+    let slivers = 1_000_000;
+    for i in 0..slivers {
+        let y0 = 4.0 + (i % 8) as f64;
+        let p0 = [
+            8.05 + 0.4 * rng.unit(),
+            y0 + 0.05 + 0.5 * rng.unit(),
+            8.05 + 0.5 * rng.unit(),
+        ];
+        let dir = [rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5];
+        let len = 0.4 * rng.unit() / (dir.iter().map(|c| c * c).sum::<f64>().sqrt() + 1e-9);
+        let p1 = [0, 1, 2].map(|a| p0[a] + dir[a] * len);
+        let w = 1e-6 * len;
+        let p2 = [0, 1, 2].map(|a| 0.5 * (p0[a] + p1[a]) + if a == 0 { w } else { 0.0 });
+        push(&mut pos, [p0, p1, p2]);
+    }
+    // 10⁴ near-degenerate triangles: long side 1.4·10⁻³, height 1.4·10⁻⁹ (area 10⁻¹²).
+    for i in 0..10_000 {
+        let y0 = 4.0 + (i % 8) as f64;
+        let p0 = [
+            8.1 + 0.3 * rng.unit(),
+            y0 + 0.1 + 0.8 * rng.unit(),
+            8.1 + 0.8 * rng.unit(),
+        ];
+        let (l, h) = (1.414e-3, 1.414e-9);
+        push(
+            &mut pos,
+            [
+                p0,
+                [p0[0] + l, p0[1], p0[2]],
+                [p0[0] + 0.5 * l, p0[1] + h, p0[2]],
+            ],
+        );
+    }
+    let mesh = Mesh::from_triangles("slivers", pos, tris);
+    let grid = Grid::explicit([0.0; 3], 1.0, [16; 3]).unwrap();
+    let m = GridMesh::new(&mesh, grid).unwrap();
+    let p = gpu_pyramid(&m);
+    // Level 0 against its mirror (f64), which the slivers do not trouble.
+    let mirror = hitex::cpu::payload::level0(&m, &p.levels[0].pool);
+    let (max_d, _, _, angle, _, _) = crate::pyramid::agreement(&p.levels[0], &mirror);
+    eprintln!("slivers: level 0 GPU vs mirror: max |Δρ| {max_d}/255, max normal angle {angle:.2}°");
+    assert!(
+        max_d <= 2 && angle <= 3.0,
+        "GPU and mirror part: |Δρ| {max_d}/255, {angle:.2}°"
+    );
+    for (k, level) in p.levels.iter().enumerate() {
+        let s = 1i64 << k;
+        let vox = voxels(level);
+        assert!(!vox.is_empty(), "level {k} is empty");
+        for (x, v) in &vox {
+            for a in 0..3 {
+                assert!(
+                    (0.0..=1.0).contains(&v.rho[a]) && v.normal[a].iter().all(|c| c.is_finite()),
+                    "level {k} voxel {x:?}: {v:?}"
+                );
+            }
+            assert!((0.0..=1.0).contains(&v.iso), "level {k} voxel {x:?}: {v:?}");
+            // The cells the plane covers along z (all of x < 8.5 within y ∈ [4, 12)) keep its
+            // coverage and its normal.
+            let covers =
+                (x[1] * s) >= 4 && (x[1] + 1) * s <= 12 && x[2] * s <= 8 && (x[2] + 1) * s > 8;
+            if covers && (x[0] * s) >= 4 && (x[0] + 1) * s <= 9 {
+                let lo = (x[0] * s) as f64;
+                let truth = ((x1 - lo) / s as f64).min(1.0);
+                assert!(
+                    (v.rho[2] - truth).abs() <= 0.03,
+                    "level {k} voxel {x:?}: coverage along z {} against {truth}",
+                    v.rho[2]
+                );
+                let nz = v.normal[2][2].abs();
+                assert!(
+                    nz >= 0.99,
+                    "level {k} voxel {x:?}: normal {:?}",
+                    v.normal[2]
+                );
+            }
+        }
+    }
+    // Every level renders finite images, head-on and at an angle.
+    for view in [DVec3::Z, DVec3::new(1.0, 0.5, 1.0).normalize()] {
+        let c = DVec3::new(8.0, 8.0, 8.25);
+        let cam = Camera {
+            eye: c + view * 30.0,
+            target: c,
+            up: DVec3::Y,
+            fov_y: 40.0,
+            width: 48,
+            height: 48,
+        };
+        for level in 0..p.levels.len() as u32 {
+            let s = Settings {
+                level: Some(level),
+                ..settings(cam)
+            };
+            finite(
+                &format!("slivers, level {level}, view {view:?}"),
+                &gpu_render(&p, &s),
+            );
+        }
+    }
+}

@@ -15,7 +15,7 @@ pub fn gpu_pyramid(m: &GridMesh) -> Pyramid {
     p.download(&g.ctx).expect("download")
 }
 
-fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
+pub fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
     let s = l.stride as usize;
     l.payload_coords()
         .into_iter()
@@ -27,7 +27,7 @@ fn voxels(l: &Level) -> Vec<([i64; 3], Voxel)> {
 /// Agreement of two levels with the same occupancy, as (max |Δρ| or |Δiso| in 1/255 steps, share of voxels
 /// with any |Δρ| > 1 step, share with a mask difference, max normal angle among voxels with
 /// |ρ| ≥ 0.1 on that axis, max albedo step, max normal-spread step among those).
-fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32, u32) {
+pub fn agreement(a: &Level, b: &Level) -> (u32, f64, f64, f64, u32, u32) {
     assert_eq!(a.pool, b.pool, "occupancy differs");
     assert_eq!(a.stride, b.stride);
     let (va, vb) = (voxels(a), voxels(b));

@@ -393,7 +393,10 @@ fn a_pixel_trace_is_the_mirrors_pixel() {
             for x in 0..32u32 {
                 let t = trace_pixel(&scene, &s, x, y);
                 let px = img[(y * 32 + x) as usize];
-                assert_eq!(t.rgba, px, "pixel {x},{y}: the trace is not the mirror's pixel");
+                assert_eq!(
+                    t.rgba, px,
+                    "pixel {x},{y}: the trace is not the mirror's pixel"
+                );
                 let mut last = 1.0f32;
                 for c in &t.composites {
                     assert!(
