@@ -462,6 +462,39 @@ fn layer_path(d: vec3<f32>, rho: vec3<f32>, nm: vec3<f32>, dom: u32) -> f32 {
     return clamp(num / den, 1.0, 8.0);
 }
 
+// How far a thicker voxel's content along `dom` (its mask `m` there) repeats in a layer beside it:
+// the larger over the two neighbours along `dom` of (o − e) / (min − e), o their masks' common
+// samples, e what independent masks of the same counts share, min what nested ones do; 0 where
+// neither neighbour holds content to compare. `layer_path` counts the content the oblique path
+// meets in the layer as new; where a surface or culm continues from the layer into the next, that
+// content is the same object, already met (the bamboo +3.6 / +4.1 / +2.8 % at levels 2–4 with
+// it counted; a fog's independent specks repeat nothing and keep their thickening). Mirror:
+// Ctx::layer_repeat.
+fn layer_repeat(v: vec3<i32>, k: u32, dom: u32, m: u32) -> f32 {
+    let dims = vec3<i32>(rp.textures[r_tx].levels[k].dims.xyz);
+    let a1 = f32(countOneBits(m));
+    var rep = 0.0;
+    for (var side = 0u; side < 2u; side++) {
+        var v2 = v;
+        v2[dom] += select(-1, 1, side == 1u);
+        if (any(v2 < vec3<i32>(0)) || any(v2 >= dims)) {
+            continue;
+        }
+        let o2 = stored_at(k, v2);
+        if (o2 == EMPTY) {
+            continue;
+        }
+        let mn = payload_all_load(o2 + 1u + dom);
+        let a2 = f32(countOneBits(mn));
+        let e = a1 * a2 / 32.0;
+        let lo = min(a1, a2);
+        if (lo - e > 0.5) {
+            rep = max(rep, clamp((f32(countOneBits(m & mn)) - e) / (lo - e), 0.0, 1.0));
+        }
+    }
+    return rep;
+}
+
 // A hash of one coordinate with full avalanche: neighbours along any diagonal differ. Mirror:
 // mix32.
 fn mix32(x: u32) -> u32 {
@@ -778,8 +811,11 @@ fn run_step(shade: bool) -> u32 {
         c_bits = g_bits;
         // A neighbour read from beside it (`beam_neighbour`) is not thickened.
         if (!sheet && nb == EMPTY) {
-            let own = f32(countOneBits(payload_all_load(o5 + 1u + a))) / 32.0;
-            c_bits = thickened(c_bits, own, layer_path(r_d, rhos, mean_normal_at(o5, dom), dom), v, k);
+            let m_own = payload_all_load(o5 + 1u + a);
+            let own = f32(countOneBits(m_own)) / 32.0;
+            let path = layer_path(r_d, rhos, mean_normal_at(o5, dom), dom);
+            let l = 1.0 + (path - 1.0) * (1.0 - layer_repeat(v, k, dom, m_own));
+            c_bits = thickened(c_bits, own, l, v, k);
         }
     }
     // The ablations' path length through the voxel, in its own voxels (see `thinned`; at most

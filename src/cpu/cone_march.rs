@@ -489,6 +489,39 @@ impl Ctx<'_> {
         None
     }
 
+    /// The shader's `layer_repeat`: how far the thicker voxel `x`'s mask `m` along `dom` repeats
+    /// in a layer beside it (see there).
+    fn layer_repeat(
+        &self,
+        tx: &Texture,
+        k: u32,
+        x: [i64; 3],
+        dom: usize,
+        m: u32,
+        dims: [i32; 3],
+    ) -> f32 {
+        let a1 = m.count_ones() as f32;
+        let mut rep = 0.0f32;
+        for side in [-1i64, 1] {
+            let mut x2 = x;
+            x2[dom] += side;
+            if x2[dom] < 0 || x2[dom] >= dims[dom] as i64 {
+                continue;
+            }
+            let Some(nv) = tx.idx[k as usize].voxel(x2) else {
+                continue;
+            };
+            let mn = nv.mask[dom];
+            let a2 = mn.count_ones() as f32;
+            let e = a1 * a2 / 32.0;
+            let lo = a1.min(a2);
+            if lo - e > 0.5 {
+                rep = rep.max((((m & mn).count_ones() as f32 - e) / (lo - e)).clamp(0.0, 1.0));
+            }
+        }
+        rep
+    }
+
     fn sh(&self, inst: u32) -> f32 {
         self.inst[inst as usize].rot0[3]
     }
@@ -689,18 +722,14 @@ impl Ctx<'_> {
             // A neighbour read from beside it is not thickened (see the shader).
             if !sheet && nb.is_none() {
                 let own = vx.mask[a as usize].count_ones() as f32 / 32.0;
-                bits = thickened(
-                    bits,
-                    own,
-                    layer_path(
-                        d,
-                        Vec3::from(rho3),
-                        vx.spread[dom as usize] as f32 * f3(vx.normal[dom as usize]),
-                        dom as usize,
-                    ),
-                    v,
-                    k,
+                let path = layer_path(
+                    d,
+                    Vec3::from(rho3),
+                    vx.spread[dom as usize] as f32 * f3(vx.normal[dom as usize]),
+                    dom as usize,
                 );
+                let rep = self.layer_repeat(tx, k, x, dom as usize, vx.mask[a as usize], dims);
+                bits = thickened(bits, own, 1.0 + (path - 1.0) * (1.0 - rep), v, k);
             }
             gathered = n;
             closed = Some(bits.count_ones());

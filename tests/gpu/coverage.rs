@@ -87,8 +87,10 @@ fn excess(
 fn a_fog_keeps_its_coverage_on_every_view_and_level() {
     // Specks of edge 0.15 voxel, 6 per voxel, in [0, 32)³ of a 64³ grid: at level 3 that is 4³
     // voxels, 512 coverage samples across (a 16³ fog left 128, and ±20 % of sampling noise).
-    // Bound ±6 %: measured within ±4.6 % (the march meets each layer of specks once and thickens
-    // it by the path; a hash that repeated along diagonals left the (1, 1, 1) view −8 %).
+    // Bound ±6 %: measured within ±5.0 % (the march meets each layer of specks once and thickens
+    // it by the path, less where its content repeats beside it: −4.3 / −5.0 % at levels 1 and 3 on
+    // the (1, 1, 1) view, −1.4 / −0.5 % without that; a hash that repeated along diagonals left
+    // that view −8 %).
     let mut rng = SplitMix64(11);
     let mesh = fog(32.0, 32 * 32 * 32 * 6, 0.15, &mut rng);
     let grid = GridMesh::new(&mesh, Grid::explicit([0.0; 3], 1.0, [64; 3]).unwrap()).unwrap();
@@ -140,11 +142,10 @@ fn downsampled_mae(a: &[[f32; 4]], b: &[[f32; 4]], size: usize, f: usize) -> f64
     sum / (n * n) as f64
 }
 
-/// Foliage at the default camera, `--resolution 512`, 256², forced levels 0–4 and auto, against
-/// the reference at 8×8: (alpha sum / reference − 1, mean |Δα| after box-downsampling both by
-/// the level's voxel size in pixels at the target, rounded to a power of two; auto: 1).
-fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
-    let size = 256;
+/// Foliage at the default camera, `--resolution 512`, `size`², forced levels 0–4 and auto,
+/// against the reference at 8×8: (alpha sum / reference − 1, mean |Δα| after box-downsampling
+/// both by the level's voxel size in pixels at the target, rounded to a power of two; auto: 1).
+fn foliage(mesh: &Mesh, size: u32) -> Vec<(f64, f64)> {
     let grid = GridMesh::fit(mesh, 512).unwrap();
     let (lo, hi) = mesh.bbox().unwrap();
     let cam = Camera::default_for(lo, hi, false, 40.0, size, size);
@@ -167,47 +168,73 @@ fn foliage(mesh: &Mesh) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The targets are ±3 % of alpha sum at every level and mean |Δα| ≤ 0.02 after
-/// downsampling by the level's voxel; the alpha-sum bounds here hold what is reached, about a
-/// point above it (measured, levels 0–4 and auto: the bamboo +0.9 / +1.7 / +4.9 / +5.2 / +2.8 /
-/// +1.7 %, its leaves alone −2.3 / −2.3 / +1.6 / +4.4 / +4.3 / −2.3 %; a clump of random leaves
-/// −1.0 / −1.5 / −0.8 / +1.0 / +2.0 / −1.5 % holds the target) so that they cannot slip back; the
-/// downsampled error holds the target. The README has the history.
+/// The targets: ±3 % of alpha sum at every level at 256² and 512², and mean |Δα| ≤ 0.02
+/// after downsampling by the level's voxel. Measured (levels 0–4 and auto), 256²: the bamboo +0.6 /
+/// +0.5 / +2.4 / +2.7 / +1.7 / +0.5 %, its leaves alone −2.4 / −2.8 / +0.4 / +2.8 / +2.8 / −2.8 %,
+/// a clump of random leaves −1.0 / −1.6 / −1.0 / +0.7 / +1.5 / −1.6 %; 512²: the bamboo +0.3 /
+/// +1.6 / +3.1 / +2.8 / +1.9 / +0.3 %, the leaves −2.5 / −1.6 / +1.6 / +3.0 / +2.8 / −2.5 %
+/// (+3.05 at level 3), the random leaves −1.3 / −1.6 / −0.4 / +0.9 / +1.6 / −1.3 %. The two that
+/// miss the target, by 0.14 and 0.05 points, are bound at what is reached so that they cannot slip
+/// back. The README has the history.
 #[test]
 fn foliage_keeps_its_coverage_at_every_level() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
     let (leaves, _) = hitex::gen::bamboo::generate_parts(1, "none.mtl", Parts::Leaves);
     let (clump, _) = hitex::gen::clump::generate(2000, 1, "none.mtl");
+    let target = [0.03; 6];
     let cases = [
+        (Mesh::load_obj(&path).unwrap(), 256, target),
         (
             Mesh::load_obj(&path).unwrap(),
-            [0.03, 0.03, 0.045, 0.05, 0.04, 0.03],
+            512,
+            [0.03, 0.03, 0.035, 0.03, 0.03, 0.03],
         ),
         (
             Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
-            [0.03, 0.03, 0.03, 0.055, 0.055, 0.03],
+            256,
+            target,
+        ),
+        (
+            Mesh::parse_obj("bamboo leaves", leaves.as_bytes(), None).unwrap(),
+            512,
+            [0.03, 0.03, 0.03, 0.035, 0.03, 0.03],
         ),
         (
             Mesh::parse_obj("random leaves", clump.as_bytes(), None).unwrap(),
-            [0.03, 0.03, 0.03, 0.03, 0.03, 0.03],
+            256,
+            target,
+        ),
+        (
+            Mesh::parse_obj("random leaves", clump.as_bytes(), None).unwrap(),
+            512,
+            target,
         ),
     ];
-    let names = ["bamboo", "bamboo leaves", "random leaves"];
+    let names = [
+        "bamboo",
+        "bamboo",
+        "bamboo leaves",
+        "bamboo leaves",
+        "random leaves",
+        "random leaves",
+    ];
     let mut failed = Vec::new();
-    for (i, (mesh, bound)) in cases.iter().enumerate() {
-        let e = foliage(mesh);
+    for (i, (mesh, size, bound)) in cases.iter().enumerate() {
+        let e = foliage(mesh, *size);
         let sums: Vec<f64> = e.iter().map(|x| x.0).collect();
         let maes: Vec<String> = e.iter().map(|x| format!("{:.4}", x.1)).collect();
+        let exact: Vec<String> = sums.iter().map(|x| format!("{:+.3}", 100.0 * x)).collect();
         eprintln!(
-            "{}: alpha sum vs reference at levels 0-4, auto: {}; downsampled mean |Δα| {}",
+            "{} at {size}²: alpha sum vs reference at levels 0-4, auto: {} ({}); downsampled mean |Δα| {}",
             names[i],
             percents(&sums),
+            exact.join(" "),
             maes.join(" / ")
         );
         for (k, &(x, mae)) in e.iter().enumerate() {
             if !(-0.03..=bound[k]).contains(&x) {
                 failed.push(format!(
-                    "{} level {k}: alpha sum {:+.1}% (bound {:+.1}%)",
+                    "{} at {size}² level {k}: alpha sum {:+.1}% (bound {:+.1}%)",
                     names[i],
                     100.0 * x,
                     100.0 * bound[k]
@@ -215,7 +242,7 @@ fn foliage_keeps_its_coverage_at_every_level() {
             }
             if mae > 0.02 {
                 failed.push(format!(
-                    "{} level {k}: downsampled mean |Δα| {mae:.4}",
+                    "{} at {size}² level {k}: downsampled mean |Δα| {mae:.4}",
                     names[i]
                 ));
             }
