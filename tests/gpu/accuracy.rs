@@ -165,3 +165,40 @@ fn a_bunny_at_voxel_size_has_few_speckles() {
         "{got} isolated dark pixels (reference {truth}; measured 29, issue target ≤ 3× the reference)"
     );
 }
+
+/// Against the naive baseline (issue "Foliage-accurate aggregates"): the bamboo built at 512,
+/// forced to level 2, 256², default camera and light, against the reference at 8×8; the cone
+/// march's MSE must be at most 0.7× that of its isotropic + exponential ablation (the voxel cone
+/// tracer's model: one density per voxel, composited independently).
+#[test]
+fn the_bamboo_at_level_2_beats_the_naive_baseline() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let mesh = hitex::texture::mesh::Mesh::load_obj(&path).unwrap();
+    let p = gpu_pyramid(&GridMesh::fit(&mesh, 512).unwrap());
+    let (lo, hi) = mesh.bbox().unwrap();
+    let cam = Camera::default_for(lo, hi, false, 40.0, 256, 256);
+    let sh = hitex::render::reference::Shading {
+        light: hitex::render::light::Light::default(),
+        samples: 8,
+    };
+    let truth = hitex::render::reference::render(&mesh, &cam, &sh);
+    let run = |model, isotropic| {
+        let s = hitex::render::march_layout::Settings {
+            level: Some(2),
+            model,
+            isotropic,
+            ..settings(cam)
+        };
+        compare(&truth, &gpu_render(&p, &s), 256, 256).unwrap()
+    };
+    let (e, naive) = (run(Model::Correlated, false), run(Model::Exponential, true));
+    let ratio = (e.rmse / naive.rmse).powi(2);
+    eprintln!(
+        "bamboo level 2: cone RMSE {:.5} FLIP {:.4}; isotropic + exponential RMSE {:.5} FLIP {:.4}; MSE ratio {ratio:.3}",
+        e.rmse, e.flip, naive.rmse, naive.flip
+    );
+    assert!(
+        ratio <= 0.7,
+        "MSE {ratio:.3}× the naive baseline's (target ≤ 0.7×)"
+    );
+}
