@@ -198,11 +198,23 @@ pub enum Met {
     Wall,
 }
 
+impl Met {
+    /// The case's name as the trace prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Met::Sheet => "sheet",
+            Met::Layer => "layer",
+            Met::Neighbour => "neighbour",
+            Met::Wall => "wall",
+        }
+    }
+}
+
 /// One voxel the traced march composited: what a developer needs to tell why a pixel came out
 /// as it did (which voxel, which case, how much of the beam it closed, how it was shaded).
 #[derive(Clone, Debug)]
 pub struct Composite {
-    /// The instance and the level read.
+    /// The instance read.
     pub instance: u32,
     /// Level of the voxel.
     pub level: u32,
@@ -216,15 +228,15 @@ pub struct Composite {
     pub axis: u32,
     /// Beam samples (of 32) the read closed, thickening included; None in the ablations.
     pub closed: Option<u32>,
-    /// Opacity this voxel added to the pixel, and the transmittance left after it.
+    /// Opacity this voxel added to the pixel.
     pub alpha: f32,
     /// Transmittance left after it.
     pub transmittance: f32,
-    /// The visible normal it was shaded with (world), and how far the normals behind it agree.
+    /// The visible normal it was shaded with (world).
     pub normal: Vec3,
     /// Resultant length of the normals behind `normal` (1: one orientation).
     pub spread: f32,
-    /// n·l and the diffuse factor `diffuse` made of it.
+    /// n·l of that normal with the sun.
     pub n_dot_l: f32,
     /// The prefiltered max(0, n·l) the sun term used.
     pub diffuse: f32,

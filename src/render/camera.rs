@@ -133,12 +133,22 @@ pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
 
 /// Parses "WxH".
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("'{s}': expected WxH"))?;
-    let w = w.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
-    let h = h.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
-    Ok((w, h))
+    parse_u32_pair(s, &['x', 'X'], "WxH")
+}
+
+/// Parses "X,Y": a pixel's column and row.
+pub fn parse_pixel(s: &str) -> Result<(u32, u32), String> {
+    parse_u32_pair(s, &[','], "X,Y")
+}
+
+/// Two u32 split by one of `sep`; `form` names the expected shape in the error.
+fn parse_u32_pair(s: &str, sep: &[char], form: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once(sep)
+        .ok_or_else(|| format!("'{s}': expected {form}"))?;
+    let a = a.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
+    let b = b.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
+    Ok((a, b))
 }
 
 #[cfg(test)]

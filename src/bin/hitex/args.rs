@@ -4,7 +4,7 @@ use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
 use hitex::auto::AutoOr;
-use hitex::render::camera::{parse_size, parse_vec3, Camera};
+use hitex::render::camera::{parse_pixel, parse_size, parse_vec3, Camera};
 use std::path::PathBuf;
 
 pub const DEFAULT_SCENE: &str = "assets/bamboo.obj";
@@ -224,16 +224,6 @@ pub struct RenderArgs {
     /// The image to write (.png: sRGB, straight alpha; .exr: linear, premultiplied).
     #[arg(short = 'o', long)]
     pub out: PathBuf,
-}
-
-/// `X,Y`: a pixel's column and row.
-fn parse_pixel(s: &str) -> Result<(u32, u32), String> {
-    let (x, y) = s
-        .split_once(',')
-        .ok_or_else(|| format!("'{s}': expected X,Y"))?;
-    let x = x.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
-    let y = y.trim().parse::<u32>().map_err(|e| format!("'{s}': {e}"))?;
-    Ok((x, y))
 }
 
 #[cfg(feature = "viewer")]

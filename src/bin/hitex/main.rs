@@ -545,7 +545,7 @@ fn trace_table(x: u32, y: u32, t: &hitex::cpu::cone_march::PixelTrace, shader: [
             c.level,
             format!("{},{},{}", c.voxel[0], c.voxel[1], c.voxel[2]),
             c.t,
-            format!("{:?}", c.met).to_lowercase(),
+            c.met.name(),
             c.axis,
             closed,
             c.alpha,
@@ -573,7 +573,7 @@ fn trace_json(
         "sun_visibility": t.visibility,
         "composites": t.composites.iter().map(|c| json!({
             "instance": c.instance, "level": c.level, "voxel": c.voxel, "t": c.t,
-            "met": format!("{:?}", c.met).to_lowercase(), "axis": c.axis, "closed": c.closed,
+            "met": c.met.name(), "axis": c.axis, "closed": c.closed,
             "alpha": c.alpha, "transmittance": c.transmittance,
             "normal": [c.normal.x, c.normal.y, c.normal.z], "spread": c.spread,
             "n_dot_l": c.n_dot_l, "diffuse": c.diffuse,
