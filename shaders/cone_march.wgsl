@@ -338,6 +338,8 @@ struct March {
     hit_size: f32,
     // the visible normal there (world)
     hit_n: vec3<f32>,
+    // the transmittance toward the sun of what the shadow beam skips near the hit
+    hit_skip: f32,
 }
 
 var<private> m: March;
@@ -874,6 +876,17 @@ fn run_step(shade: bool) -> u32 {
             m.hit_level = k;
             m.hit_size = s * r_sh;
             m.hit_n = n;
+            // The shadow beam starts 1.5 voxels toward the sun (`render_pixel`) and skips what
+            // lies there. A thicker voxel's share of that stretch holds more than the hit's own
+            // surface: of the 2^k level-0 voxels it spans along the way the surface fills about
+            // one, so the stretch transmits the voxel's isotropic coverage over 1.5·(1 − 2^−k)
+            // voxels. A sheet holds the surface alone, and at level 0 the voxel is the surface's.
+            // Mirror: the march's hit_skip.
+            m.hit_skip = 1.0;
+            if (!sheet) {
+                let iso = dequantize_unit(w0 >> 24u);
+                m.hit_skip = pow(max(1.0 - iso, 1.0e-6), 1.5 * (1.0 - exp2(-f32(k))));
+            }
         }
     }
     if (after < T_MIN) {
@@ -923,6 +936,7 @@ fn march(o: vec3<f32>, d: vec3<f32>, beam: f32, shade: bool) {
     m.hit_level = 0u;
     m.hit_size = 0.0;
     m.hit_n = vec3<f32>(0.0);
+    m.hit_skip = 1.0;
     t_base = 1.0;
     let dims = vec3<i32>(rp.top_dims.xyz);
     let cell = rp.top_cell.xyz;
@@ -1124,15 +1138,17 @@ fn render_pixel(px: f32, py: f32) -> vec4<f32> {
     var amb = vec3<f32>(0.0);
     var t = 1.0;
     var v = 1.0;
+    var skip = 1.0;
     // Pass 0 the view ray, pass 1 the shadow ray: one call site of `march` (see `advance`).
     for (var ray = 0u; ray <= rp.flags.z; ray++) {
         march(o, dir, beam, ray == 0u);
         if (ray == 1u) {
-            v = m.t;
+            v = m.t * skip;
             break;
         }
         sun = m.sun;
         amb = m.amb;
+        skip = m.hit_skip;
         t = m.t;
         if (rp.flags.z != 1u || m.hit_t < 0.0) {
             break;
@@ -1143,7 +1159,8 @@ fn render_pixel(px: f32, py: f32) -> vec4<f32> {
             break;
         }
         // Shadow: a beam as wide as the hit's voxel toward the sun, from one and a half voxels
-        // off the lit side of the surface (so it never starts behind the wall it leaves).
+        // off the lit side of the surface (so it never starts behind the wall it leaves), times
+        // what the skipped stretch transmits (`hit_skip`).
         o = d * m.hit_t + rp.sun.xyz * (1.5 * m.hit_size);
         dir = rp.sun.xyz;
         beam = m.hit_size;

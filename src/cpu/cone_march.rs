@@ -181,6 +181,8 @@ struct March {
     hit_level: u32,
     hit_size: f32,
     hit_n: Vec3,
+    /// What the shadow beam's skipped first 1.5 voxels transmit (the shader's `hit_skip`).
+    hit_skip: f32,
     /// Every voxel composited, when the march is traced (`trace_pixel`); empty otherwise.
     log: Vec<Composite>,
 }
@@ -817,6 +819,13 @@ impl Ctx<'_> {
                 r.m.hit_level = k;
                 r.m.hit_size = s * ins.rot0[3];
                 r.m.hit_n = n;
+                r.m.hit_skip = if sheet {
+                    1.0
+                } else {
+                    (1.0 - vx.iso as f32)
+                        .max(1.0e-6)
+                        .powf(1.5 * (1.0 - (-(k as f32)).exp2()))
+                };
             }
         }
         if after < T_MIN {
@@ -869,6 +878,7 @@ impl Ctx<'_> {
                 hit_level: 0,
                 hit_size: 0.0,
                 hit_n: Vec3::ZERO,
+                hit_skip: 1.0,
                 log: Vec::new(),
             },
             st: State::new(self.rp.flags[0] | self.rp.flags[1] != 0),
@@ -1050,7 +1060,7 @@ impl Ctx<'_> {
             v = 0.0;
         } else if self.rp.flags[2] == 1 && m.hit_t >= 0.0 {
             let start = d * m.hit_t + l * (1.5 * m.hit_size);
-            v = self.march(start, l, m.hit_size, false).t;
+            v = self.march(start, l, m.hit_size, false).t * m.hit_skip;
         }
         let c = m.sun * v + m.amb;
         PixelTrace {
