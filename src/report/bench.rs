@@ -194,8 +194,9 @@ fn methods(quick: bool) -> Vec<Method> {
 }
 
 /// Cameras on the default view's line, at distances where the centre of the scene sees a cone
-/// of about 2^k level-0 voxels: k = 0 (close), 2 (middle), 4 (far).
-fn cameras(mesh: &Mesh, h: f64, size: u32, quick: bool) -> Vec<(&'static str, Camera)> {
+/// of about 2^k level-0 voxels (of size `h`): k = 0 (close), 2 (middle), 4 (far); `quick`: the
+/// middle one only. Public so tests can hold the bench's views to their targets.
+pub fn cameras(mesh: &Mesh, h: f64, size: u32, quick: bool) -> Vec<(&'static str, Camera)> {
     let (lo, hi) = mesh.bbox().unwrap();
     let base = Camera::default_for(lo, hi, false, 40.0, size, size);
     let c = (DVec3::from(lo) + DVec3::from(hi)) * 0.5;

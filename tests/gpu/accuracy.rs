@@ -202,3 +202,42 @@ fn the_bamboo_at_level_2_beats_the_naive_baseline() {
         "MSE {ratio:.3}× the naive baseline's (target ≤ 0.7×)"
     );
 }
+
+/// The other rows of the same target: the bench's middle and far views of the bamboo
+/// (levels about 2 and 4 at the centre, shadows on, auto level) as the bench renders them: 512²,
+/// textures at 512, the reference at 16×16 (at 8×8 its own noise is a tenth of the error here).
+#[test]
+fn the_bench_views_of_the_bamboo_beat_the_naive_baseline() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bamboo.obj");
+    let mesh = hitex::texture::mesh::Mesh::load_obj(&path).unwrap();
+    let gm = GridMesh::fit(&mesh, 512).unwrap();
+    let p = gpu_pyramid(&gm);
+    let light = hitex::render::light::Light::shadows(true);
+    let sh = hitex::render::reference::Shading { light, samples: 16 };
+    let mut failed = Vec::new();
+    for (name, cam) in hitex::report::bench::cameras(&mesh, gm.grid.h, 512, false) {
+        if name == "close" {
+            continue;
+        }
+        let truth = hitex::render::reference::render(&mesh, &cam, &sh);
+        let run = |model, isotropic| {
+            let s = hitex::render::march_layout::Settings {
+                model,
+                isotropic,
+                light,
+                ..settings(cam)
+            };
+            compare(&truth, &gpu_render(&p, &s), 512, 512).unwrap()
+        };
+        let (e, naive) = (run(Model::Correlated, false), run(Model::Exponential, true));
+        let ratio = (e.rmse / naive.rmse).powi(2);
+        eprintln!(
+            "bamboo {name}: cone RMSE {:.5} FLIP {:.4}; isotropic + exponential RMSE {:.5} FLIP {:.4}; MSE ratio {ratio:.3}",
+            e.rmse, e.flip, naive.rmse, naive.flip
+        );
+        if ratio > 0.7 {
+            failed.push(format!("{name}: MSE {ratio:.3}× the naive baseline's"));
+        }
+    }
+    assert!(failed.is_empty(), "{} (target ≤ 0.7×)", failed.join("; "));
+}
