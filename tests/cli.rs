@@ -1038,3 +1038,277 @@ fn trace_prints_the_pixels_march() {
         "the corner is empty"
     );
 }
+
+/// A small glTF 2.0 document (JSON) of one mesh — a few random leaves, positions as glTF's f32
+/// — placed by `nodes` (glTF node objects), its buffer a data URI or, for a GLB, the binary
+/// chunk. Returns (JSON, buffer bytes, the same mesh as OBJ text with the f32 positions exact).
+fn gltf_doc(nodes: serde_json::Value, roots: &[usize], glb: bool) -> (String, Vec<u8>, String) {
+    let (obj, _) = hitex::gen::clump::generate(40, 3, "none.mtl");
+    let m = hitex::texture::mesh::Mesh::parse_obj("clump", obj.as_bytes(), None).unwrap();
+    let pos: Vec<[f32; 3]> = m.positions.iter().map(|p| p.map(|c| c as f32)).collect();
+    let mut bin: Vec<u8> = bytemuck::cast_slice(&pos).to_vec();
+    let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
+    bin.extend_from_slice(bytemuck::cast_slice(&idx));
+    let (lo, hi) = pos
+        .iter()
+        .fold(([f32::MAX; 3], [f32::MIN; 3]), |(l, h), p| {
+            (
+                [0, 1, 2].map(|i| l[i].min(p[i])),
+                [0, 1, 2].map(|i| h[i].max(p[i])),
+            )
+        });
+    let mut buffer = serde_json::json!({ "byteLength": bin.len() });
+    if !glb {
+        buffer["uri"] = format!(
+            "data:application/octet-stream;base64,{}",
+            hitex::render::gltf::base64_encode(&bin)
+        )
+        .into();
+    }
+    let doc = serde_json::json!({
+        "asset": { "version": "2.0" },
+        "scene": 0,
+        "scenes": [{ "nodes": roots }],
+        "nodes": nodes,
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 }, "indices": 1, "material": 0 }] }],
+        "materials": [{ "pbrMetallicRoughness": { "baseColorFactor": [0.8, 0.8, 0.8, 1.0] }, "doubleSided": true }],
+        "buffers": [buffer],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": pos.len() * 12 },
+            { "buffer": 0, "byteOffset": pos.len() * 12, "byteLength": idx.len() * 4 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": pos.len(), "type": "VEC3", "min": lo, "max": hi },
+            { "bufferView": 1, "componentType": 5125, "count": idx.len(), "type": "SCALAR" }
+        ]
+    });
+    let mut text = String::new();
+    for p in &pos {
+        text += &format!("v {:?} {:?} {:?}\n", p[0] as f64, p[1] as f64, p[2] as f64);
+    }
+    for t in &m.triangles {
+        text += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    (doc.to_string(), bin, text)
+}
+
+/// A GLB container: header, JSON chunk (space-padded), BIN chunk (zero-padded).
+fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    let mut b = bin.to_vec();
+    b.resize(b.len().div_ceil(4) * 4, 0);
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
+}
+
+/// Three placements of one glTF mesh — a TRS node, and a matrix node under a translated parent —
+/// render byte-identically (PNG and EXR) to the scene file that names the same mesh as OBJ and
+/// places it by the same world matrices, from `.gltf` (data URI) and `.glb` alike; the mesh is
+/// one texture with three instances.
+#[test]
+fn a_multi_node_gltf_renders_as_its_scene_file() {
+    let d = tmpdir("gltf");
+    let nodes = serde_json::json!([
+        { "mesh": 0 },
+        { "mesh": 0, "translation": [1.25, 0.0, 0.0], "scale": [0.5, 0.5, 0.5] },
+        { "translation": [0.0, 0.25, 0.0], "children": [3] },
+        { "mesh": 0, "matrix": [0.0, 0.0, -2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.5, 1.0] }
+    ]);
+    let (json, bin, obj) = gltf_doc(nodes.clone(), &[0, 1, 2], false);
+    let gltf = write(&d, "leaves.gltf", json.as_bytes());
+    let (json_b, bin_b, _) = gltf_doc(nodes, &[0, 1, 2], true);
+    let glb_path = write(&d, "leaves.glb", &glb(&json_b, &bin_b));
+    assert_eq!(bin, bin_b);
+    write(&d, "leaves.obj", obj.as_bytes());
+    let toml = write(
+        &d,
+        "leaves.toml",
+        br#"[[texture]]
+name = "leaves"
+mesh = "leaves.obj"
+[[instance]]
+texture = "leaves"
+[[instance]]
+texture = "leaves"
+matrix = [0.5, 0, 0, 0, 0, 0.5, 0, 0, 0, 0, 0.5, 0, 1.25, 0, 0, 1]
+[[instance]]
+texture = "leaves"
+matrix = [0, 0, -2, 0, 0, 2, 0, 0, 2, 0, 0, 0, -1, 0.25, 0.5, 1]
+"#,
+    );
+    let mut images = Vec::new();
+    for (tag, scene) in [("toml", &toml), ("gltf", &gltf), ("glb", &glb_path)] {
+        for ext in ["png", "exr"] {
+            let out = d.join(format!("{tag}.{ext}"));
+            let (code, _, err) = hitex(&[
+                "render",
+                scene,
+                "--resolution",
+                "64",
+                "--size",
+                "64x64",
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 0, "{tag}: {err}");
+            assert!(!err.contains("warning"), "{tag}: {err}");
+            images.push((tag, ext, std::fs::read(&out).unwrap()));
+        }
+        let (code, _, err) = hitex(&["stats", scene, "--resolution", "64"]);
+        assert_eq!(code, 0, "{tag}: {err}");
+        let s = hitex::render::textures::Textures::load(Path::new(scene)).unwrap();
+        assert_eq!((s.textures.len(), s.instances.len()), (1, 3), "{tag}");
+    }
+    for (tag, ext, bytes) in &images[2..] {
+        let base = &images
+            .iter()
+            .find(|i| i.0 == "toml" && i.1 == *ext)
+            .unwrap()
+            .2;
+        assert!(
+            bytes == base,
+            "{tag}.{ext} differs from the scene file's image"
+        );
+    }
+}
+
+/// Bad glTF input: one line, exit 2 — URIs leaving the folder or absolute, a missing buffer,
+/// lines, a GLB whose chunk length lies, a non-uniform scale, an index past the vertices; and
+/// what the renderer ignores is one warning line each, the render going on.
+#[test]
+fn bad_gltf_input_is_one_line() {
+    let d = tmpdir("gltf-bad");
+    let nodes = serde_json::json!([{ "mesh": 0 }]);
+    let (json, bin, _) = gltf_doc(nodes, &[0], false);
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        f(&mut v);
+        v.to_string()
+    };
+    std::fs::write(d.join("data.bin"), &bin).unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "up.gltf",
+            edit(&|v| v["buffers"][0]["uri"] = "../data.bin".into()),
+            "leaves the asset's folder",
+        ),
+        (
+            "abs.gltf",
+            edit(&|v| v["buffers"][0]["uri"] = "/etc/passwd".into()),
+            "leaves the asset's folder",
+        ),
+        (
+            "scheme.gltf",
+            edit(&|v| v["buffers"][0]["uri"] = "file:///etc/passwd".into()),
+            "leaves the asset's folder",
+        ),
+        (
+            "missing.gltf",
+            edit(&|v| v["buffers"][0]["uri"] = "nothing.bin".into()),
+            "no such file",
+        ),
+        (
+            "lines.gltf",
+            edit(&|v| v["meshes"][0]["primitives"][0]["mode"] = 1.into()),
+            "triangles only",
+        ),
+        (
+            "points.gltf",
+            edit(&|v| v["meshes"][0]["primitives"][0]["mode"] = 0.into()),
+            "triangles only",
+        ),
+        (
+            "stretch.gltf",
+            edit(&|v| v["nodes"][0]["scale"] = serde_json::json!([1.0, 2.0, 1.0])),
+            "non-uniform scale",
+        ),
+        (
+            "short.gltf",
+            edit(&|v| v["buffers"][0]["byteLength"] = 1_000_000.into()),
+            "holds",
+        ),
+        (
+            "nomesh.gltf",
+            edit(&|v| v["nodes"][0] = serde_json::json!({})),
+            "no node of the scene places a mesh",
+        ),
+        (
+            "notjson.gltf",
+            "{ \"asset\": ".into(),
+            "not a valid glTF 2.0 file",
+        ),
+    ];
+    for (file, body, needle) in &cases {
+        let p = write(&d, file, body.as_bytes());
+        let out = d.join("x.png");
+        expect_error(
+            &[
+                "render",
+                &p,
+                "--size",
+                "32x32",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            needle,
+        );
+    }
+    // An index past the vertices: the last index made huge.
+    let mut b2 = bin.clone();
+    let n = b2.len();
+    b2[n - 4..].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(d.join("bad_index.bin"), &b2).unwrap();
+    let p = write(
+        &d,
+        "bad_index.gltf",
+        edit(&|v| v["buffers"][0]["uri"] = "bad_index.bin".into()).as_bytes(),
+    );
+    expect_error(&["stats", &p], "names a vertex past");
+    // A GLB whose JSON chunk claims more bytes than the file has.
+    let mut g = glb(&json, &bin);
+    g[12..16].copy_from_slice(&(1u32 << 30).to_le_bytes());
+    let p = write(&d, "lying.glb", &g);
+    expect_error(&["stats", &p], "not a valid glTF 2.0 file");
+    // Ignored features warn, once each, and the render goes on.
+    let p = write(
+        &d,
+        "textured.gltf",
+        edit(&|v| {
+            v["images"] = serde_json::json!([{ "uri": "leaf.png" }]);
+            v["textures"] = serde_json::json!([{ "source": 0 }]);
+            v["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] =
+                serde_json::json!({ "index": 0 });
+            v["materials"][0]["alphaMode"] = "MASK".into();
+            v["materials"][0]["doubleSided"] = false.into();
+        })
+        .as_bytes(),
+    );
+    let out = d.join("t.png");
+    let (code, _, err) = hitex(&[
+        "render",
+        &p,
+        "--size",
+        "32x32",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
+    assert_eq!(warnings.len(), 2, "{err}");
+    assert!(
+        warnings[0].contains("baseColorTexture, alphaMode MASK ignored"),
+        "{err}"
+    );
+    assert!(warnings[1].contains("render two-sided"), "{err}");
+}

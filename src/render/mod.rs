@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod cone_march;
+pub mod gltf;
 pub mod image;
 pub mod light;
 pub mod march_layout;

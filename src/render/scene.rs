@@ -15,6 +15,9 @@
 //! rotate = [0.0, 30.0, 0.0]  # degrees about x, then y, then z (R = Rz·Ry·Rx)
 //! scale = 1.1                # uniform
 //! tint = [1.0, 0.9, 0.8]     # multiplies the albedo, each in [0, 1]
+//! # or, instead of translate / rotate / scale, a 4×4 column-major matrix as glTF writes it
+//! # (rotation, one scale and translation only):
+//! # matrix = [1,0,0,0, 0,1,0,0, 0,0,1,0, 1,0,2,1]
 //! ```
 
 use crate::error::{Error, Result};
@@ -47,6 +50,40 @@ impl Instance {
             translation: DVec3::ZERO,
             tint: [1.0; 3],
         }
+    }
+
+    /// The placement a 4×4 affine matrix (column-major, as glTF and a scene file's `matrix`
+    /// write it) describes: its rotation, its one scale and its translation. A matrix that scales
+    /// unevenly, shears, mirrors or is not affine has no such placement: the message says which.
+    pub fn from_matrix(m: &[f64; 16], texture: u32) -> std::result::Result<Self, String> {
+        let m = glam::DMat4::from_cols_array(m);
+        let a = DMat3::from_mat4(m);
+        let s = [a.x_axis.length(), a.y_axis.length(), a.z_axis.length()];
+        let (lo, hi) = (s[0].min(s[1]).min(s[2]), s[0].max(s[1]).max(s[2]));
+        if !m.is_finite() || !m.row(3).abs_diff_eq(glam::DVec4::W, 1e-9) || lo <= 1e-12 {
+            return Err("the matrix is not an invertible affine placement".into());
+        }
+        if hi - lo > 1e-5 * hi {
+            return Err(format!(
+                "non-uniform scale ({:.6}, {:.6}, {:.6}) is not supported (an instance has one \
+                 scale)",
+                s[0], s[1], s[2]
+            ));
+        }
+        let r = a * (1.0 / hi);
+        if !(r.transpose() * r).abs_diff_eq(DMat3::IDENTITY, 1e-5) {
+            return Err("the matrix shears, which an instance cannot place".into());
+        }
+        if r.determinant() < 0.0 {
+            return Err("the matrix mirrors, which an instance cannot place".into());
+        }
+        Ok(Self {
+            texture,
+            rotation: r,
+            scale: hi,
+            translation: m.w_axis.truncate(),
+            tint: [1.0; 3],
+        })
     }
 
     /// A point in the texture's own coordinates, in the world.
@@ -131,6 +168,7 @@ struct InstanceToml {
     translate: Option<[f64; 3]>,
     rotate: Option<[f64; 3]>,
     scale: Option<f64>,
+    matrix: Option<[f64; 16]>,
     tint: Option<[f64; 3]>,
 }
 
@@ -221,12 +259,24 @@ impl SceneFile {
             if !tint.iter().all(|c| (0.0..=1.0).contains(c)) {
                 return Err(at(format!("tint {tint:?} must lie in [0, 1]")));
             }
+            let placed = match s.matrix {
+                Some(_) if s.translate.is_some() || s.rotate.is_some() || s.scale.is_some() => {
+                    return Err(at(
+                        "give either matrix or translate / rotate / scale, not both".into(),
+                    ));
+                }
+                Some(m) => Instance::from_matrix(&m, texture as u32).map_err(&at)?,
+                None => Instance {
+                    texture: texture as u32,
+                    rotation: rotation_from_degrees(rotate),
+                    scale,
+                    translation: DVec3::from(translate),
+                    tint: [1.0; 3],
+                },
+            };
             instances.push(Instance {
-                texture: texture as u32,
-                rotation: rotation_from_degrees(rotate),
-                scale,
-                translation: DVec3::from(translate),
                 tint: tint.map(|c| c as f32),
+                ..placed
             });
         }
         if instances.is_empty() {

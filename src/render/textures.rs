@@ -181,6 +181,9 @@ pub struct Textures {
     pub textures: Vec<Texture>,
     /// The placements.
     pub instances: Vec<Instance>,
+    /// What the loader ignored of the file, one line each, for the caller to show (a glTF
+    /// file's textures, alpha modes, extensions, …).
+    pub warnings: Vec<String>,
 }
 
 impl Textures {
@@ -202,6 +205,7 @@ impl Textures {
         Ok(Self {
             textures,
             instances,
+            warnings: Vec::new(),
         })
     }
 
@@ -210,11 +214,12 @@ impl Textures {
         Self {
             textures: vec![texture],
             instances: vec![Instance::identity(0)],
+            warnings: Vec::new(),
         }
     }
 
-    /// Loads a scene of any kind the library reads: an OBJ mesh, a `.htex` pyramid or a TOML
-    /// scene file of instances.
+    /// Loads a scene of any kind the library reads: an OBJ mesh, a glTF scene (`render::gltf`;
+    /// what it ignores lands in `warnings`), a `.htex` pyramid or a TOML scene file of instances.
     pub fn load(path: &Path) -> Result<Self> {
         let name = path.display().to_string();
         if !path.exists() {
@@ -235,6 +240,17 @@ impl Textures {
                 crate::texture::htex::load(path)?,
             ))),
             Some("toml") => Self::load_scene_file(path),
+            Some("gltf" | "glb") => {
+                let g = crate::render::gltf::load(path)?;
+                let textures = g
+                    .meshes
+                    .into_iter()
+                    .map(|m| Texture::from_mesh(&m.name.clone(), m))
+                    .collect();
+                let mut scene = Self::new(textures, g.instances)?;
+                scene.warnings = g.warnings;
+                Ok(scene)
+            }
             _ => Err(Error::Input(format!(
                 "{name}: unknown scene type (expected {})",
                 SCENE_KINDS
@@ -498,7 +514,8 @@ impl Textures {
 }
 
 /// The scene kinds `Textures::load` reads, for messages and help text.
-pub const SCENE_KINDS: &str = "a .obj mesh, a .htex pyramid or a .toml scene file";
+pub const SCENE_KINDS: &str =
+    "a .obj mesh, a .gltf or .glb scene, a .htex pyramid or a .toml scene file";
 
 /// An OBJ mesh, validated and with triangles; `what` names it in errors.
 fn load_mesh(path: &Path, what: &str) -> Result<Mesh> {

@@ -312,13 +312,14 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
     let names: Vec<&str> = match &opts.scenes {
         Some(s) => {
             for n in s {
-                let file = crate::render::scene::is_scene_file(Path::new(n));
+                let file = crate::render::scene::is_scene_file(Path::new(n))
+                    || crate::render::gltf::is_gltf(Path::new(n));
                 if file && !Path::new(n).exists() {
                     crate::bail_input!("{n}: no such scene file");
                 }
                 if !file && !SCENES.iter().any(|d| d.name == n) {
                     crate::bail_input!(
-                        "unknown scene '{n}' (the bench has {}, or give a .toml scene file)",
+                        "unknown scene '{n}' (the bench has {}, or give a .toml scene file or a .gltf / .glb)",
                         SCENES.iter().map(|d| d.name).collect::<Vec<_>>().join(", ")
                     );
                 }
@@ -363,8 +364,10 @@ pub fn run(opts: &Options) -> Result<Vec<Row>> {
         quick: opts.quick,
     };
     for name in names {
-        if crate::render::scene::is_scene_file(Path::new(name)) {
-            // A user's scene file: the DESIGN default camera on its world box.
+        if crate::render::scene::is_scene_file(Path::new(name))
+            || crate::render::gltf::is_gltf(Path::new(name))
+        {
+            // A user's scene file (or glTF scene): the DESIGN default camera on its world box.
             let path = PathBuf::from(name);
             let label = path
                 .file_stem()
@@ -734,9 +737,34 @@ fn scene_file(
     notes: &mut Vec<String>,
 ) -> Result<()> {
     let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut hash = crate::texture::htex::fnv1a(&text);
+    if crate::render::gltf::is_gltf(path) {
+        // A glTF file carries its meshes: one texture per mesh, each at auto resolution.
+        let g = crate::render::gltf::load(path)?;
+        for w in &g.warnings {
+            eprintln!("hitex: warning: {w}");
+        }
+        let specs = g
+            .meshes
+            .iter()
+            .map(|m| (m.name.clone(), None))
+            .collect::<Vec<_>>();
+        return scene_meshes(
+            b,
+            pipes,
+            name,
+            hash,
+            g.meshes,
+            specs,
+            g.instances,
+            cameras,
+            both,
+            rows,
+            notes,
+        );
+    }
     let sf = crate::render::scene::SceneFile::load(path)?;
     let mut meshes = Vec::new();
-    let mut hash = crate::texture::htex::fnv1a(&text);
     for tex in &sf.textures {
         let crate::render::scene::Source::Mesh(path) = &tex.source else {
             crate::bail_input!(
@@ -753,12 +781,47 @@ fn scene_file(
         }
         meshes.push(mesh);
     }
-    let triangles: u64 = sf
-        .instances
+    let specs = sf
+        .textures
+        .iter()
+        .map(|t| (t.name.clone(), t.resolution))
+        .collect();
+    scene_meshes(
+        b,
+        pipes,
+        name,
+        hash,
+        meshes,
+        specs,
+        sf.instances,
+        cameras,
+        both,
+        rows,
+        notes,
+    )
+}
+
+/// The bench of a scene given as meshes (with their names and resolutions, None: auto) and
+/// the instances that place them.
+#[allow(clippy::too_many_arguments)]
+fn scene_meshes(
+    b: &Bench,
+    pipes: &crate::build::pipelines::Pipelines,
+    name: &str,
+    hash: u64,
+    meshes: Vec<Mesh>,
+    specs: Vec<(String, Option<u32>)>,
+    instances: Vec<crate::render::scene::Instance>,
+    cameras: Cameras,
+    both: bool,
+    rows: &mut Vec<Row>,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let triangles: u64 = instances
         .iter()
         .map(|i| meshes[i.texture as usize].triangles.len() as u64)
         .sum();
-    let (lo, hi) = crate::render::scene::world_box(&sf.instances, |t| {
+    let (lo, hi) = crate::render::scene::world_box(&instances, |t| {
         let (a, c) = meshes[t as usize].bbox().unwrap();
         (a.into(), c.into())
     });
@@ -780,12 +843,11 @@ fn scene_file(
         let max = if b.quick { 256 } else { 1024 };
         let mut chosen = Vec::new();
         for (ti, mesh) in meshes.iter().enumerate() {
-            let placed: Vec<&crate::render::scene::Instance> = sf
-                .instances
+            let placed: Vec<&crate::render::scene::Instance> = instances
                 .iter()
                 .filter(|i| i.texture as usize == ti)
                 .collect();
-            let n = sf.textures[ti].resolution.unwrap_or_else(|| {
+            let n = specs[ti].1.unwrap_or_else(|| {
                 crate::render::scene::auto_resolution(mesh, &placed, &cam, max).0
             });
             if !built.iter().any(|(k, _, _)| *k == (ti, n)) {
@@ -802,20 +864,18 @@ fn scene_file(
             .enumerate()
             .map(|(ti, n)| &built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().1)
             .collect();
-        let scene = b
-            .cone
-            .upload_built(b.ctx, &pyramids, sf.instances.clone())?;
+        let scene = b.cone.upload_built(b.ctx, &pyramids, instances.clone())?;
         let build_ms: Vec<String> = chosen
             .iter()
             .enumerate()
             .map(|(ti, n)| {
                 let ms = built.iter().find(|(k, _, _)| *k == (ti, *n)).unwrap().2;
-                format!("{} at {n} ({ms:.0} ms)", sf.textures[ti].name)
+                format!("{} at {n} ({ms:.0} ms)", specs[ti].0)
             })
             .collect();
         notes.push(format!(
             "{name}/{cam_name}: {} instances = {triangles} triangles; textures (auto resolution for this camera) {}; one pyramid per texture, {} MiB on the GPU; top grid {:?}",
-            sf.instances.len(),
+            instances.len(),
             build_ms.join(", "),
             scene.bytes >> 20,
             scene.top.dims
@@ -830,7 +890,7 @@ fn scene_file(
             };
             let cam_name = cam_label.as_str();
             let render = |sh: &crate::render::reference::Shading| {
-                crate::render::reference::render_instanced(&mesh_refs, &sf.instances, &cam, sh)
+                crate::render::reference::render_instanced(&mesh_refs, &instances, &cam, sh)
             };
             let label = format!("{name}/{cam_name}");
             let key = |s| reference_key(hash, &cam, s, shadows);
@@ -853,17 +913,8 @@ fn scene_file(
             )?;
             // Fewer runs: a raster of 10⁷ triangles takes seconds here.
             b.measure(
-                &scene,
-                &mesh_refs,
-                &sf.instances,
-                name,
-                cam_name,
-                &cam,
-                &reference,
-                &methods,
-                shadows,
-                3,
-                rows,
+                &scene, &mesh_refs, &instances, name, cam_name, &cam, &reference, &methods,
+                shadows, 3, rows,
             )?;
         }
     }

@@ -8,7 +8,7 @@ use hitex::render::camera::{parse_pixel, parse_size, parse_vec3, Camera};
 use std::path::PathBuf;
 
 pub const DEFAULT_SCENE: &str = "assets/bamboo.obj";
-pub const SCENE_HELP: &str = "The scene: a .obj mesh, a .htex pyramid or a .toml scene file of instances [default: assets/bamboo.obj]";
+pub const SCENE_HELP: &str = "The scene: a .obj mesh, a .gltf or .glb scene, a .htex pyramid or a .toml scene file of instances [default: assets/bamboo.obj]";
 
 #[derive(Parser)]
 #[command(

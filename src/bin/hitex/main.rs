@@ -193,7 +193,11 @@ fn run(cli: Cli) -> Result<()> {
 /// The scene named on the command line (or the default), loaded, with its name.
 fn load(scene: Option<PathBuf>) -> Result<(Textures, String)> {
     let path = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
-    Ok((Textures::load(&path)?, path.display().to_string()))
+    let scene = Textures::load(&path)?;
+    for w in &scene.warnings {
+        eprintln!("hitex: warning: {w}");
+    }
+    Ok((scene, path.display().to_string()))
 }
 
 /// The device and the build's pipelines. The adapter is named once the command succeeded (a
@@ -316,7 +320,8 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
     }
     let load_ms = t.elapsed().as_secs_f64() * 1e3;
     let (ctx, pipes) = gpu()?;
-    let file = hitex::render::scene::is_scene_file(Path::new(&name));
+    let file = hitex::render::scene::is_scene_file(Path::new(&name))
+        || hitex::render::gltf::is_gltf(Path::new(&name));
     let report = hitex::report::stats::scene_stats(
         &ctx, &pipes, textures, &name, file, resolution, beams, load_ms,
     )?;
@@ -409,7 +414,8 @@ fn render(a: RenderArgs) -> Result<()> {
         } else {
             "reference"
         };
-        let file = hitex::render::scene::is_scene_file(Path::new(&name));
+        let file = hitex::render::scene::is_scene_file(Path::new(&name))
+            || hitex::render::gltf::is_gltf(Path::new(&name));
         let meshes = textures.meshes().map_err(|t| match file {
             false => anyhow::anyhow!("{name}: --method {method} draws the mesh's triangles; give it the mesh, not a .htex"),
             true => anyhow::anyhow!("{name}: texture \"{t}\" is a .htex; --method {method} needs every texture's mesh"),

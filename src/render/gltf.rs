@@ -1,0 +1,437 @@
+//! glTF 2.0 scenes (`.gltf` with external or data-URI buffers, `.glb`): each mesh a node uses
+//! becomes one 3D texture, and the node hierarchy is flattened into instances of them, so a mesh
+//! that several nodes place is built once and marched through each placement.
+//!
+//! Read: triangles (indexed or not, u8/u16/u32 indices; strips and fans are split into
+//! triangles), POSITION, COLOR_0 and the material's baseColorFactor, which give each triangle
+//! its albedo (the factor times the mean of its vertices' colours). Placements are TRS or matrix
+//! nodes whose scale is uniform; a non-uniform scale, a shear or a mirroring is refused in one
+//! line, since an instance is a rotation, one scale and a translation. Everything else a file
+//! uses that changes the image (textures, alpha modes, one-sided materials, emission,
+//! extensions) is named in one warning each; nothing is dropped silently.
+//!
+//! Buffers are read only from inside the asset's folder: a URI that is absolute, names a
+//! scheme or climbs out with `..` is refused before anything is opened.
+
+use crate::error::{Error, Result};
+use crate::render::scene::Instance;
+use crate::texture::mesh::Mesh;
+use glam::DMat4;
+use std::path::{Path, PathBuf};
+
+/// Deepest node hierarchy followed (a cycle or a degenerate chain stops here with one line).
+pub const MAX_NODE_DEPTH: usize = 256;
+
+/// A loaded glTF scene: one mesh per glTF mesh that a node places, the placements, and what
+/// the loader ignored (for the caller to print).
+#[derive(Debug)]
+pub struct GltfScene {
+    /// The meshes, in the order instances name them (`Instance::texture`).
+    pub meshes: Vec<Mesh>,
+    /// One per node with a mesh, in the order the scene's node trees are walked.
+    pub instances: Vec<Instance>,
+    /// One line per feature the file uses that the renderer ignores.
+    pub warnings: Vec<String>,
+}
+
+/// Whether `path` names a glTF file (`.gltf` or `.glb`).
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
+/// Loads a `.gltf` or `.glb` file.
+pub fn load(path: &Path) -> Result<GltfScene> {
+    let name = path.display().to_string();
+    let bytes =
+        std::fs::read(path).map_err(|e| Error::Input(format!("{name}: cannot read ({e})")))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    parse(&name, &bytes, dir)
+}
+
+/// Parses glTF JSON or a GLB container; external buffers are read from `dir`.
+pub fn parse(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
+    let g = gltf::Gltf::from_slice(bytes)
+        .map_err(|e| Error::Input(format!("{name}: not a valid glTF 2.0 file ({e})")))?;
+    let doc = &g.document;
+    let mut buffers = Vec::new();
+    for b in doc.buffers() {
+        let data = match b.source() {
+            gltf::buffer::Source::Bin => g.blob.clone().ok_or_else(|| {
+                Error::Input(format!(
+                    "{name}: buffer {} is the GLB binary chunk, which the file lacks",
+                    b.index()
+                ))
+            })?,
+            gltf::buffer::Source::Uri(uri) => read_uri(name, dir, uri, "buffer")?,
+        };
+        if data.len() < b.length() {
+            return Err(Error::Input(format!(
+                "{name}: buffer {} holds {} bytes, but the file says {}",
+                b.index(),
+                data.len(),
+                b.length()
+            )));
+        }
+        buffers.push(data);
+    }
+    let mut warnings = Vec::new();
+    warn_ignored(name, doc, &mut warnings);
+
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    let roots: Vec<gltf::Node> = match &scene {
+        Some(s) => s.nodes().collect(),
+        None => {
+            // No scene: every node no other node names as a child is a root.
+            let mut child = vec![false; doc.nodes().len()];
+            for n in doc.nodes() {
+                for c in n.children() {
+                    child[c.index()] = true;
+                }
+            }
+            doc.nodes().filter(|n| !child[n.index()]).collect()
+        }
+    };
+    let mut texture_of = vec![None::<u32>; doc.meshes().len()];
+    let mut meshes = Vec::new();
+    let mut instances = Vec::new();
+    let mut stack: Vec<(gltf::Node, DMat4, usize)> = roots
+        .into_iter()
+        .rev()
+        .map(|n| (n, DMat4::IDENTITY, 0))
+        .collect();
+    while let Some((node, parent, depth)) = stack.pop() {
+        if depth >= MAX_NODE_DEPTH {
+            return Err(Error::Input(format!(
+                "{name}: node {} lies more than {MAX_NODE_DEPTH} levels deep (a cycle?)",
+                node.index()
+            )));
+        }
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let world = parent * local;
+        if let Some(m) = node.mesh() {
+            let t = match texture_of[m.index()] {
+                Some(t) => t,
+                None => {
+                    let t = meshes.len() as u32;
+                    meshes.push(read_mesh(name, &m, &buffers)?);
+                    texture_of[m.index()] = Some(t);
+                    t
+                }
+            };
+            let placed = Instance::from_matrix(&world.to_cols_array(), t)
+                .map_err(|e| Error::Input(format!("{name}: node {}: {e}", node.index())))?;
+            instances.push(placed);
+        }
+        for c in node.children().collect::<Vec<_>>().into_iter().rev() {
+            stack.push((c, world, depth + 1));
+        }
+    }
+    if instances.is_empty() {
+        return Err(Error::Input(format!(
+            "{name}: no node of the scene places a mesh"
+        )));
+    }
+    Ok(GltfScene {
+        meshes,
+        instances,
+        warnings,
+    })
+}
+
+/// One glTF mesh, all its triangle primitives merged, each triangle's albedo from its material.
+fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
+    let label = match m.name() {
+        Some(n) => format!("{name}: mesh \"{n}\""),
+        None => format!("{name}: mesh {}", m.index()),
+    };
+    let mut mesh = Mesh {
+        name: label.clone(),
+        ..Default::default()
+    };
+    for (pi, p) in m.primitives().enumerate() {
+        let what = format!("{label}, primitive {pi}");
+        use gltf::mesh::Mode;
+        let mode = p.mode();
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            return Err(Error::Input(format!(
+                "{what}: {mode:?} are not supported (triangles only)"
+            )));
+        }
+        let r = p.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+        let positions: Vec<[f32; 3]> = r
+            .read_positions()
+            .ok_or_else(|| Error::Input(format!("{what}: no POSITION data")))?
+            .collect();
+        let n = positions.len();
+        let order: Vec<u32> = match r.read_indices() {
+            Some(ix) => ix.into_u32().collect(),
+            None => (0..n as u32).collect(),
+        };
+        if let Some(&bad) = order.iter().find(|&&i| i as usize >= n) {
+            return Err(Error::Input(format!(
+                "{what}: index {bad} names a vertex past its {n}"
+            )));
+        }
+        let colors: Option<Vec<[f32; 3]>> = r.read_colors(0).map(|c| c.into_rgb_f32().collect());
+        if colors.as_ref().is_some_and(|c| c.len() != n) {
+            return Err(Error::Input(format!(
+                "{what}: COLOR_0 has {} entries for {n} vertices",
+                colors.as_ref().map_or(0, Vec::len)
+            )));
+        }
+        let factor = p.material().pbr_metallic_roughness().base_color_factor();
+        let base = mesh.positions.len() as u32;
+        mesh.positions
+            .extend(positions.iter().map(|v| v.map(f64::from)));
+        let tris: Vec<[u32; 3]> = match mode {
+            Mode::Triangles => order.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+            // Strip: every other triangle swaps two corners to keep the winding.
+            Mode::TriangleStrip => (2..order.len())
+                .map(|i| {
+                    if i % 2 == 0 {
+                        [order[i - 2], order[i - 1], order[i]]
+                    } else {
+                        [order[i - 1], order[i - 2], order[i]]
+                    }
+                })
+                .collect(),
+            _ => (2..order.len())
+                .map(|i| [order[0], order[i - 1], order[i]])
+                .collect(),
+        };
+        for t in tris {
+            let mut albedo = [factor[0], factor[1], factor[2]];
+            if let Some(c) = &colors {
+                for (k, a) in albedo.iter_mut().enumerate() {
+                    *a *= t.iter().map(|&v| c[v as usize][k]).sum::<f32>() / 3.0;
+                }
+            }
+            mesh.triangles.push(t.map(|v| v + base));
+            mesh.face_albedo.push(albedo.map(|a| a.clamp(0.0, 1.0)));
+        }
+    }
+    mesh.validate()?;
+    if mesh.bbox().is_none() {
+        return Err(Error::Input(format!("{label}: the mesh has no triangles")));
+    }
+    Ok(mesh)
+}
+
+/// One warning per feature in use that the renderer does not show.
+fn warn_ignored(name: &str, doc: &gltf::Document, out: &mut Vec<String>) {
+    for e in doc.extensions_used() {
+        out.push(format!("{name}: extension {e} is ignored"));
+    }
+    let mut one_sided = false;
+    for m in doc.materials() {
+        let label = match m.name() {
+            Some(n) => format!("material \"{n}\""),
+            None => format!("material {}", m.index().map_or(0, |i| i)),
+        };
+        let pbr = m.pbr_metallic_roughness();
+        let mut ignored = Vec::new();
+        if pbr.base_color_texture().is_some() {
+            ignored.push("baseColorTexture");
+        }
+        if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
+            ignored.push(match m.alpha_mode() {
+                gltf::material::AlphaMode::Mask => "alphaMode MASK",
+                _ => "alphaMode BLEND",
+            });
+        }
+        if pbr.base_color_factor()[3] < 1.0 {
+            ignored.push("baseColorFactor's alpha");
+        }
+        if pbr.metallic_roughness_texture().is_some()
+            || pbr.metallic_factor() != 1.0
+            || pbr.roughness_factor() != 1.0
+        {
+            ignored.push("metallic-roughness");
+        }
+        if m.emissive_factor() != [0.0; 3] || m.emissive_texture().is_some() {
+            ignored.push("emission");
+        }
+        if m.normal_texture().is_some() {
+            ignored.push("normalTexture");
+        }
+        if m.occlusion_texture().is_some() {
+            ignored.push("occlusionTexture");
+        }
+        if !ignored.is_empty() {
+            out.push(format!(
+                "{name}: {label}: {} ignored (the albedo is baseColorFactor × COLOR_0)",
+                ignored.join(", ")
+            ));
+        }
+        one_sided |= !m.double_sided();
+    }
+    if one_sided {
+        out.push(format!(
+            "{name}: one-sided materials render two-sided (the shading model is two-sided)"
+        ));
+    }
+    for (what, n) in [
+        ("animations", doc.animations().len()),
+        ("skins", doc.skins().len()),
+        ("cameras", doc.cameras().len()),
+    ] {
+        if n > 0 {
+            out.push(format!("{name}: {n} {what} ignored"));
+        }
+    }
+}
+
+/// The bytes a URI names: a base64 data URI, or a file inside `dir`.
+fn read_uri(name: &str, dir: &Path, uri: &str, what: &str) -> Result<Vec<u8>> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let Some((_, data)) = rest.split_once(";base64,") else {
+            return Err(Error::Input(format!(
+                "{name}: a {what}'s data URI is not base64"
+            )));
+        };
+        return base64_decode(data).ok_or_else(|| {
+            Error::Input(format!("{name}: a {what}'s data URI holds invalid base64"))
+        });
+    }
+    let rel = percent_decode(uri)
+        .ok_or_else(|| Error::Input(format!("{name}: {what} URI \"{uri}\" is malformed")))?;
+    let path = PathBuf::from(&rel);
+    let escapes = rel.contains("://")
+        || rel.contains(':')
+        || rel.starts_with('/')
+        || rel.starts_with('\\')
+        || path.is_absolute()
+        || path.components().any(|c| {
+            !matches!(
+                c,
+                std::path::Component::Normal(_) | std::path::Component::CurDir
+            )
+        })
+        || rel.split(['/', '\\']).any(|p| p == "..");
+    if escapes {
+        return Err(Error::Input(format!(
+            "{name}: {what} URI \"{uri}\" leaves the asset's folder (only relative paths inside \
+             it are read)"
+        )));
+    }
+    let file = dir.join(&path);
+    // A link inside the folder may still point out of it.
+    let (inside, real) = match (dir.canonicalize(), file.canonicalize()) {
+        (Ok(d), Ok(f)) => (f.starts_with(&d), f),
+        _ => {
+            return Err(Error::Input(format!(
+                "{name}: {what} \"{uri}\": no such file"
+            )))
+        }
+    };
+    if !inside {
+        return Err(Error::Input(format!(
+            "{name}: {what} URI \"{uri}\" leaves the asset's folder"
+        )));
+    }
+    std::fs::read(&real).map_err(|e| Error::Input(format!("{name}: {what} \"{uri}\": {e}")))
+}
+
+/// `%XX` escapes decoded (URIs in glTF are URI references); None on a bad escape or non-UTF-8.
+fn percent_decode(s: &str) -> Option<String> {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            let hex = std::str::from_utf8(b.get(i + 1..i + 3)?).ok()?;
+            out.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).ok()
+}
+
+/// Standard base64 (padding optional, no whitespace); None on any other character.
+pub fn base64_decode(s: &str) -> Option<Vec<u8>> {
+    let val = |c: u8| -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            _ => return None,
+        } as u32)
+    };
+    let s = s.trim_end_matches('=').as_bytes();
+    if s.len() % 4 == 1 {
+        return None;
+    }
+    let mut out = Vec::with_capacity(s.len() * 3 / 4);
+    for chunk in s.chunks(4) {
+        let mut acc = 0u32;
+        for (i, &c) in chunk.iter().enumerate() {
+            acc |= val(c)? << (18 - 6 * i);
+        }
+        let bytes = acc.to_be_bytes();
+        out.extend_from_slice(&bytes[1..chunk.len()]);
+    }
+    Some(out)
+}
+
+/// Standard base64 with padding (the tests' and generators' data URIs).
+pub fn base64_encode(b: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(b.len().div_ceil(3) * 4);
+    for c in b.chunks(3) {
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
+        for i in 0..4 {
+            if i <= c.len() {
+                out.push(A[(n >> (18 - 6 * i) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_round_trips() {
+        for n in 0..40usize {
+            let b: Vec<u8> = (0..n).map(|i| (i * 37 + 11) as u8).collect();
+            assert_eq!(base64_decode(&base64_encode(&b)).unwrap(), b);
+        }
+        assert_eq!(base64_decode("aGk=").unwrap(), b"hi");
+        assert!(base64_decode("a$==").is_none());
+        assert!(base64_decode("a").is_none());
+    }
+
+    #[test]
+    fn uris_outside_the_folder_are_refused() {
+        let d = std::env::temp_dir();
+        for uri in [
+            "../x.bin",
+            "/etc/passwd",
+            "a/../../x",
+            "file:///etc/passwd",
+            "C:\\x",
+            "%2e%2e/x",
+        ] {
+            let e = read_uri("t.gltf", &d, uri, "buffer")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("leaves the asset's folder"), "{uri}: {e}");
+        }
+    }
+}
