@@ -250,3 +250,109 @@ fn mutated_pyramids_load_or_fail_cleanly() {
     }
     eprintln!("htex: 12000 mutated cases, {ok} valid, {err} clear errors, no panic");
 }
+
+/// A small glTF of two nodes placing one quad (u16 indices, COLOR_0, a material): as JSON with a
+/// data-URI buffer, and as GLB with the buffer in the binary chunk.
+fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
+    let pos: [[f32; 3]; 4] = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.2],
+    ];
+    let col: [[f32; 3]; 4] = [
+        [1.0, 0.5, 0.2],
+        [0.2, 1.0, 0.5],
+        [0.5, 0.2, 1.0],
+        [1.0, 1.0, 1.0],
+    ];
+    let idx: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = bytemuck::cast_slice(&pos).to_vec();
+    bin.extend_from_slice(bytemuck::cast_slice(&col));
+    bin.extend_from_slice(bytemuck::cast_slice(&idx));
+    let doc = |uri: Option<String>| {
+        let mut buffer = serde_json::json!({ "byteLength": bin.len() });
+        if let Some(u) = uri {
+            buffer["uri"] = u.into();
+        }
+        serde_json::json!({
+            "asset": { "version": "2.0" },
+            "scene": 0,
+            "scenes": [{ "nodes": [0, 1] }],
+            "nodes": [
+                { "mesh": 0, "rotation": [0.0, 0.7071068, 0.0, 0.7071068], "scale": [2.0, 2.0, 2.0] },
+                { "translation": [3.0, 0.0, 0.0], "children": [2] },
+                { "mesh": 0, "matrix": [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0] }
+            ],
+            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "COLOR_0": 1 }, "indices": 2, "material": 0 }] }],
+            "materials": [{ "pbrMetallicRoughness": { "baseColorFactor": [0.9, 0.8, 0.7, 1.0] }, "doubleSided": true }],
+            "buffers": [buffer],
+            "bufferViews": [
+                { "buffer": 0, "byteOffset": 0, "byteLength": 48 },
+                { "buffer": 0, "byteOffset": 48, "byteLength": 48 },
+                { "buffer": 0, "byteOffset": 96, "byteLength": 12 }
+            ],
+            "accessors": [
+                { "bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.2] },
+                { "bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3" },
+                { "bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR" }
+            ]
+        })
+        .to_string()
+    };
+    let gltf = doc(Some(format!(
+        "data:application/octet-stream;base64,{}",
+        hitex::render::gltf::base64_encode(&bin)
+    )))
+    .into_bytes();
+    let mut j = doc(None).into_bytes();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    let mut b = bin.clone();
+    b.resize(b.len().div_ceil(4) * 4, 0);
+    let mut glb = b"glTF".to_vec();
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&((28 + j.len() + b.len()) as u32).to_le_bytes());
+    glb.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&j);
+    glb.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&b);
+    (gltf, glb)
+}
+
+/// The glTF loader on arbitrary bytes (buffers looked up in an empty folder): a scene whose
+/// meshes validate and whose instances name them and place them finitely, or an error.
+fn check_gltf(bytes: &[u8], dir: &std::path::Path) -> Result<(), String> {
+    let g = hitex::render::gltf::parse("case.gltf", bytes, dir).map_err(|e| {
+        let e = e.to_string();
+        assert!(!e.contains("hitex's glTF reader failed"), "{e}");
+        e
+    })?;
+    for m in &g.meshes {
+        m.validate().map_err(|e| e.to_string())?;
+        assert!(m.bbox().is_some(), "a mesh without triangles loaded");
+    }
+    for i in &g.instances {
+        assert!((i.texture as usize) < g.meshes.len());
+        assert!(i.scale.is_finite() && i.scale > 0.0 && i.translation.is_finite());
+        assert!(i.rotation.is_finite());
+    }
+    Ok(())
+}
+
+/// Mutated glTF documents and GLB containers load or fail with one clear error, never a panic
+/// (`HITEX_GLTF_CASES` runs more; the cargo-fuzz target `gltf` runs the same entry point).
+#[test]
+fn mutated_gltf_loads_or_fails_cleanly() {
+    let (gltf, glb) = gltf_seeds();
+    let dir = std::env::temp_dir().join(format!("hitex-gltf-fuzz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    assert!(check_gltf(&gltf, &dir).is_ok(), "the JSON seed must load");
+    assert!(check_gltf(&glb, &dir).is_ok(), "the GLB seed must load");
+    let cases = std::env::var("HITEX_GLTF_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(12_000u64);
+    run_cases("gltf", &[&gltf, &glb], cases, |b| check_gltf(b, &dir));
+}

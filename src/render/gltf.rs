@@ -51,7 +51,67 @@ pub fn load(path: &Path) -> Result<GltfScene> {
 }
 
 /// Parses glTF JSON or a GLB container; external buffers are read from `dir`.
+///
+/// The `gltf` crate indexes some arrays without bounds checks while it validates and reads (an
+/// accessor index past the accessors panics there), so a malformed file must not reach the
+/// caller as a panic: the parse runs under `catch_unwind`, with the panic's report silenced on
+/// this thread only, and such a file is one error like any other.
 pub fn parse(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
+    quiet_panics::install();
+    quiet_panics::QUIET.with(|q| q.set(true));
+    let r = std::panic::catch_unwind(|| parse_unguarded(name, bytes, dir));
+    quiet_panics::QUIET.with(|q| q.set(false));
+    r.unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| p.downcast_ref::<&str>().copied())
+            .unwrap_or("inconsistent indices");
+        let at = quiet_panics::WHERE.with(|w| w.take());
+        // A panic outside the glTF crates is this module's bug: the message says where.
+        let ours = if at.contains("gltf-json") || at.contains("/gltf-") {
+            String::new()
+        } else {
+            format!("; hitex's glTF reader failed at {at}")
+        };
+        Err(Error::Input(format!(
+            "{name}: not a valid glTF 2.0 file ({}{ours})",
+            crate::error::one_line(why)
+        )))
+    })
+}
+
+/// A panic hook that stays silent while this thread parses a glTF file and otherwise defers
+/// to the hook it replaced.
+mod quiet_panics {
+    use std::cell::Cell;
+    use std::sync::Once;
+
+    thread_local! {
+        pub static QUIET: Cell<bool> = const { Cell::new(false) };
+        /// Where the last silenced panic happened (file:line).
+        pub static WHERE: Cell<String> = const { Cell::new(String::new()) };
+    }
+    static INSTALL: Once = Once::new();
+
+    pub fn install() {
+        INSTALL.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if QUIET.with(Cell::get) {
+                    let at = info
+                        .location()
+                        .map_or(String::new(), |l| format!("{}:{}", l.file(), l.line()));
+                    WHERE.with(|w| w.set(at));
+                } else {
+                    previous(info);
+                }
+            }));
+        });
+    }
+}
+
+fn parse_unguarded(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
     let g = gltf::Gltf::from_slice(bytes)
         .map_err(|e| Error::Input(format!("{name}: not a valid glTF 2.0 file ({e})")))?;
     let doc = &g.document;
