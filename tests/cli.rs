@@ -1181,6 +1181,33 @@ matrix = [0, 0, -2, 0, 0, 2, 0, 0, 2, 0, 0, 0, -1, 0.25, 0.5, 1]
             "{tag}.{ext} differs from the scene file's image"
         );
     }
+    // As a scene file's mesh, the glTF is its placements merged: one texture whose triangles
+    // fill the three instances' world box.
+    let merged = write(
+        &d,
+        "merged.toml",
+        b"[[texture]]\nname = \"all\"\nmesh = \"leaves.glb\"\n[[instance]]\ntexture = \"all\"\n",
+    );
+    let m = hitex::render::textures::Textures::load(Path::new(&merged)).unwrap();
+    let three = hitex::render::textures::Textures::load(Path::new(&toml)).unwrap();
+    let mesh = m.textures[0].mesh.as_ref().unwrap();
+    let one = three.textures[0].mesh.as_ref().unwrap();
+    assert_eq!(mesh.triangles.len(), 3 * one.triangles.len());
+    let (lo, hi) = mesh.bbox().unwrap();
+    let (wlo, whi) = three.world_box();
+    for a in 0..3 {
+        assert!((lo[a] - wlo[a]).abs() < 1e-6 && (hi[a] - whi[a]).abs() < 1e-6);
+    }
+    let out = d.join("merged.png");
+    let (code, _, err) = hitex(&[
+        "render",
+        &merged,
+        "--size",
+        "32x32",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
 }
 
 /// Bad glTF input: one line, exit 2 — URIs leaving the folder or absolute, a missing buffer,

@@ -34,6 +34,30 @@ pub struct GltfScene {
     pub warnings: Vec<String>,
 }
 
+impl GltfScene {
+    /// Every placement's triangles in one mesh, in the glTF's world coordinates: what a scene
+    /// file's `mesh = "tree.glb"` builds as one texture.
+    pub fn merged(&self, name: &str) -> Mesh {
+        let mut out = Mesh {
+            name: name.to_string(),
+            ..Default::default()
+        };
+        for i in &self.instances {
+            let m = &self.meshes[i.texture as usize];
+            let base = out.positions.len() as u32;
+            out.positions.extend(
+                m.positions
+                    .iter()
+                    .map(|&p| i.to_world(glam::DVec3::from(p)).to_array()),
+            );
+            out.triangles
+                .extend(m.triangles.iter().map(|t| t.map(|v| v + base)));
+            out.face_albedo.extend_from_slice(&m.face_albedo);
+        }
+        out
+    }
+}
+
 /// Whether `path` names a glTF file (`.gltf` or `.glb`).
 pub fn is_gltf(path: &Path) -> bool {
     path.extension()

@@ -6,7 +6,8 @@
 //! ```toml
 //! [[texture]]
 //! name = "bamboo"
-//! mesh = "bamboo.obj"        # or: htex = "bamboo.htex"; paths are relative to this file
+//! mesh = "bamboo.obj"        # or a .gltf / .glb (its placed meshes merged in its world), or
+//!                            # htex = "bamboo.htex"; paths are relative to this file
 //! resolution = 256           # voxels along the longest side (default: from the camera)
 //!
 //! [[instance]]

@@ -261,6 +261,7 @@ impl Textures {
     fn load_scene_file(path: &Path) -> Result<Self> {
         let sf = SceneFile::load(path)?;
         let mut textures = Vec::new();
+        let mut warnings = Vec::new();
         for t in &sf.textures {
             let (Source::Mesh(file) | Source::Htex(file)) = &t.source;
             if !file.exists() {
@@ -272,6 +273,11 @@ impl Textures {
                 )));
             }
             let mut tex = match &t.source {
+                Source::Mesh(p) if crate::render::gltf::is_gltf(p) => {
+                    let g = crate::render::gltf::load(p)?;
+                    warnings.extend(g.warnings.iter().cloned());
+                    Texture::from_mesh(&t.name, g.merged(&p.display().to_string()))
+                }
                 Source::Mesh(p) => {
                     let m = load_mesh(p, &format!("{}: texture \"{}\"", path.display(), t.name))?;
                     Texture::from_mesh(&t.name, m)
@@ -281,7 +287,9 @@ impl Textures {
             tex.resolution = t.resolution;
             textures.push(tex);
         }
-        Self::new(textures, sf.instances)
+        let mut scene = Self::new(textures, sf.instances)?;
+        scene.warnings = warnings;
+        Ok(scene)
     }
 
     /// The world box around every instance.

@@ -774,7 +774,11 @@ fn scene_file(
         };
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         hash = crate::texture::htex::fnv1a_extend(hash, &bytes);
-        let mesh = Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?;
+        let mesh = if crate::render::gltf::is_gltf(path) {
+            crate::render::gltf::load(path)?.merged(&path.display().to_string())
+        } else {
+            Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?
+        };
         mesh.validate()?;
         if mesh.bbox().is_none() {
             crate::bail_input!("{name}: texture \"{}\" has no triangles", tex.name);
