@@ -1198,6 +1198,53 @@ matrix = [0, 0, -2, 0, 0, 2, 0, 0, 2, 0, 0, 0, -1, 0.25, 0.5, 1]
     for a in 0..3 {
         assert!((lo[a] - wlo[a]).abs() < 1e-6 && (hi[a] - whi[a]).abs() < 1e-6);
     }
+    // `build` writes one .htex per mesh and a scene file placing them; rendered from the same
+    // camera (a .htex has no triangles to fit a default camera to) it is the glTF's image.
+    let built = d.join("built.toml");
+    let (code, _, err) = hitex(&[
+        "build",
+        &glb_path,
+        "--resolution",
+        "64",
+        "-o",
+        built.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(d.join("built.0.htex").exists());
+    let mut same = Vec::new();
+    for scene in [built.to_str().unwrap(), &glb_path] {
+        let out = d.join("same.png");
+        let view = ["--eye", "3,2,4", "--target", "0,0.5,0", "--size", "48x48"];
+        let (code, _, err) = hitex(
+            &[
+                &[
+                    "render",
+                    scene,
+                    "--resolution",
+                    "64",
+                    "--out",
+                    out.to_str().unwrap(),
+                ][..],
+                &view,
+            ]
+            .concat(),
+        );
+        assert_eq!(code, 0, "{err}");
+        same.push(std::fs::read(&out).unwrap());
+    }
+    assert!(
+        same[0] == same[1],
+        "the built scene renders differently from the glTF"
+    );
+    expect_error(
+        &[
+            "build",
+            &glb_path,
+            "-o",
+            d.join("one.htex").to_str().unwrap(),
+        ],
+        "give -o OUT.toml",
+    );
     let out = d.join("merged.png");
     let (code, _, err) = hitex(&[
         "render",

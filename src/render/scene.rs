@@ -290,6 +290,54 @@ impl SceneFile {
     }
 }
 
+/// A scene file's text placing `instances` of `textures` — (name, the file's path as written,
+/// relative to the scene file; `.htex` or a mesh) — each instance by its matrix (exact in f64), so
+/// `SceneFile::parse` reads back the same placements.
+pub fn scene_file_text(textures: &[(String, String)], instances: &[Instance]) -> String {
+    let mut doc = toml::Table::new();
+    let tex: Vec<toml::Value> = textures
+        .iter()
+        .map(|(name, file)| {
+            let mut t = toml::Table::new();
+            t.insert("name".into(), name.clone().into());
+            let key = if file.to_ascii_lowercase().ends_with(".htex") {
+                "htex"
+            } else {
+                "mesh"
+            };
+            t.insert(key.into(), file.clone().into());
+            t.into()
+        })
+        .collect();
+    let inst: Vec<toml::Value> = instances
+        .iter()
+        .map(|i| {
+            let mut t = toml::Table::new();
+            t.insert(
+                "texture".into(),
+                textures[i.texture as usize].0.clone().into(),
+            );
+            let a = i.rotation * i.scale;
+            let m = glam::DMat4::from_cols(
+                a.x_axis.extend(0.0),
+                a.y_axis.extend(0.0),
+                a.z_axis.extend(0.0),
+                i.translation.extend(1.0),
+            );
+            let nums: Vec<toml::Value> = m.to_cols_array().iter().map(|&v| v.into()).collect();
+            t.insert("matrix".into(), nums.into());
+            if i.tint != [1.0; 3] {
+                let tint: Vec<toml::Value> = i.tint.iter().map(|&c| (c as f64).into()).collect();
+                t.insert("tint".into(), tint.into());
+            }
+            t.into()
+        })
+        .collect();
+    doc.insert("texture".into(), tex.into());
+    doc.insert("instance".into(), inst.into());
+    toml::to_string(&doc).expect("a table of strings and numbers serializes")
+}
+
 /// `--resolution auto` for a texture placed by `instances`: the voxel that matches the pixel
 /// footprint at the nearest point of any instance (in the texture's own units: the footprint
 /// over the instance's scale), capped at `max`. Returns (resolution, world distance to that

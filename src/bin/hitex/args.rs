@@ -39,9 +39,10 @@ pub enum Cmd {
     },
     /// Render an image of a mesh, a saved pyramid or a scene file of instances.
     Render(Box<RenderArgs>),
-    /// Build the pyramid of a mesh once and save it (.htex) for stats, render, view and bench.
+    /// Build the pyramid of a mesh once and save it (.htex) for stats, render, view and bench;
+    /// a glTF of several meshes or placements: one .htex per mesh and a scene file (-o OUT.toml).
     Build {
-        /// The mesh (.obj).
+        /// The mesh (.obj, or .gltf / .glb).
         mesh: PathBuf,
         /// Voxels along the longest side of the bounding box.
         #[arg(long, default_value_t = 256)]
@@ -49,7 +50,7 @@ pub enum Cmd {
         /// Drop the payload of voxels no ray from outside the grid can reach.
         #[arg(long, value_enum, default_value_t = OnOff::Off)]
         cull_hidden: OnOff,
-        /// The pyramid file to write (.htex).
+        /// The pyramid file to write (.htex), or for a glTF the scene file (.toml).
         #[arg(short = 'o', long)]
         out: PathBuf,
     },

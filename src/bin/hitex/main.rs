@@ -340,8 +340,26 @@ fn stats(scene: Option<PathBuf>, resolution: u32, beams: bool, json: bool) -> Re
 fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
     hitex::texture::grid::check_resolution(resolution)?;
     let (mut textures, name) = load(Some(mesh.to_path_buf()))?;
-    if textures.textures.len() != 1 || textures.textures[0].mesh.is_none() {
-        bail!("{name}: not a mesh; build takes one mesh (.obj)");
+    let to_scene = hitex::render::scene::is_scene_file(out);
+    if hitex::render::gltf::is_gltf(mesh) {
+        let one = textures.textures.len() == 1
+            && textures.instances.len() == 1
+            && textures.instances[0] == hitex::render::scene::Instance::identity(0);
+        if !one && !to_scene {
+            bail!(
+                "{name}: {} meshes placed by {} nodes: give -o OUT.toml (one .htex per mesh \
+                 beside a scene file that places them)",
+                textures.textures.len(),
+                textures.instances.len()
+            );
+        }
+    } else if to_scene {
+        bail!(
+            "-o {}: a scene file is written for a glTF input only",
+            out.display()
+        );
+    } else if textures.textures.len() != 1 || textures.textures[0].mesh.is_none() {
+        bail!("{name}: not a mesh; build takes one mesh (.obj, .gltf, .glb)");
     }
     let (ctx, pipes) = gpu()?;
     let t = Instant::now();
@@ -364,6 +382,30 @@ fn build(mesh: &Path, resolution: u32, cull: bool, out: &Path) -> Result<()> {
         );
     }
     textures.download(&ctx)?;
+    if to_scene {
+        // OUT.toml and OUT.<k>.htex beside it, one per mesh; the scene file names them
+        // relative to itself.
+        let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("scene");
+        let dir = out.parent().filter(|p| !p.as_os_str().is_empty());
+        let mut names = Vec::new();
+        for (k, t) in textures.textures.iter().enumerate() {
+            let file = format!("{stem}.{k}.htex");
+            let path = dir.map_or(PathBuf::from(&file), |d| d.join(&file));
+            hitex::texture::htex::save(&path, t.pyramid.as_ref().expect("downloaded"))?;
+            names.push((format!("mesh {k}"), file));
+        }
+        let text = hitex::render::scene::scene_file_text(&names, &textures.instances);
+        hitex::output::write_atomic(out, text.as_bytes())?;
+        eprintln!("hitex: adapter {}", ctx.adapter_line());
+        eprintln!(
+            "hitex: wrote {} ({} textures as {stem}.K.htex beside it, {} instances) in {:.0} ms",
+            out.display(),
+            names.len(),
+            textures.instances.len(),
+            t.elapsed().as_secs_f64() * 1e3
+        );
+        return Ok(());
+    }
     let p = textures.textures[0].pyramid.as_ref().expect("downloaded");
     hitex::texture::htex::save(out, p)?;
     eprintln!("hitex: adapter {}", ctx.adapter_line());
