@@ -1386,3 +1386,38 @@ fn bad_gltf_input_is_one_line() {
     );
     assert!(warnings[1].contains("render two-sided"), "{err}");
 }
+
+/// An OBJ whose material has texture maps or transparency renders (with Kd) and says, in one
+/// warning line, what it ignored; a material no face uses says nothing.
+#[test]
+fn obj_texture_maps_are_named_as_ignored() {
+    let d = tmpdir("objmaps");
+    write(
+        &d,
+        "m.mtl",
+        b"newmtl leaf\nKd 0.2 0.6 0.1\nmap_Kd leaf.png\nmap_d leaf_alpha.png\nd 0.5\nnewmtl unused\nmap_Kd x.png\n",
+    );
+    let obj = write(
+        &d,
+        "m.obj",
+        b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl leaf\nf 1 2 3\n",
+    );
+    let out = d.join("m.png");
+    let (code, _, err) = hitex(&[
+        "render",
+        &obj,
+        "--size",
+        "16x16",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let w: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
+    assert_eq!(w.len(), 1, "{err}");
+    assert!(
+        w[0].contains(
+            "material 'leaf': map_Kd leaf.png, map_d leaf_alpha.png, d < 1 (transparency) ignored"
+        ),
+        "{err}"
+    );
+}

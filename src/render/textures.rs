@@ -231,10 +231,13 @@ impl Textures {
             .map(str::to_ascii_lowercase)
             .as_deref()
         {
-            Some("obj") => Ok(Self::single(Texture::from_mesh(
-                &name,
-                load_mesh(path, &name)?,
-            ))),
+            Some("obj") => {
+                let m = load_mesh(path, &name)?;
+                let warnings = m.warnings.clone();
+                let mut scene = Self::single(Texture::from_mesh(&name, m));
+                scene.warnings = warnings;
+                Ok(scene)
+            }
             Some("htex") => Ok(Self::single(Texture::from_pyramid(
                 &name,
                 crate::texture::htex::load(path)?,
@@ -280,6 +283,7 @@ impl Textures {
                 }
                 Source::Mesh(p) => {
                     let m = load_mesh(p, &format!("{}: texture \"{}\"", path.display(), t.name))?;
+                    warnings.extend(m.warnings.iter().cloned());
                     Texture::from_mesh(&t.name, m)
                 }
                 Source::Htex(p) => Texture::from_pyramid(&t.name, crate::texture::htex::load(p)?),

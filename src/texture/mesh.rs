@@ -20,6 +20,9 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
     /// One albedo per triangle, from the MTL `Kd`.
     pub face_albedo: Vec<[f32; 3]>,
+    /// What the loader read but the renderers ignore (texture maps, transparency), one line
+    /// each, for the caller to show.
+    pub warnings: Vec<String>,
 }
 
 impl Mesh {
@@ -31,6 +34,7 @@ impl Mesh {
             positions,
             triangles,
             face_albedo,
+            warnings: Vec::new(),
         }
     }
 
@@ -65,6 +69,12 @@ impl Mesh {
             Err(e) => crate::bail_input!("{name}: {}", describe_obj_error(text, e)),
         };
         let materials = materials.unwrap_or_default();
+        let mut used = vec![false; materials.len()];
+        for model in &models {
+            if let Some(u) = model.mesh.material_id.and_then(|i| used.get_mut(i)) {
+                *u = true;
+            }
+        }
         let mut mesh = Mesh {
             name: name.to_string(),
             ..Default::default()
@@ -112,6 +122,28 @@ impl Mesh {
         }
         if mesh.triangles.is_empty() {
             crate::bail_input!("{name}: the mesh has no triangles");
+        }
+        for (m, _) in materials.iter().zip(&used).filter(|(_, u)| **u) {
+            let mut ignored = Vec::new();
+            for (key, map) in [
+                ("map_Kd", &m.diffuse_texture),
+                ("map_d", &m.dissolve_texture),
+                ("bump/norm", &m.normal_texture),
+            ] {
+                if let Some(f) = map {
+                    ignored.push(format!("{key} {f}"));
+                }
+            }
+            if m.dissolve.is_some_and(|d| d < 1.0) {
+                ignored.push("d < 1 (transparency)".to_string());
+            }
+            if !ignored.is_empty() {
+                mesh.warnings.push(format!(
+                    "{name}: material '{}': {} ignored (the albedo is Kd; textures are not read yet)",
+                    m.name,
+                    ignored.join(", ")
+                ));
+            }
         }
         Ok(mesh)
     }
