@@ -1313,6 +1313,19 @@ fn bad_gltf_input_is_one_line() {
             "holds",
         ),
         (
+            "sparse.gltf",
+            edit(&|v| {
+                // A billion positions from a sparse accessor without a buffer view.
+                v["accessors"][0] = serde_json::json!({
+                    "componentType": 5126, "count": 1_000_000_000u64, "type": "VEC3",
+                    "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 1.0],
+                    "sparse": { "count": 1, "indices": { "bufferView": 1, "componentType": 5125 },
+                                "values": { "bufferView": 0 } }
+                });
+            }),
+            "more than the file's",
+        ),
+        (
             "nomesh.gltf",
             edit(&|v| v["nodes"][0] = serde_json::json!({})),
             "no node of the scene places a mesh",

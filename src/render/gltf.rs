@@ -246,6 +246,24 @@ fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
                 "{what}: {mode:?} are not supported (triangles only)"
             )));
         }
+        // Every element an accessor claims must fit in the file's bytes: a sparse accessor
+        // without a buffer view would otherwise make `count` zeros out of nothing.
+        let bytes: usize = buffers.iter().map(Vec::len).sum();
+        let accessors = p
+            .attributes()
+            .map(|(_, a)| a)
+            .chain(p.indices())
+            .collect::<Vec<_>>();
+        if let Some(a) = accessors
+            .iter()
+            .find(|a| a.count().saturating_mul(a.size().max(1)) > bytes)
+        {
+            return Err(Error::Input(format!(
+                "{what}: accessor {} claims {} elements, more than the file's {bytes} bytes hold",
+                a.index(),
+                a.count()
+            )));
+        }
         let r = p.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
         let positions: Vec<[f32; 3]> = r
             .read_positions()
