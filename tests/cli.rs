@@ -1351,6 +1351,26 @@ fn bad_gltf_input_is_one_line() {
             needle,
         );
     }
+    // More meshes than the cone march's texture table holds: said before building.
+    let many = edit(&|v| {
+        let m = v["meshes"][0].clone();
+        v["meshes"] = serde_json::Value::Array(vec![m; 17]);
+        v["nodes"] = (0..17).map(|i| serde_json::json!({ "mesh": i })).collect();
+        v["scenes"][0]["nodes"] = (0..17).collect();
+    });
+    let p = write(&d, "many.gltf", many.as_bytes());
+    let out = d.join("m.png");
+    expect_error(
+        &[
+            "render",
+            &p,
+            "--size",
+            "32x32",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "the cone march takes at most 16",
+    );
     // An index past the vertices: the last index made huge.
     let mut b2 = bin.clone();
     let n = b2.len();

@@ -442,6 +442,15 @@ fn render(a: RenderArgs) -> Result<()> {
         bail!("--trace {x},{y}: outside the {w}x{h} image");
     }
     let (mut textures, name) = load(a.scene.clone())?;
+    let most = hitex::model::march::MAX_TEXTURES;
+    if a.method == Method::Cone && textures.textures.len() > most {
+        // Said before anything is built (a glTF may hold many meshes).
+        bail!(
+            "{name}: {} textures (meshes); the cone march takes at most {most} (--method raster or \
+             reference draw any number)",
+            textures.textures.len()
+        );
+    }
     let (lo, hi) = textures.world_box();
     let mut camera = Camera::default_for(lo, hi, a.up_axis == UpAxis::Z, a.fov_y, w, h);
     camera.eye = a.eye.unwrap_or(camera.eye);
