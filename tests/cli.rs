@@ -1351,6 +1351,27 @@ fn bad_gltf_input_is_one_line() {
             needle,
         );
     }
+    // A node hierarchy that is no forest: a node its own child twice over (a cycle that
+    // doubles each level), and a node with two parents.
+    for (file, nodes, roots) in [
+        (
+            "cycle.gltf",
+            serde_json::json!([{ "mesh": 0, "children": [1, 1] }, { "children": [0] }]),
+            vec![0],
+        ),
+        (
+            "twice.gltf",
+            serde_json::json!([{ "children": [2] }, { "children": [2] }, { "mesh": 0 }]),
+            vec![0, 1],
+        ),
+    ] {
+        let body = edit(&|v| {
+            v["nodes"] = nodes.clone();
+            v["scenes"][0]["nodes"] = roots.clone().into();
+        });
+        let p = write(&d, file, body.as_bytes());
+        expect_error(&["stats", &p], "is reached twice");
+    }
     // More meshes than the cone march's texture table holds: said before building.
     let many = edit(&|v| {
         let m = v["meshes"][0].clone();

@@ -19,7 +19,7 @@ use crate::texture::mesh::Mesh;
 use glam::DMat4;
 use std::path::{Path, PathBuf};
 
-/// Deepest node hierarchy followed (a cycle or a degenerate chain stops here with one line).
+/// Deepest node hierarchy followed (a degenerate chain stops here with one line).
 pub const MAX_NODE_DEPTH: usize = 256;
 
 /// A loaded glTF scene: one mesh per glTF mesh that a node places, the placements, and what
@@ -185,10 +185,20 @@ fn parse_unguarded(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
         .rev()
         .map(|n| (n, DMat4::IDENTITY, 0))
         .collect();
+    // glTF's nodes form a forest: a node reached twice (a cycle, or two parents) would make
+    // the walk exponential, so it is refused.
+    let mut seen = vec![false; doc.nodes().len()];
     while let Some((node, parent, depth)) = stack.pop() {
         if depth >= MAX_NODE_DEPTH {
             return Err(Error::Input(format!(
-                "{name}: node {} lies more than {MAX_NODE_DEPTH} levels deep (a cycle?)",
+                "{name}: node {} lies more than {MAX_NODE_DEPTH} levels deep",
+                node.index()
+            )));
+        }
+        if std::mem::replace(&mut seen[node.index()], true) {
+            return Err(Error::Input(format!(
+                "{name}: node {} is reached twice (the node hierarchy must be a forest: no \
+                 cycles, one parent each)",
                 node.index()
             )));
         }
