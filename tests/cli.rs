@@ -1413,10 +1413,7 @@ fn bad_gltf_input_is_one_line() {
         &d,
         "textured.gltf",
         edit(&|v| {
-            v["images"] = serde_json::json!([{ "uri": "leaf.png" }]);
-            v["textures"] = serde_json::json!([{ "source": 0 }]);
-            v["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] =
-                serde_json::json!({ "index": 0 });
+            v["materials"][0]["emissiveFactor"] = serde_json::json!([1.0, 0.5, 0.0]);
             v["materials"][0]["alphaMode"] = "MASK".into();
             v["materials"][0]["doubleSided"] = false.into();
         })
@@ -1435,7 +1432,7 @@ fn bad_gltf_input_is_one_line() {
     let warnings: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
     assert_eq!(warnings.len(), 2, "{err}");
     assert!(
-        warnings[0].contains("baseColorTexture, alphaMode MASK ignored"),
+        warnings[0].contains("alphaMode MASK, emission ignored"),
         "{err}"
     );
     assert!(warnings[1].contains("render two-sided"), "{err}");
@@ -1474,4 +1471,207 @@ fn obj_texture_maps_are_named_as_ignored() {
         ),
         "{err}"
     );
+}
+
+/// A PNG of `w`×`h` RGBA texels from `f`.
+fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 4]) -> Vec<u8> {
+    let img = image::RgbaImage::from_fn(w, h, |x, y| image::Rgba(f(x, y)));
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+    out.into_inner()
+}
+
+/// A unit quad in the xy plane cut into 8×8 cells (128 triangles), UVs = xy, its material's
+/// baseColorTexture the image at `image` (a glTF image object) with `sampler` and, when given,
+/// a KHR_texture_transform.
+fn textured_quad(
+    image: serde_json::Value,
+    sampler: serde_json::Value,
+    transform: Option<serde_json::Value>,
+) -> String {
+    let mut pos = Vec::new();
+    let mut uv = Vec::new();
+    for j in 0..9 {
+        for i in 0..9 {
+            let (x, y) = (i as f32 / 8.0, j as f32 / 8.0);
+            pos.push([x, y, 0.0f32]);
+            uv.push([x, y]);
+        }
+    }
+    let mut idx: Vec<u32> = Vec::new();
+    for j in 0..8u32 {
+        for i in 0..8u32 {
+            let a = j * 9 + i;
+            idx.extend([a, a + 1, a + 10, a, a + 10, a + 9]);
+        }
+    }
+    let mut bin: Vec<u8> = bytemuck::cast_slice(&pos).to_vec();
+    bin.extend_from_slice(bytemuck::cast_slice(&uv));
+    bin.extend_from_slice(bytemuck::cast_slice(&idx));
+    let mut info = serde_json::json!({ "index": 0 });
+    if let Some(t) = &transform {
+        info["extensions"] = serde_json::json!({ "KHR_texture_transform": t });
+    }
+    let mut doc = serde_json::json!({
+        "asset": { "version": "2.0" },
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0 }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "TEXCOORD_0": 1 }, "indices": 2, "material": 0 }] }],
+        "materials": [{ "pbrMetallicRoughness": { "baseColorTexture": info }, "doubleSided": true }],
+        "textures": [{ "source": 0, "sampler": 0 }],
+        "samplers": [sampler],
+        "images": [image],
+        "buffers": [{ "byteLength": bin.len(), "uri": format!("data:application/octet-stream;base64,{}", hitex::render::gltf::base64_encode(&bin)) }],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 81 * 12 },
+            { "buffer": 0, "byteOffset": 81 * 12, "byteLength": 81 * 8 },
+            { "buffer": 0, "byteOffset": 81 * 20, "byteLength": idx.len() * 4 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 81, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0] },
+            { "bufferView": 1, "componentType": 5126, "count": 81, "type": "VEC2" },
+            { "bufferView": 2, "componentType": 5125, "count": idx.len(), "type": "SCALAR" }
+        ]
+    });
+    if transform.is_some() {
+        doc["extensionsUsed"] = serde_json::json!(["KHR_texture_transform"]);
+    }
+    doc.to_string()
+}
+
+/// A base colour map gives each triangle the alpha-weighted mean of the texels it covers
+/// (sRGB decoded): a 2×1 map, red | green, on the 8×8-cell quad makes the left half's triangles
+/// red and the right half's green; KHR_texture_transform's offset by half a map under Repeat
+/// swaps them, and ClampToEdge keeps UVs past the edge on the edge texel; transparent texels
+/// do not count. Bad maps are one line: missing, corrupt, over 16384 a side by header.
+#[test]
+fn base_colour_maps_colour_the_triangles() {
+    let d = tmpdir("gltf-maps");
+    write(
+        &d,
+        "rg.png",
+        &png(2, 1, |x, _| {
+            if x == 0 {
+                [255, 0, 0, 255]
+            } else {
+                [0, 255, 0, 255]
+            }
+        }),
+    );
+    let albedo = |json: &str, file: &str| {
+        let p = write(&d, file, json.as_bytes());
+        let s = hitex::render::textures::Textures::load(Path::new(&p)).unwrap();
+        assert!(
+            s.warnings.iter().all(|w| !w.contains("extension")),
+            "{:?}",
+            s.warnings
+        );
+        let m = s.textures[0].mesh.clone().unwrap();
+        (0..m.triangles.len())
+            .map(|f| {
+                let cx: f64 = m.triangles[f]
+                    .iter()
+                    .map(|&v| m.positions[v as usize][0])
+                    .sum::<f64>()
+                    / 3.0;
+                (cx, m.face_albedo[f])
+            })
+            .collect::<Vec<_>>()
+    };
+    let repeat = serde_json::json!({ "wrapS": 10497, "wrapT": 10497 });
+    let img = serde_json::json!({ "uri": "rg.png" });
+    for (cx, a) in albedo(
+        &textured_quad(img.clone(), repeat.clone(), None),
+        "plain.gltf",
+    ) {
+        let want = if cx < 0.5 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        assert!(
+            a.iter().zip(want).all(|(a, w)| (a - w).abs() < 1e-6),
+            "x {cx}: {a:?}"
+        );
+    }
+    let shift = Some(serde_json::json!({ "offset": [0.5, 0.0] }));
+    for (cx, a) in albedo(
+        &textured_quad(img.clone(), repeat, shift.clone()),
+        "shift.gltf",
+    ) {
+        let want = if cx < 0.5 {
+            [0.0, 1.0, 0.0]
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        assert!(
+            a.iter().zip(want).all(|(a, w)| (a - w).abs() < 1e-6),
+            "x {cx}: {a:?}"
+        );
+    }
+    let clamp = serde_json::json!({ "wrapS": 33071, "wrapT": 33071 });
+    for (cx, a) in albedo(&textured_quad(img, clamp, shift), "clamp.gltf") {
+        // Shifted by half a map, u runs over [0.5, 1.5]: past 1 it stays on the edge texel,
+        // green, so the whole quad is green.
+        let want = [0.0, 1.0, 0.0];
+        assert!(
+            a.iter().zip(want).all(|(a, w)| (a - w).abs() < 1e-6),
+            "x {cx}: {a:?}"
+        );
+    }
+    // Grey 128 is sRGB: linear 0.2158; a transparent half does not dilute the colour.
+    write(
+        &d,
+        "grey.png",
+        &png(2, 1, |x, _| {
+            if x == 0 {
+                [128, 128, 128, 255]
+            } else {
+                [255, 255, 255, 0]
+            }
+        }),
+    );
+    let sampler = serde_json::json!({});
+    for (_, a) in albedo(
+        &textured_quad(
+            serde_json::json!({ "uri": "grey.png" }),
+            sampler.clone(),
+            None,
+        ),
+        "grey.gltf",
+    ) {
+        assert!((a[0] - 0.2158).abs() < 1e-3, "{a:?}");
+    }
+    // Bad maps.
+    write(&d, "corrupt.png", &png(4, 4, |_, _| [1, 2, 3, 4])[..40]);
+    let mut huge = png(1, 1, |_, _| [0, 0, 0, 255]);
+    huge[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    huge[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    // The IHDR chunk's CRC (over its type and data), so the header itself is valid.
+    let crc = huge[12..29].iter().fold(!0u32, |mut c, &b| {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xedb8_8320
+            } else {
+                c >> 1
+            };
+        }
+        c
+    });
+    huge[29..33].copy_from_slice(&(!crc).to_be_bytes());
+    write(&d, "huge.png", &huge);
+    for (uri, needle) in [
+        ("none.png", "no such file"),
+        ("corrupt.png", "corrupt image"),
+        ("huge.png", "at most 16384 texels a side"),
+        ("../rg.png", "leaves the asset's folder"),
+    ] {
+        let p = write(
+            &d,
+            "bad.gltf",
+            textured_quad(serde_json::json!({ "uri": uri }), sampler.clone(), None).as_bytes(),
+        );
+        expect_error(&["stats", &p], needle);
+    }
 }

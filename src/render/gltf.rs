@@ -3,8 +3,11 @@
 //! that several nodes place is built once and marched through each placement.
 //!
 //! Read: triangles (indexed or not, u8/u16/u32 indices; strips and fans are split into
-//! triangles), POSITION, COLOR_0 and the material's baseColorFactor, which give each triangle
-//! its albedo (the factor times the mean of its vertices' colours). Placements are TRS or matrix
+//! triangles), POSITION, COLOR_0, TEXCOORD_n and the material's baseColorFactor and
+//! baseColorTexture (PNG or JPEG, sRGB, the sampler's wrap modes, KHR_texture_transform), which
+//! give each triangle its albedo: the factor times the mean of its vertices' colours times the
+//! map's alpha-weighted mean over the triangle (`texture::albedo_map`). Within one triangle the
+//! albedo does not vary yet, and alpha does not yet cut coverage (MASK / BLEND are warned). Placements are TRS or matrix
 //! nodes whose scale is uniform; a non-uniform scale, a shear or a mirroring is refused in one
 //! line, since an instance is a rotation, one scale and a translation. Everything else a file
 //! uses that changes the image (textures, alpha modes, one-sided materials, emission,
@@ -15,6 +18,7 @@
 
 use crate::error::{Error, Result};
 use crate::render::scene::Instance;
+use crate::texture::albedo_map::{AlbedoMap, Wrap};
 use crate::texture::mesh::Mesh;
 use glam::DMat4;
 use std::path::{Path, PathBuf};
@@ -162,6 +166,7 @@ fn parse_unguarded(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
     }
     let mut warnings = Vec::new();
     warn_ignored(name, doc, &mut warnings);
+    let maps = read_maps(name, doc, dir, &buffers)?;
 
     let scene = doc.default_scene().or_else(|| doc.scenes().next());
     let roots: Vec<gltf::Node> = match &scene {
@@ -209,7 +214,7 @@ fn parse_unguarded(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
                 Some(t) => t,
                 None => {
                     let t = meshes.len() as u32;
-                    meshes.push(read_mesh(name, &m, &buffers)?);
+                    meshes.push(read_mesh(name, &m, &buffers, &maps)?);
                     texture_of[m.index()] = Some(t);
                     t
                 }
@@ -235,7 +240,12 @@ fn parse_unguarded(name: &str, bytes: &[u8], dir: &Path) -> Result<GltfScene> {
 }
 
 /// One glTF mesh, all its triangle primitives merged, each triangle's albedo from its material.
-fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
+fn read_mesh(
+    name: &str,
+    m: &gltf::Mesh,
+    buffers: &[Vec<u8>],
+    maps: &[Option<Map>],
+) -> Result<Mesh> {
     let label = match m.name() {
         Some(n) => format!("{name}: mesh \"{n}\""),
         None => format!("{name}: mesh {}", m.index()),
@@ -296,7 +306,48 @@ fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
                 colors.as_ref().map_or(0, Vec::len)
             )));
         }
-        let factor = p.material().pbr_metallic_roughness().base_color_factor();
+        let pbr = p.material().pbr_metallic_roughness();
+        let factor = pbr.base_color_factor();
+        // The base colour map and the UVs (transformed) that address it.
+        let mut mapped: Option<(&Map, Vec<[f32; 2]>)> = None;
+        if let Some(info) = pbr.base_color_texture() {
+            let map = maps[info.texture().index()]
+                .as_ref()
+                .expect("every base colour map is read");
+            let tt = info.texture_transform();
+            let set = tt
+                .as_ref()
+                .and_then(|t| t.tex_coord())
+                .unwrap_or(info.tex_coord());
+            let uv: Vec<[f32; 2]> = r
+                .read_tex_coords(set)
+                .ok_or_else(|| {
+                    Error::Input(format!(
+                        "{what}: its baseColorTexture reads TEXCOORD_{set}, which it lacks"
+                    ))
+                })?
+                .into_f32()
+                .collect();
+            if uv.len() != n {
+                return Err(Error::Input(format!(
+                    "{what}: TEXCOORD_{set} has {} entries for {n} vertices",
+                    uv.len()
+                )));
+            }
+            let uv = match tt {
+                Some(t) => {
+                    let ([ox, oy], [sx, sy], r) = (t.offset(), t.scale(), t.rotation());
+                    let (c, s) = (r.cos(), r.sin());
+                    uv.iter()
+                        .map(|&[u, v]| {
+                            [c * sx * u + s * sy * v + ox, -s * sx * u + c * sy * v + oy]
+                        })
+                        .collect()
+                }
+                None => uv,
+            };
+            mapped = Some((map, uv));
+        }
         let base = mesh.positions.len() as u32;
         mesh.positions
             .extend(positions.iter().map(|v| v.map(f64::from)));
@@ -318,6 +369,15 @@ fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
         };
         for t in tris {
             let mut albedo = [factor[0], factor[1], factor[2]];
+            if let Some((map, uv)) = &mapped {
+                let m = map
+                    .map
+                    .triangle_mean(t.map(|v| uv[v as usize]))
+                    .unwrap_or(map.mean);
+                for k in 0..3 {
+                    albedo[k] *= m[k];
+                }
+            }
             if let Some(c) = &colors {
                 for (k, a) in albedo.iter_mut().enumerate() {
                     *a *= t.iter().map(|&v| c[v as usize][k]).sum::<f32>() / 3.0;
@@ -334,9 +394,72 @@ fn read_mesh(name: &str, m: &gltf::Mesh, buffers: &[Vec<u8>]) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// A base colour map and its alpha-weighted mean (the colour of a triangle whose points are
+/// all transparent).
+struct Map {
+    map: AlbedoMap,
+    mean: [f32; 3],
+}
+
+/// Every texture a material's baseColorTexture names, decoded (None: no material uses it).
+fn read_maps(
+    name: &str,
+    doc: &gltf::Document,
+    dir: &Path,
+    buffers: &[Vec<u8>],
+) -> Result<Vec<Option<Map>>> {
+    let mut maps: Vec<Option<Map>> = (0..doc.textures().len()).map(|_| None).collect();
+    for m in doc.materials() {
+        let Some(info) = m.pbr_metallic_roughness().base_color_texture() else {
+            continue;
+        };
+        let tex = info.texture();
+        if maps[tex.index()].is_some() {
+            continue;
+        }
+        let img = tex.source();
+        let what = format!("{name}: image {}", img.index());
+        let bytes = match img.source() {
+            gltf::image::Source::View { view, .. } => buffers
+                .get(view.buffer().index())
+                .and_then(|b| b.get(view.offset()..view.offset().checked_add(view.length())?))
+                .ok_or_else(|| {
+                    Error::Input(format!("{what}: its buffer view lies outside the buffer"))
+                })?
+                .to_vec(),
+            gltf::image::Source::Uri { uri, .. } => read_uri(name, dir, uri, "image")?,
+        };
+        let mut map = AlbedoMap::decode(&what, &bytes)?;
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        };
+        let sampler = tex.sampler();
+        map.wrap = [wrap(sampler.wrap_s()), wrap(sampler.wrap_t())];
+        let (mut sum, mut w) = ([0.0f64; 3], 0.0f64);
+        for t in &map.texels {
+            for k in 0..3 {
+                sum[k] += (t[3] * t[k]) as f64;
+            }
+            w += t[3] as f64;
+        }
+        let mean = if w > 0.0 {
+            sum.map(|v| (v / w) as f32)
+        } else {
+            [1.0; 3]
+        };
+        maps[tex.index()] = Some(Map { map, mean });
+    }
+    Ok(maps)
+}
+
 /// One warning per feature in use that the renderer does not show.
 fn warn_ignored(name: &str, doc: &gltf::Document, out: &mut Vec<String>) {
-    for e in doc.extensions_used() {
+    for e in doc
+        .extensions_used()
+        .filter(|e| *e != "KHR_texture_transform")
+    {
         out.push(format!("{name}: extension {e} is ignored"));
     }
     let mut one_sided = false;
@@ -348,7 +471,7 @@ fn warn_ignored(name: &str, doc: &gltf::Document, out: &mut Vec<String>) {
         let pbr = m.pbr_metallic_roughness();
         let mut ignored = Vec::new();
         if pbr.base_color_texture().is_some() {
-            ignored.push("baseColorTexture");
+            ignored.push("baseColorTexture's variation inside a triangle (each takes its mean)");
         }
         if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
             ignored.push(match m.alpha_mode() {
@@ -376,7 +499,8 @@ fn warn_ignored(name: &str, doc: &gltf::Document, out: &mut Vec<String>) {
         }
         if !ignored.is_empty() {
             out.push(format!(
-                "{name}: {label}: {} ignored (the albedo is baseColorFactor × COLOR_0)",
+                "{name}: {label}: {} ignored (the albedo is baseColorFactor × COLOR_0 × the \
+                 map's alpha-weighted mean over each triangle)",
                 ignored.join(", ")
             ));
         }
