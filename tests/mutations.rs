@@ -251,8 +251,9 @@ fn mutated_pyramids_load_or_fail_cleanly() {
     eprintln!("htex: 12000 mutated cases, {ok} valid, {err} clear errors, no panic");
 }
 
-/// A small glTF of two nodes placing one quad (u16 indices, COLOR_0, a material): as JSON with a
-/// data-URI buffer, and as GLB with the buffer in the binary chunk.
+/// A small glTF of two nodes placing one quad (u16 indices, COLOR_0, a material with a base
+/// colour map as a PNG data URI, mirrored and clamped, under a texture transform): as JSON with
+/// a data-URI buffer, and as GLB with the buffer in the binary chunk.
 fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
     let pos: [[f32; 3]; 4] = [
         [0.0, 0.0, 0.0],
@@ -267,9 +268,22 @@ fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
         [1.0, 1.0, 1.0],
     ];
     let idx: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let uv: [[f32; 2]; 4] = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.5], [-0.5, 1.0]];
     let mut bin: Vec<u8> = bytemuck::cast_slice(&pos).to_vec();
     bin.extend_from_slice(bytemuck::cast_slice(&col));
     bin.extend_from_slice(bytemuck::cast_slice(&idx));
+    bin.extend_from_slice(&[0; 4]);
+    bin.extend_from_slice(bytemuck::cast_slice(&uv));
+    // A 3×2 base colour map with transparent texels, as a data URI.
+    let img = image::RgbaImage::from_fn(3, 2, |x, y| {
+        image::Rgba([40 * x as u8, 200, 90 * y as u8, 120 * x as u8])
+    });
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    let png_uri = format!(
+        "data:image/png;base64,{}",
+        hitex::render::gltf::base64_encode(png.get_ref())
+    );
     let doc = |uri: Option<String>| {
         let mut buffer = serde_json::json!({ "byteLength": bin.len() });
         if let Some(u) = uri {
@@ -284,18 +298,26 @@ fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
                 { "translation": [3.0, 0.0, 0.0], "children": [2] },
                 { "mesh": 0, "matrix": [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 1.0] }
             ],
-            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "COLOR_0": 1 }, "indices": 2, "material": 0 }] }],
-            "materials": [{ "pbrMetallicRoughness": { "baseColorFactor": [0.9, 0.8, 0.7, 1.0] }, "doubleSided": true }],
+            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "COLOR_0": 1, "TEXCOORD_0": 3 }, "indices": 2, "material": 0 }] }],
+            "materials": [{ "pbrMetallicRoughness": { "baseColorFactor": [0.9, 0.8, 0.7, 1.0],
+                "baseColorTexture": { "index": 0, "extensions": { "KHR_texture_transform": { "offset": [0.25, 0.0], "rotation": 0.5, "scale": [2.0, 1.0] } } } },
+                "doubleSided": true }],
+            "extensionsUsed": ["KHR_texture_transform"],
+            "textures": [{ "source": 0, "sampler": 0 }],
+            "samplers": [{ "wrapS": 33648, "wrapT": 33071 }],
+            "images": [{ "uri": png_uri }],
             "buffers": [buffer],
             "bufferViews": [
                 { "buffer": 0, "byteOffset": 0, "byteLength": 48 },
                 { "buffer": 0, "byteOffset": 48, "byteLength": 48 },
-                { "buffer": 0, "byteOffset": 96, "byteLength": 12 }
+                { "buffer": 0, "byteOffset": 96, "byteLength": 12 },
+                { "buffer": 0, "byteOffset": 112, "byteLength": 32 }
             ],
             "accessors": [
                 { "bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.2] },
                 { "bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3" },
-                { "bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR" }
+                { "bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR" },
+                { "bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC2" }
             ]
         })
         .to_string()
