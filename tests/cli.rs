@@ -1467,7 +1467,7 @@ fn obj_texture_maps_are_named_as_ignored() {
     assert_eq!(w.len(), 1, "{err}");
     assert!(
         w[0].contains(
-            "material 'leaf': map_Kd leaf.png, map_d leaf_alpha.png, d < 1 (transparency) ignored"
+            "material 'leaf': map_Kd (the faces have no vt), map_d leaf_alpha.png, d < 1 (transparency) ignored"
         ),
         "{err}"
     );
@@ -1674,4 +1674,73 @@ fn base_colour_maps_colour_the_triangles() {
         );
         expect_error(&["stats", &p], needle);
     }
+}
+
+/// OBJ `map_Kd`, relative to the OBJ's folder: each face takes the map's mean over its `vt`
+/// (v up the image), times Kd; a map or an `mtllib` outside the folder is one line.
+#[test]
+fn obj_map_kd_colours_the_faces() {
+    let d = tmpdir("objkd");
+    // Top row red, bottom row green: OBJ's v = 1 is the image's first row.
+    write(
+        &d,
+        "tb.png",
+        &png(1, 2, |_, y| {
+            if y == 0 {
+                [255, 0, 0, 255]
+            } else {
+                [0, 255, 0, 255]
+            }
+        }),
+    );
+    write(&d, "m.mtl", b"newmtl t\nKd 1 1 0.5\nmap_Kd tb.png\n");
+    let mut obj = String::from("mtllib m.mtl\nusemtl t\n");
+    for j in 0..5 {
+        for i in 0..5 {
+            obj += &format!(
+                "v {} {} 0\nvt {} {}\n",
+                i as f64 / 4.0,
+                j as f64 / 4.0,
+                i as f64 / 4.0,
+                j as f64 / 4.0
+            );
+        }
+    }
+    for j in 0..4 {
+        for i in 0..4 {
+            let a = j * 5 + i + 1;
+            obj += &format!(
+                "f {a}/{a} {}/{} {}/{}\nf {a}/{a} {}/{} {}/{}\n",
+                a + 1,
+                a + 1,
+                a + 6,
+                a + 6,
+                a + 6,
+                a + 6,
+                a + 5,
+                a + 5
+            );
+        }
+    }
+    let p = write(&d, "m.obj", obj.as_bytes());
+    let m = hitex::texture::mesh::Mesh::load_obj(Path::new(&p)).unwrap();
+    for (f, t) in m.triangles.iter().enumerate() {
+        let cy: f64 = t.iter().map(|&v| m.positions[v as usize][1]).sum::<f64>() / 3.0;
+        let want = if cy > 0.5 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        assert_eq!(m.face_albedo[f], want, "face {f} at y {cy}");
+    }
+    let w = m.warnings.join("\n");
+    assert!(
+        w.contains("map_Kd's variation inside a face (each takes its mean) ignored"),
+        "{w}"
+    );
+    write(&d, "out.mtl", b"newmtl t\nKd 1 1 1\nmap_Kd ../tb.png\n");
+    let p = write(&d, "out.obj", obj.replace("m.mtl", "out.mtl").as_bytes());
+    expect_error(&["stats", &p], "leaves the asset's folder");
+    let p = write(&d, "up.obj", obj.replace("m.mtl", "../m.mtl").as_bytes());
+    expect_error(&["stats", &p], "leaves the asset's folder");
 }

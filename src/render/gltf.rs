@@ -21,7 +21,7 @@ use crate::render::scene::Instance;
 use crate::texture::albedo_map::{AlbedoMap, Wrap};
 use crate::texture::mesh::Mesh;
 use glam::DMat4;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Deepest node hierarchy followed (a degenerate chain stops here with one line).
 pub const MAX_NODE_DEPTH: usize = 256;
@@ -536,41 +536,7 @@ fn read_uri(name: &str, dir: &Path, uri: &str, what: &str) -> Result<Vec<u8>> {
     }
     let rel = percent_decode(uri)
         .ok_or_else(|| Error::Input(format!("{name}: {what} URI \"{uri}\" is malformed")))?;
-    let path = PathBuf::from(&rel);
-    let escapes = rel.contains("://")
-        || rel.contains(':')
-        || rel.starts_with('/')
-        || rel.starts_with('\\')
-        || path.is_absolute()
-        || path.components().any(|c| {
-            !matches!(
-                c,
-                std::path::Component::Normal(_) | std::path::Component::CurDir
-            )
-        })
-        || rel.split(['/', '\\']).any(|p| p == "..");
-    if escapes {
-        return Err(Error::Input(format!(
-            "{name}: {what} URI \"{uri}\" leaves the asset's folder (only relative paths inside \
-             it are read)"
-        )));
-    }
-    let file = dir.join(&path);
-    // A link inside the folder may still point out of it.
-    let (inside, real) = match (dir.canonicalize(), file.canonicalize()) {
-        (Ok(d), Ok(f)) => (f.starts_with(&d), f),
-        _ => {
-            return Err(Error::Input(format!(
-                "{name}: {what} \"{uri}\": no such file"
-            )))
-        }
-    };
-    if !inside {
-        return Err(Error::Input(format!(
-            "{name}: {what} URI \"{uri}\" leaves the asset's folder"
-        )));
-    }
-    std::fs::read(&real).map_err(|e| Error::Input(format!("{name}: {what} \"{uri}\": {e}")))
+    crate::texture::albedo_map::read_inside(name, dir, &rel, what)
 }
 
 /// `%XX` escapes decoded (URIs in glTF are URI references); None on a bad escape or non-UTF-8.

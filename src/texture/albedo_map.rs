@@ -4,6 +4,7 @@
 //! inside one triangle does not vary yet, and alpha only weights that average.
 
 use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
 
 /// The largest side a map may have (a header claiming more is refused before decoding).
 pub const MAX_SIDE: u32 = 16384;
@@ -55,6 +56,48 @@ pub struct AlbedoMap {
     pub texels: Vec<[f32; 4]>,
     /// Wrap modes along u and v.
     pub wrap: [Wrap; 2],
+}
+
+/// The bytes of file `rel` inside `dir` (what an asset names: a glTF buffer or image, an MTL
+/// map). A path that is absolute, names a scheme or drive, climbs out with `..` or resolves
+/// through a link outside `dir` is refused before anything is opened; `what` names the kind in
+/// messages, `name` the asset.
+pub fn read_inside(name: &str, dir: &Path, rel: &str, what: &str) -> Result<Vec<u8>> {
+    let path = PathBuf::from(rel);
+    let escapes = rel.contains("://")
+        || rel.contains(':')
+        || rel.starts_with('/')
+        || rel.starts_with('\\')
+        || path.is_absolute()
+        || path.components().any(|c| {
+            !matches!(
+                c,
+                std::path::Component::Normal(_) | std::path::Component::CurDir
+            )
+        })
+        || rel.split(['/', '\\']).any(|p| p == "..");
+    if escapes {
+        return Err(Error::Input(format!(
+            "{name}: {what} \"{rel}\" leaves the asset's folder (only relative paths inside it \
+             are read)"
+        )));
+    }
+    let file = dir.join(&path);
+    // A link inside the folder may still point out of it.
+    let (inside, real) = match (dir.canonicalize(), file.canonicalize()) {
+        (Ok(d), Ok(f)) => (f.starts_with(&d), f),
+        _ => {
+            return Err(Error::Input(format!(
+                "{name}: {what} \"{rel}\": no such file"
+            )))
+        }
+    };
+    if !inside {
+        return Err(Error::Input(format!(
+            "{name}: {what} \"{rel}\" leaves the asset's folder"
+        )));
+    }
+    std::fs::read(&real).map_err(|e| Error::Input(format!("{name}: {what} \"{rel}\": {e}")))
 }
 
 /// sRGB-encoded 8-bit value to linear.

@@ -60,10 +60,26 @@ impl Mesh {
         };
         let mut reader = std::io::BufReader::new(text.as_bytes());
         let dir = dir.map(Path::to_path_buf);
+        // An MTL outside the OBJ's folder is refused (tobj's callback can only fail, so the
+        // reason waits here).
+        let refused = std::cell::RefCell::new(None::<String>);
         let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl| match &dir {
-            Some(d) => tobj::load_mtl(d.join(mtl)),
+            Some(d) => {
+                let rel = mtl.to_string_lossy();
+                match crate::texture::albedo_map::read_inside(name, d, &rel, "mtllib") {
+                    Ok(bytes) => tobj::load_mtl_buf(&mut std::io::BufReader::new(&bytes[..])),
+                    Err(e) if e.to_string().contains("leaves the asset's folder") => {
+                        *refused.borrow_mut() = Some(e.to_string());
+                        Err(tobj::LoadError::OpenFileFailed)
+                    }
+                    Err(_) => Err(tobj::LoadError::OpenFileFailed),
+                }
+            }
             None => Err(tobj::LoadError::OpenFileFailed),
         });
+        if let Some(e) = refused.into_inner() {
+            crate::bail_input!("{e}");
+        }
         let (models, materials) = match loaded {
             Ok(x) => x,
             Err(e) => crate::bail_input!("{name}: {}", describe_obj_error(text, e)),
@@ -86,12 +102,29 @@ impl Mesh {
             for p in m.positions.chunks_exact(3) {
                 mesh.positions.push([p[0], p[1], p[2]]);
             }
-            let albedo = m
-                .material_id
-                .and_then(|i| materials.get(i))
+            let mat = m.material_id.and_then(|i| materials.get(i));
+            let albedo = mat
                 .and_then(|mat| mat.diffuse)
                 .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
                 .unwrap_or(DEFAULT_ALBEDO);
+            // map_Kd: each face takes the map's mean over its UVs (OBJ's v runs up the image).
+            let map = match (mat.and_then(|x| x.diffuse_texture.as_ref()), &dir) {
+                (Some(f), Some(d)) if !m.texcoord_indices.is_empty() => {
+                    let what = format!("{name}: map_Kd \"{f}\"");
+                    let bytes = crate::texture::albedo_map::read_inside(name, d, f, "map_Kd")?;
+                    Some(crate::texture::albedo_map::AlbedoMap::decode(
+                        &what, &bytes,
+                    )?)
+                }
+                _ => None,
+            };
+            let uv_of = |k: usize| -> [f32; 2] {
+                let t = m.texcoord_indices[k] as usize;
+                match m.texcoords.get(2 * t..2 * t + 2) {
+                    Some(c) => [c[0] as f32, 1.0 - c[1] as f32],
+                    None => [f32::NAN; 2],
+                }
+            };
             for (f, t) in m.indices.chunks_exact(3).enumerate() {
                 if let Some(&bad) = t.iter().find(|&&i| i as usize >= nverts) {
                     crate::bail_input!(
@@ -107,7 +140,13 @@ impl Mesh {
                     crate::bail_input!("{name}: more than 2^32 vertices");
                 }
                 mesh.triangles.push(tri.map(|i| i as u32));
-                mesh.face_albedo.push(albedo);
+                let mut a = albedo;
+                if let Some(map) = &map {
+                    if let Some(c) = map.triangle_mean([0, 1, 2].map(|k| uv_of(3 * f + k))) {
+                        a = [0, 1, 2].map(|k| a[k] * c[k]);
+                    }
+                }
+                mesh.face_albedo.push(a);
             }
         }
         if let Some(i) = mesh
@@ -125,8 +164,14 @@ impl Mesh {
         }
         for (m, _) in materials.iter().zip(&used).filter(|(_, u)| **u) {
             let mut ignored = Vec::new();
+            if m.diffuse_texture.is_some()
+                && !models.iter().any(|x| !x.mesh.texcoord_indices.is_empty())
+            {
+                ignored.push("map_Kd (the faces have no vt)".to_string());
+            } else if m.diffuse_texture.is_some() {
+                ignored.push("map_Kd's variation inside a face (each takes its mean)".to_string());
+            }
             for (key, map) in [
-                ("map_Kd", &m.diffuse_texture),
                 ("map_d", &m.dissolve_texture),
                 ("bump/norm", &m.normal_texture),
             ] {
@@ -139,7 +184,8 @@ impl Mesh {
             }
             if !ignored.is_empty() {
                 mesh.warnings.push(format!(
-                    "{name}: material '{}': {} ignored (the albedo is Kd; textures are not read yet)",
+                    "{name}: material '{}': {} ignored (the albedo is Kd × map_Kd's alpha-weighted \
+                     mean over each face)",
                     m.name,
                     ignored.join(", ")
                 ));
