@@ -169,8 +169,9 @@ impl AlbedoMap {
 
     /// The mean colour over the triangle `uv` spans, each point weighted by its alpha (what a
     /// masked or blended leaf shows is its opaque part); None where every point read is fully
-    /// transparent or a coordinate is not finite. The points lie on a barycentric grid dense
-    /// enough for about one per texel the triangle covers, at least 16 and at most `MAX_POINTS`.
+    /// transparent or a coordinate is not finite. The points are the centroids of a regular
+    /// subdivision, about one per texel the triangle covers, at least 16 and at most
+    /// `MAX_POINTS`.
     pub fn triangle_mean(&self, uv: [[f32; 2]; 3]) -> Option<[f32; 3]> {
         if uv.iter().flatten().any(|c| !c.is_finite()) {
             return None;
@@ -181,28 +182,29 @@ impl AlbedoMap {
             * self.width as f32
             * self.height as f32;
         let points = (area as usize).clamp(16, MAX_POINTS);
-        // n(n + 1)/2 points of a triangular grid.
-        let n = (((8 * points + 1) as f64).sqrt() as usize)
-            .div_ceil(2)
-            .max(4);
+        // The centroids of the n² sub-triangles of a grid n to a side (n(n + 1)/2 upward,
+        // n(n − 1)/2 downward): equal areas, so their mean is the area mean.
+        let n = ((points as f64).sqrt().ceil() as usize).max(4);
         let (mut sum, mut wsum) = ([0.0f64; 3], 0.0f64);
+        let mut add = |s: f32, t: f32| {
+            let p = [
+                a[0] + s * (b[0] - a[0]) + t * (c[0] - a[0]),
+                a[1] + s * (b[1] - a[1]) + t * (c[1] - a[1]),
+            ];
+            let x = self.texel(p);
+            let w = x[3] as f64;
+            for k in 0..3 {
+                sum[k] += w * x[k] as f64;
+            }
+            wsum += w;
+        };
+        let nf = n as f32;
         for i in 0..n {
             for j in 0..n - i {
-                // Cell centres of the grid's sub-triangles.
-                let (s, t) = (
-                    (i as f32 + 1.0 / 3.0) / n as f32,
-                    (j as f32 + 1.0 / 3.0) / n as f32,
-                );
-                let p = [
-                    a[0] + s * (b[0] - a[0]) + t * (c[0] - a[0]),
-                    a[1] + s * (b[1] - a[1]) + t * (c[1] - a[1]),
-                ];
-                let x = self.texel(p);
-                let w = x[3] as f64;
-                for k in 0..3 {
-                    sum[k] += w * x[k] as f64;
+                add((i as f32 + 1.0 / 3.0) / nf, (j as f32 + 1.0 / 3.0) / nf);
+                if i + j + 1 < n {
+                    add((i as f32 + 2.0 / 3.0) / nf, (j as f32 + 2.0 / 3.0) / nf);
                 }
-                wsum += w;
             }
         }
         (wsum > 0.0).then(|| sum.map(|v| (v / wsum) as f32))
