@@ -1419,23 +1419,31 @@ fn bad_gltf_input_is_one_line() {
         })
         .as_bytes(),
     );
-    let out = d.join("t.png");
+    let warnings = render_warnings(&d, &p);
+    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert!(
+        warnings[0].contains("alphaMode MASK, emission ignored"),
+        "{warnings:?}"
+    );
+    assert!(warnings[1].contains("render two-sided"), "{warnings:?}");
+}
+
+/// Renders `scene` (16×16 into `dir`), which must succeed, and returns its warning lines.
+fn render_warnings(dir: &Path, scene: &str) -> Vec<String> {
+    let out = dir.join("warned.png");
     let (code, _, err) = hitex(&[
         "render",
-        &p,
+        scene,
         "--size",
-        "32x32",
+        "16x16",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
-    assert_eq!(warnings.len(), 2, "{err}");
-    assert!(
-        warnings[0].contains("alphaMode MASK, emission ignored"),
-        "{err}"
-    );
-    assert!(warnings[1].contains("render two-sided"), "{err}");
+    err.lines()
+        .filter(|l| l.contains("warning"))
+        .map(str::to_string)
+        .collect()
 }
 
 /// An OBJ whose material has texture maps or transparency renders (with Kd) and says, in one
@@ -1453,23 +1461,13 @@ fn obj_texture_maps_are_named_as_ignored() {
         "m.obj",
         b"mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl leaf\nf 1 2 3\n",
     );
-    let out = d.join("m.png");
-    let (code, _, err) = hitex(&[
-        "render",
-        &obj,
-        "--size",
-        "16x16",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let w: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
-    assert_eq!(w.len(), 1, "{err}");
+    let w = render_warnings(&d, &obj);
+    assert_eq!(w.len(), 1, "{w:?}");
     assert!(
         w[0].contains(
             "material 'leaf': map_Kd (the faces have no vt), map_d leaf_alpha.png, d < 1 (transparency) ignored"
         ),
-        "{err}"
+        "{w:?}"
     );
 }
 
