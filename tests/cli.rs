@@ -1414,13 +1414,16 @@ fn bad_gltf_input_is_one_line() {
         "textured.gltf",
         edit(&|v| {
             v["materials"][0]["emissiveFactor"] = serde_json::json!([1.0, 0.5, 0.0]);
+            // The positions stand in for normals: what matters is that NORMAL is there.
+            v["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = 0.into();
             v["materials"][0]["alphaMode"] = "MASK".into();
             v["materials"][0]["doubleSided"] = false.into();
         })
         .as_bytes(),
     );
     let warnings = render_warnings(&d, &p);
-    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert_eq!(warnings.len(), 3, "{warnings:?}");
+    assert!(warnings[2].contains("1 primitives' NORMAL"), "{warnings:?}");
     assert!(
         warnings[0].contains("alphaMode MASK, emission ignored"),
         "{warnings:?}"

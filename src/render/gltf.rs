@@ -511,10 +511,23 @@ fn warn_ignored(name: &str, doc: &gltf::Document, out: &mut Vec<String>) {
             "{name}: one-sided materials render two-sided (the shading model is two-sided)"
         ));
     }
+    let prims = || {
+        doc.meshes()
+            .flat_map(|m| m.primitives().collect::<Vec<_>>())
+    };
+    let normals = prims()
+        .filter(|p| p.get(&gltf::Semantic::Normals).is_some())
+        .count();
+    let morphs = prims().filter(|p| p.morph_targets().len() > 0).count();
     for (what, n) in [
         ("animations", doc.animations().len()),
         ("skins", doc.skins().len()),
         ("cameras", doc.cameras().len()),
+        ("primitives' morph targets", morphs),
+        (
+            "primitives' NORMAL (the renderers shade by face normals, two-sided)",
+            normals,
+        ),
     ] {
         if n > 0 {
             out.push(format!("{name}: {n} {what} ignored"));
