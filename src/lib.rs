@@ -27,7 +27,8 @@
 //! let ctx = GpuContext::from_device(device, queue)?;
 //! let (pipes, renderer) = (Pipelines::new(&ctx)?, Renderer::new(&ctx)?);
 //!
-//! // A mesh, a saved pyramid (.htex) or a scene file of instances (.toml).
+//! // A mesh (.obj), a glTF scene (.gltf / .glb), a saved pyramid (.htex) or a scene file of
+//! // instances (.toml); `scene.warnings` names what the file uses that the image ignores.
 //! let mut scene = Textures::load("assets/bamboo.obj".as_ref())?;
 //! let (lo, hi) = scene.world_box();
 //! let camera = Camera::default_for(lo, hi, false, 40.0, 512, 512);
