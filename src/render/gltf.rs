@@ -632,6 +632,57 @@ mod tests {
         assert!(base64_decode("a").is_none());
     }
 
+    /// A one-primitive glTF of `pos` drawn as `mode`, unindexed.
+    fn doc(pos: &[[f32; 3]], mode: u32) -> String {
+        let bin: Vec<u8> = bytemuck::cast_slice(pos).to_vec();
+        serde_json::json!({
+            "asset": { "version": "2.0" },
+            "scenes": [{ "nodes": [0] }],
+            "nodes": [{ "mesh": 0 }],
+            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 }, "mode": mode }] }],
+            "buffers": [{ "byteLength": bin.len(),
+                "uri": format!("data:application/octet-stream;base64,{}", base64_encode(&bin)) }],
+            "bufferViews": [{ "buffer": 0, "byteLength": bin.len() }],
+            "accessors": [{ "bufferView": 0, "componentType": 5126, "count": pos.len(),
+                "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0] }]
+        })
+        .to_string()
+    }
+
+    #[test]
+    fn strips_and_fans_become_triangles_of_one_winding() {
+        let quad = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+        ];
+        let fan = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
+        let dir = std::env::temp_dir();
+        for (mode, pos, want) in [
+            (5, &quad, vec![[0, 1, 2], [2, 1, 3]]),
+            (6, &fan, vec![[0, 1, 2], [0, 2, 3]]),
+            (4, &fan, vec![[0, 1, 2]]),
+        ] {
+            let g = parse("t.gltf", doc(pos, mode).as_bytes(), &dir).unwrap();
+            let m = &g.meshes[0];
+            assert_eq!(m.triangles, want, "mode {mode}");
+            // Every triangle faces +z: the strip's odd triangles keep the winding.
+            for t in &m.triangles {
+                let p = t.map(|v| glam::DVec3::from(m.positions[v as usize]));
+                assert!(
+                    (p[1] - p[0]).cross(p[2] - p[0]).z > 0.0,
+                    "mode {mode}: {t:?}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn uris_outside_the_folder_are_refused() {
         let d = std::env::temp_dir();

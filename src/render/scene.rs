@@ -432,6 +432,64 @@ mod tests {
     }
 
     #[test]
+    fn matrices_place_instances_and_refuse_what_an_instance_cannot_be() {
+        // Scene files and glTF share one reading: rotation, one scale, translation.
+        let m = [
+            0.0, 0.0, -2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 1.0,
+        ];
+        let i = Instance::from_matrix(&m, 4).unwrap();
+        assert_eq!((i.texture, i.scale), (4, 2.0));
+        assert_eq!(i.translation, DVec3::new(1.0, 2.0, 3.0));
+        let p = i.to_world(DVec3::X);
+        assert!((p - DVec3::new(1.0, 2.0, 1.0)).length() < 1e-12, "{p}");
+        let id = [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        let with = |k: usize, v: f64| {
+            let mut m = id;
+            m[k] = v;
+            Instance::from_matrix(&m, 0).unwrap_err()
+        };
+        assert!(with(0, 2.0).contains("non-uniform scale"));
+        assert!(with(10, -1.0).contains("mirrors"));
+        // Unit columns that are not orthogonal: a shear.
+        let mut sh = id;
+        (sh[4], sh[5]) = (0.6, 0.8);
+        assert!(Instance::from_matrix(&sh, 0)
+            .unwrap_err()
+            .contains("shears"));
+        assert!(with(3, 0.5).contains("not an invertible affine"));
+        assert!(with(0, f64::NAN).contains("not an invertible affine"));
+        let mirror = [
+            -1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        assert!(Instance::from_matrix(&mirror, 0)
+            .unwrap_err()
+            .contains("mirrors"));
+        // In a scene file: exact, and exclusive with translate / rotate / scale.
+        let text = OK.replace(
+            "rotate = [0, 90, 0]\nscale = 2\n",
+            "matrix = [0, 0, -2, 0, 0, 2, 0, 0, 2, 0, 0, 0, 1, 2, 3, 1]\n",
+        );
+        assert_eq!(
+            parse(&text).unwrap().instances[0],
+            Instance { texture: 0, ..i }
+        );
+        let both = OK.replace(
+            "scale = 2\n",
+            "matrix = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n",
+        );
+        let e = parse(&both).unwrap_err().to_string();
+        assert!(e.contains("either matrix or translate"), "{e}");
+        let sheared = OK.replace(
+            "rotate = [0, 90, 0]\nscale = 2\n",
+            "matrix = [1, 0, 0, 0, 0.6, 0.8, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n",
+        );
+        let e = parse(&sheared).unwrap_err().to_string();
+        assert!(e.contains("instance 0") && e.contains("shears"), "{e}");
+    }
+
+    #[test]
     fn errors_name_the_line() {
         let cases = [
             (
