@@ -1643,6 +1643,25 @@ fn base_colour_maps_colour_the_triangles() {
     ) {
         assert!((a[0] - 0.2158).abs() < 1e-3, "{a:?}");
     }
+    // JPEG too (solid sRGB 200, 100, 50: lossy, so within a few levels).
+    let jpg = image::RgbImage::from_pixel(8, 8, image::Rgb([200, 100, 50]));
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    jpg.write_to(&mut bytes, image::ImageFormat::Jpeg).unwrap();
+    write(&d, "solid.jpg", bytes.get_ref());
+    let want = [200u8, 100, 50].map(hitex::texture::albedo_map::srgb_to_linear);
+    for (_, a) in albedo(
+        &textured_quad(
+            serde_json::json!({ "uri": "solid.jpg" }),
+            sampler.clone(),
+            None,
+        ),
+        "jpeg.gltf",
+    ) {
+        assert!(
+            a.iter().zip(want).all(|(a, w)| (a - w).abs() < 0.02),
+            "{a:?} {want:?}"
+        );
+    }
     // Bad maps.
     write(&d, "corrupt.png", &png(4, 4, |_, _| [1, 2, 3, 4])[..40]);
     let mut huge = png(1, 1, |_, _| [0, 0, 0, 255]);
