@@ -7,14 +7,17 @@
 //! baseColorTexture (PNG or JPEG, sRGB, the sampler's wrap modes, KHR_texture_transform), which
 //! give each triangle its albedo: the factor times the mean of its vertices' colours times the
 //! map's alpha-weighted mean over the triangle (`texture::albedo_map`). Within one triangle the
-//! albedo does not vary yet, and alpha does not yet cut coverage (MASK / BLEND are warned). Placements are TRS or matrix
-//! nodes whose scale is uniform; a non-uniform scale, a shear or a mirroring is refused in one
-//! line, since an instance is a rotation, one scale and a translation. Everything else a file
-//! uses that changes the image (textures, alpha modes, one-sided materials, emission,
-//! extensions) is named in one warning each; nothing is dropped silently.
+//! albedo does not vary yet, and alpha does not yet cut coverage.
 //!
-//! Buffers are read only from inside the asset's folder: a URI that is absolute, names a
-//! scheme or climbs out with `..` is refused before anything is opened.
+//! Placements are TRS or matrix nodes whose scale is uniform; a non-uniform scale, a shear or a
+//! mirroring is refused in one line, since an instance is a rotation, one scale and a
+//! translation. Everything else a file uses that changes the image (alpha modes, a map's
+//! variation inside a triangle, one-sided materials, emission, NORMAL, extensions) is named in
+//! one warning each; nothing is dropped silently.
+//!
+//! Buffers and images are read only from inside the asset's folder (`texture::asset_file`): a
+//! URI that is absolute, names a scheme or climbs out with `..` is refused before anything is
+//! opened.
 
 use crate::error::{Error, Result};
 use crate::render::scene::Instance;
@@ -437,18 +440,7 @@ fn read_maps(
         };
         let sampler = tex.sampler();
         map.wrap = [wrap(sampler.wrap_s()), wrap(sampler.wrap_t())];
-        let (mut sum, mut w) = ([0.0f64; 3], 0.0f64);
-        for t in &map.texels {
-            for k in 0..3 {
-                sum[k] += (t[3] * t[k]) as f64;
-            }
-            w += t[3] as f64;
-        }
-        let mean = if w > 0.0 {
-            sum.map(|v| (v / w) as f32)
-        } else {
-            [1.0; 3]
-        };
+        let mean = map.mean().unwrap_or([1.0; 3]);
         maps[tex.index()] = Some(Map { map, mean });
     }
     Ok(maps)
@@ -549,7 +541,7 @@ fn read_uri(name: &str, dir: &Path, uri: &str, what: &str) -> Result<Vec<u8>> {
     }
     let rel = percent_decode(uri)
         .ok_or_else(|| Error::Input(format!("{name}: {what} URI \"{uri}\" is malformed")))?;
-    crate::texture::albedo_map::read_inside(name, dir, &rel, what)
+    crate::texture::asset_file::read_inside(name, dir, &rel, what)
 }
 
 /// `%XX` escapes decoded (URIs in glTF are URI references); None on a bad escape or non-UTF-8.

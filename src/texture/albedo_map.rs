@@ -4,7 +4,6 @@
 //! inside one triangle does not vary yet, and alpha only weights that average.
 
 use crate::error::{Error, Result};
-use std::path::{Path, PathBuf};
 
 /// The largest side a map may have (a header claiming more is refused before decoding).
 pub const MAX_SIDE: u32 = 16384;
@@ -58,48 +57,6 @@ pub struct AlbedoMap {
     pub wrap: [Wrap; 2],
 }
 
-/// The bytes of file `rel` inside `dir` (what an asset names: a glTF buffer or image, an MTL
-/// map). A path that is absolute, names a scheme or drive, climbs out with `..` or resolves
-/// through a link outside `dir` is refused before anything is opened; `what` names the kind in
-/// messages, `name` the asset.
-pub fn read_inside(name: &str, dir: &Path, rel: &str, what: &str) -> Result<Vec<u8>> {
-    let path = PathBuf::from(rel);
-    let escapes = rel.contains("://")
-        || rel.contains(':')
-        || rel.starts_with('/')
-        || rel.starts_with('\\')
-        || path.is_absolute()
-        || path.components().any(|c| {
-            !matches!(
-                c,
-                std::path::Component::Normal(_) | std::path::Component::CurDir
-            )
-        })
-        || rel.split(['/', '\\']).any(|p| p == "..");
-    if escapes {
-        return Err(Error::Input(format!(
-            "{name}: {what} \"{rel}\" leaves the asset's folder (only relative paths inside it \
-             are read)"
-        )));
-    }
-    let file = dir.join(&path);
-    // A link inside the folder may still point out of it.
-    let (inside, real) = match (dir.canonicalize(), file.canonicalize()) {
-        (Ok(d), Ok(f)) => (f.starts_with(&d), f),
-        _ => {
-            return Err(Error::Input(format!(
-                "{name}: {what} \"{rel}\": no such file"
-            )))
-        }
-    };
-    if !inside {
-        return Err(Error::Input(format!(
-            "{name}: {what} \"{rel}\" leaves the asset's folder"
-        )));
-    }
-    std::fs::read(&real).map_err(|e| Error::Input(format!("{name}: {what} \"{rel}\": {e}")))
-}
-
 /// sRGB-encoded 8-bit value to linear.
 pub fn srgb_to_linear(c: u8) -> f32 {
     let c = c as f32 / 255.0;
@@ -107,6 +64,28 @@ pub fn srgb_to_linear(c: u8) -> f32 {
         c / 12.92
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// An alpha-weighted mean of texel colours.
+#[derive(Default)]
+struct WeightedMean {
+    sum: [f64; 3],
+    weight: f64,
+}
+
+impl WeightedMean {
+    fn add(&mut self, t: [f32; 4]) {
+        let w = t[3] as f64;
+        for k in 0..3 {
+            self.sum[k] += w * t[k] as f64;
+        }
+        self.weight += w;
+    }
+
+    /// None where every texel added was fully transparent.
+    fn get(&self) -> Option<[f32; 3]> {
+        (self.weight > 0.0).then(|| self.sum.map(|v| (v / self.weight) as f32))
     }
 }
 
@@ -185,18 +164,12 @@ impl AlbedoMap {
         // The centroids of the n² sub-triangles of a grid n to a side (n(n + 1)/2 upward,
         // n(n − 1)/2 downward): equal areas, so their mean is the area mean.
         let n = ((points as f64).sqrt().ceil() as usize).max(4);
-        let (mut sum, mut wsum) = ([0.0f64; 3], 0.0f64);
+        let mut mean = WeightedMean::default();
         let mut add = |s: f32, t: f32| {
-            let p = [
+            mean.add(self.texel([
                 a[0] + s * (b[0] - a[0]) + t * (c[0] - a[0]),
                 a[1] + s * (b[1] - a[1]) + t * (c[1] - a[1]),
-            ];
-            let x = self.texel(p);
-            let w = x[3] as f64;
-            for k in 0..3 {
-                sum[k] += w * x[k] as f64;
-            }
-            wsum += w;
+            ]))
         };
         let nf = n as f32;
         for i in 0..n {
@@ -207,7 +180,16 @@ impl AlbedoMap {
                 }
             }
         }
-        (wsum > 0.0).then(|| sum.map(|v| (v / wsum) as f32))
+        mean.get()
+    }
+
+    /// The alpha-weighted mean colour of the whole map; None where it is fully transparent.
+    pub fn mean(&self) -> Option<[f32; 3]> {
+        let mut mean = WeightedMean::default();
+        for &t in &self.texels {
+            mean.add(t);
+        }
+        mean.get()
     }
 }
 

@@ -66,13 +66,13 @@ impl Mesh {
         let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl| match &dir {
             Some(d) => {
                 let rel = mtl.to_string_lossy();
-                match crate::texture::albedo_map::read_inside(name, d, &rel, "mtllib") {
-                    Ok(bytes) => tobj::load_mtl_buf(&mut std::io::BufReader::new(&bytes[..])),
-                    Err(e) if e.to_string().contains("leaves the asset's folder") => {
+                match crate::texture::asset_file::resolve_inside(name, d, &rel, "mtllib") {
+                    Ok(Some(file)) => tobj::load_mtl(file),
+                    Ok(None) => Err(tobj::LoadError::OpenFileFailed),
+                    Err(e) => {
                         *refused.borrow_mut() = Some(e.to_string());
                         Err(tobj::LoadError::OpenFileFailed)
                     }
-                    Err(_) => Err(tobj::LoadError::OpenFileFailed),
                 }
             }
             None => Err(tobj::LoadError::OpenFileFailed),
@@ -95,6 +95,9 @@ impl Mesh {
             name: name.to_string(),
             ..Default::default()
         };
+        // Each material's map_Kd, decoded once for all the objects that use it.
+        let mut maps: Vec<Option<crate::texture::albedo_map::AlbedoMap>> =
+            materials.iter().map(|_| None).collect();
         for model in &models {
             let m = &model.mesh;
             let base = mesh.positions.len() as u64;
@@ -108,16 +111,22 @@ impl Mesh {
                 .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
                 .unwrap_or(DEFAULT_ALBEDO);
             // map_Kd: each face takes the map's mean over its UVs (OBJ's v runs up the image).
-            let map = match (mat.and_then(|x| x.diffuse_texture.as_ref()), &dir) {
-                (Some(f), Some(d)) if !m.texcoord_indices.is_empty() => {
-                    let what = format!("{name}: map_Kd \"{f}\"");
-                    let bytes = crate::texture::albedo_map::read_inside(name, d, f, "map_Kd")?;
-                    Some(crate::texture::albedo_map::AlbedoMap::decode(
-                        &what, &bytes,
-                    )?)
+            if let (Some(i), Some(d)) = (m.material_id, &dir) {
+                if let Some(f) = materials.get(i).and_then(|x| x.diffuse_texture.as_ref()) {
+                    if maps[i].is_none() && !m.texcoord_indices.is_empty() {
+                        let what = format!("{name}: map_Kd \"{f}\"");
+                        let bytes = crate::texture::asset_file::read_inside(name, d, f, "map_Kd")?;
+                        maps[i] = Some(crate::texture::albedo_map::AlbedoMap::decode(
+                            &what, &bytes,
+                        )?);
+                    }
                 }
-                _ => None,
-            };
+            }
+            let map = m
+                .material_id
+                .and_then(|i| maps.get(i))
+                .and_then(Option::as_ref)
+                .filter(|_| !m.texcoord_indices.is_empty());
             let uv_of = |k: usize| -> [f32; 2] {
                 let t = m.texcoord_indices[k] as usize;
                 match m.texcoords.get(2 * t..2 * t + 2) {
@@ -141,7 +150,7 @@ impl Mesh {
                 }
                 mesh.triangles.push(tri.map(|i| i as u32));
                 let mut a = albedo;
-                if let Some(map) = &map {
+                if let Some(map) = map {
                     if let Some(c) = map.triangle_mean([0, 1, 2].map(|k| uv_of(3 * f + k))) {
                         a = [0, 1, 2].map(|k| a[k] * c[k]);
                     }

@@ -1,6 +1,7 @@
 //! The hierarchical 3D texture and what it is made from: mesh, grid, brick pool, payload format, pyramid and its file.
 
 pub mod albedo_map;
+pub mod asset_file;
 pub mod brick_pool;
 pub mod fit;
 pub mod footprint;
