@@ -327,15 +327,21 @@ impl TextureShape {
     }
 }
 
+/// Whether the cone march's texture table holds `n` textures (callers can ask before building
+/// them).
+pub fn check_texture_count(n: usize) -> Result<()> {
+    if n > MAX_TEXTURES {
+        crate::bail_input!(
+            "the scene has {n} textures; the cone march takes at most {MAX_TEXTURES}"
+        );
+    }
+    Ok(())
+}
+
 /// Per texture: its level table into the concatenated arrays (`scene_arrays` lays them out in
 /// this order), from the sizes alone — the CPU mirror needs the table, not the copies.
 pub fn texture_table(shapes: &[TextureShape]) -> Result<Vec<TextureInfo>> {
-    if shapes.len() > MAX_TEXTURES {
-        crate::bail_input!(
-            "the scene has {} textures; the renderer takes at most {MAX_TEXTURES}",
-            shapes.len()
-        );
-    }
+    check_texture_count(shapes.len())?;
     let (mut index, mut slots, mut words) = (0u32, 0u32, 0u32);
     let mut table = Vec::new();
     for p in shapes {

@@ -442,14 +442,11 @@ fn render(a: RenderArgs) -> Result<()> {
         bail!("--trace {x},{y}: outside the {w}x{h} image");
     }
     let (mut textures, name) = load(a.scene.clone())?;
-    let most = hitex::model::march::MAX_TEXTURES;
-    if a.method == Method::Cone && textures.textures.len() > most {
+    if a.method == Method::Cone {
         // Said before anything is built (a glTF may hold many meshes).
-        bail!(
-            "{name}: {} textures (meshes); the cone march takes at most {most} (--method raster or \
-             reference draw any number)",
-            textures.textures.len()
-        );
+        hitex::render::march_layout::check_texture_count(textures.textures.len()).map_err(|e| {
+            anyhow::anyhow!("{name}: {e} (--method raster or reference draw any number)")
+        })?;
     }
     let (lo, hi) = textures.world_box();
     let mut camera = Camera::default_for(lo, hi, a.up_axis == UpAxis::Z, a.fov_y, w, h);
