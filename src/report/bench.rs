@@ -723,8 +723,8 @@ fn grove(
 
 type Cameras<'a> = &'a dyn Fn(DVec3, DVec3, u32, bool) -> Vec<(String, Camera)>;
 
-/// A scene file of instances (every texture a mesh), each camera's pyramids built at what
-/// `--resolution auto` picks for it, every method measured.
+/// A scene file of instances or a glTF (every texture a mesh), each camera's pyramids built at
+/// what `--resolution auto` picks for it, every method measured.
 #[allow(clippy::too_many_arguments)]
 fn scene_file(
     b: &Bench,
@@ -736,91 +736,38 @@ fn scene_file(
     rows: &mut Vec<Row>,
     notes: &mut Vec<String>,
 ) -> Result<()> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut hash = crate::texture::htex::fnv1a(&text);
-    if crate::render::gltf::is_gltf(path) {
-        // A glTF file carries its meshes: one texture per mesh, each at auto resolution.
-        let g = crate::render::gltf::load(path)?;
-        for w in &g.warnings {
-            eprintln!("hitex: warning: {w}");
-        }
-        let specs = g
-            .meshes
-            .iter()
-            .map(|m| (m.name.clone(), None))
-            .collect::<Vec<_>>();
-        return scene_meshes(
-            b,
-            pipes,
-            name,
-            hash,
-            g.meshes,
-            specs,
-            g.instances,
-            cameras,
-            both,
-            rows,
-            notes,
-        );
+    // Loaded as every command loads a scene (a scene file, or a glTF's meshes and placements).
+    // The reference cache's key hashes what was loaded, every mesh and placement, so a changed
+    // mesh or buffer file beside the scene invalidates it.
+    let scene = crate::render::textures::Textures::load(path)?;
+    for w in &scene.warnings {
+        eprintln!("hitex: warning: {w}");
     }
-    let sf = crate::render::scene::SceneFile::load(path)?;
-    let mut meshes = Vec::new();
-    for tex in &sf.textures {
-        let crate::render::scene::Source::Mesh(path) = &tex.source else {
+    use crate::texture::htex::fnv1a_extend as fnv;
+    let mut hash = crate::texture::htex::fnv1a(b"scene");
+    let (mut meshes, mut specs) = (Vec::new(), Vec::new());
+    for t in scene.textures {
+        let Some(mesh) = t.mesh else {
             crate::bail_input!(
                 "{name}: texture \"{}\" is a .htex; the bench needs every texture's mesh",
-                tex.name
+                t.name
             );
         };
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        hash = crate::texture::htex::fnv1a_extend(hash, &bytes);
-        let mesh = if crate::render::gltf::is_gltf(path) {
-            crate::render::gltf::load(path)?.merged(&path.display().to_string())
-        } else {
-            Mesh::parse_obj(&path.display().to_string(), &bytes, path.parent())?
-        };
-        mesh.validate()?;
-        if mesh.bbox().is_none() {
-            crate::bail_input!("{name}: texture \"{}\" has no triangles", tex.name);
-        }
+        hash = fnv(hash, bytemuck::cast_slice(&mesh.positions));
+        hash = fnv(hash, bytemuck::cast_slice(&mesh.triangles));
+        hash = fnv(hash, bytemuck::cast_slice(&mesh.face_albedo));
+        hash = fnv(hash, &t.resolution.unwrap_or(0).to_le_bytes());
+        specs.push((t.name, t.resolution));
         meshes.push(mesh);
     }
-    let specs = sf
-        .textures
-        .iter()
-        .map(|t| (t.name.clone(), t.resolution))
-        .collect();
-    scene_meshes(
-        b,
-        pipes,
-        name,
-        hash,
-        meshes,
-        specs,
-        sf.instances,
-        cameras,
-        both,
-        rows,
-        notes,
-    )
-}
-
-/// The bench of a scene given as meshes (with their names and resolutions, None: auto) and
-/// the instances that place them.
-#[allow(clippy::too_many_arguments)]
-fn scene_meshes(
-    b: &Bench,
-    pipes: &crate::build::pipelines::Pipelines,
-    name: &str,
-    hash: u64,
-    meshes: Vec<Mesh>,
-    specs: Vec<(String, Option<u32>)>,
-    instances: Vec<crate::render::scene::Instance>,
-    cameras: Cameras,
-    both: bool,
-    rows: &mut Vec<Row>,
-    notes: &mut Vec<String>,
-) -> Result<()> {
+    let instances = scene.instances;
+    for i in &instances {
+        hash = fnv(hash, &i.texture.to_le_bytes());
+        hash = fnv(hash, bytemuck::cast_slice(&i.rotation.to_cols_array()));
+        hash = fnv(hash, bytemuck::cast_slice(&[i.scale]));
+        hash = fnv(hash, bytemuck::cast_slice(&i.translation.to_array()));
+        hash = fnv(hash, bytemuck::cast_slice(&i.tint));
+    }
     let triangles: u64 = instances
         .iter()
         .map(|i| meshes[i.texture as usize].triangles.len() as u64)
