@@ -3,6 +3,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "common/mod.rs"]
+mod common;
+use common::{glb, png};
+
 fn tmpdir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("hitex-cli-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -1092,26 +1096,6 @@ fn gltf_doc(nodes: serde_json::Value, roots: &[usize], glb: bool) -> (String, Ve
     (doc.to_string(), bin, text)
 }
 
-/// A GLB container: header, JSON chunk (space-padded), BIN chunk (zero-padded).
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    j.resize(j.len().div_ceil(4) * 4, b' ');
-    let mut b = bin.to_vec();
-    b.resize(b.len().div_ceil(4) * 4, 0);
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
-}
-
 /// Three placements of one glTF mesh — a TRS node, and a matrix node under a translated parent —
 /// render byte-identically (PNG and EXR) to the scene file that names the same mesh as OBJ and
 /// places it by the same world matrices, from `.gltf` (data URI) and `.glb` alike; the mesh is
@@ -1472,14 +1456,6 @@ fn obj_texture_maps_are_named_as_ignored() {
         ),
         "{w:?}"
     );
-}
-
-/// A PNG of `w`×`h` RGBA texels from `f`.
-fn png(w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 4]) -> Vec<u8> {
-    let img = image::RgbaImage::from_fn(w, h, |x, y| image::Rgba(f(x, y)));
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).unwrap();
-    out.into_inner()
 }
 
 /// A unit quad in the xy plane cut into 8×8 cells (128 triangles), UVs = xy, its material's

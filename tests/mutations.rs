@@ -275,14 +275,12 @@ fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
     bin.extend_from_slice(&[0; 4]);
     bin.extend_from_slice(bytemuck::cast_slice(&uv));
     // A 3×2 base colour map with transparent texels, as a data URI.
-    let img = image::RgbaImage::from_fn(3, 2, |x, y| {
-        image::Rgba([40 * x as u8, 200, 90 * y as u8, 120 * x as u8])
+    let png = common::png(3, 2, |x, y| {
+        [40 * x as u8, 200, 90 * y as u8, 120 * x as u8]
     });
-    let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
     let png_uri = format!(
         "data:image/png;base64,{}",
-        hitex::render::gltf::base64_encode(png.get_ref())
+        hitex::render::gltf::base64_encode(&png)
     );
     let doc = |uri: Option<String>| {
         let mut buffer = serde_json::json!({ "byteLength": bin.len() });
@@ -327,19 +325,7 @@ fn gltf_seeds() -> (Vec<u8>, Vec<u8>) {
         hitex::render::gltf::base64_encode(&bin)
     )))
     .into_bytes();
-    let mut j = doc(None).into_bytes();
-    j.resize(j.len().div_ceil(4) * 4, b' ');
-    let mut b = bin.clone();
-    b.resize(b.len().div_ceil(4) * 4, 0);
-    let mut glb = b"glTF".to_vec();
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&((28 + j.len() + b.len()) as u32).to_le_bytes());
-    glb.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&j);
-    glb.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"BIN\0");
-    glb.extend_from_slice(&b);
+    let glb = common::glb(&doc(None), &bin);
     (gltf, glb)
 }
 
