@@ -166,6 +166,32 @@ fn a_bunny_at_voxel_size_has_few_speckles() {
     );
 }
 
+/// The cone march's MSE against `truth` under `s` over that of its isotropic + exponential
+/// ablation (same settings otherwise), both printed with `label`.
+fn mse_against_naive(
+    p: &hitex::texture::pyramid::Pyramid,
+    truth: &[[f32; 4]],
+    s: hitex::render::march_layout::Settings,
+    label: &str,
+) -> f64 {
+    let (w, h) = (s.camera.width, s.camera.height);
+    let run = |model, isotropic| {
+        let s = hitex::render::march_layout::Settings {
+            model,
+            isotropic,
+            ..s
+        };
+        compare(truth, &gpu_render(p, &s), w, h).unwrap()
+    };
+    let (e, naive) = (run(Model::Correlated, false), run(Model::Exponential, true));
+    let ratio = (e.rmse / naive.rmse).powi(2);
+    eprintln!(
+        "bamboo {label}: cone RMSE {:.5} FLIP {:.4}; isotropic + exponential RMSE {:.5} FLIP {:.4}; MSE ratio {ratio:.3}",
+        e.rmse, e.flip, naive.rmse, naive.flip
+    );
+    ratio
+}
+
 /// Against the naive baseline (issue "Foliage-accurate aggregates"): the bamboo built at 512,
 /// forced to level 2, 256², default camera and light, against the reference at 8×8; the cone
 /// march's MSE must be at most 0.7× that of its isotropic + exponential ablation (the voxel cone
@@ -182,21 +208,11 @@ fn the_bamboo_at_level_2_beats_the_naive_baseline() {
         samples: 8,
     };
     let truth = hitex::render::reference::render(&mesh, &cam, &sh);
-    let run = |model, isotropic| {
-        let s = hitex::render::march_layout::Settings {
-            level: Some(2),
-            model,
-            isotropic,
-            ..settings(cam)
-        };
-        compare(&truth, &gpu_render(&p, &s), 256, 256).unwrap()
+    let s = hitex::render::march_layout::Settings {
+        level: Some(2),
+        ..settings(cam)
     };
-    let (e, naive) = (run(Model::Correlated, false), run(Model::Exponential, true));
-    let ratio = (e.rmse / naive.rmse).powi(2);
-    eprintln!(
-        "bamboo level 2: cone RMSE {:.5} FLIP {:.4}; isotropic + exponential RMSE {:.5} FLIP {:.4}; MSE ratio {ratio:.3}",
-        e.rmse, e.flip, naive.rmse, naive.flip
-    );
+    let ratio = mse_against_naive(&p, &truth, s, "level 2");
     assert!(
         ratio <= 0.7,
         "MSE {ratio:.3}× the naive baseline's (target ≤ 0.7×)"
@@ -220,21 +236,11 @@ fn the_bench_views_of_the_bamboo_beat_the_naive_baseline() {
             continue;
         }
         let truth = hitex::render::reference::render(&mesh, &cam, &sh);
-        let run = |model, isotropic| {
-            let s = hitex::render::march_layout::Settings {
-                model,
-                isotropic,
-                light,
-                ..settings(cam)
-            };
-            compare(&truth, &gpu_render(&p, &s), 512, 512).unwrap()
+        let s = hitex::render::march_layout::Settings {
+            light,
+            ..settings(cam)
         };
-        let (e, naive) = (run(Model::Correlated, false), run(Model::Exponential, true));
-        let ratio = (e.rmse / naive.rmse).powi(2);
-        eprintln!(
-            "bamboo {name}: cone RMSE {:.5} FLIP {:.4}; isotropic + exponential RMSE {:.5} FLIP {:.4}; MSE ratio {ratio:.3}",
-            e.rmse, e.flip, naive.rmse, naive.flip
-        );
+        let ratio = mse_against_naive(&p, &truth, s, name);
         if ratio > 0.7 {
             failed.push(format!("{name}: MSE {ratio:.3}× the naive baseline's"));
         }
